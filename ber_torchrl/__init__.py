@@ -1,0 +1,1 @@
+"""ber_torchrl: Back-stepping Experience Replay on TorchRL."""

@@ -1,0 +1,100 @@
+"""The reversible-env contract: what BER asks of an environment.
+
+BER (paper Sec. II-B, Algorithm 1) turns each real transition (s_t, a_t, s_{t+1}) into a
+back-stepped one (s_{t+1}, ã_t, s_t) whose goal is the trajectory's own start s_0. To do
+that on any env it needs five things from it, gathered here:
+
+* ``back_step_action`` — ã_t = f(s_t, a_t, s_{t+1}), the action that (approximately,
+  Eq. 2) undoes a_t;
+* ``achieved_goal`` — the goal-space image of a raw state (what "reaching s_0" means);
+* ``compute_reward`` and ``goal_reached`` — r(s, a, s', g) and the success test, vectorised
+  over any batch shape, so relabelled transitions get the env's own reward;
+* ``history_length`` and ``history_entry`` — how the sequential part of the state (an
+  action history) is rebuilt when time runs backwards;
+* reset to a given start and goal (``reset`` with ``state_key`` and ``goal_key`` set in the
+  input tensordict), for backward trials.
+
+The replay stores raw states and goals under ``state_key``, ``goal_key`` and
+``achieved_goal_key``; the policy input s ⊙ g is rebuilt from them by
+:meth:`goal_conditioner` (a TensorDict module), so it never goes stale under relabelling.
+"""
+
+from __future__ import annotations
+
+import abc
+
+import torch
+from tensordict.nn import TensorDictModule
+from tensordict.utils import NestedKey
+
+
+class ReversibleEnv(abc.ABC):
+    """Mixin for TorchRL envs that BER can back-step.
+
+    Keys: raw state ``state_key``, desired goal ``goal_key``, achieved goal
+    ``achieved_goal_key``, policy input ``observation_key`` (s ⊙ g) and, when
+    ``history_length > 0``, the action history ``history_key`` laid out as
+    ``[..., history_length * d]``, most recent entry first.
+    """
+
+    state_key: NestedKey = "state"
+    goal_key: NestedKey = "desired_goal"
+    achieved_goal_key: NestedKey = "achieved_goal"
+    observation_key: NestedKey = "observation"
+    history_key: NestedKey = "action_history"
+    history_length: int = 0
+
+    @abc.abstractmethod
+    def back_step_action(
+        self, state: torch.Tensor, action: torch.Tensor, next_state: torch.Tensor
+    ) -> torch.Tensor:
+        """ã = f(s_t, a_t, s_{t+1}): the action that takes s_{t+1} back to ≈ s_t."""
+
+    @abc.abstractmethod
+    def achieved_goal(self, state: torch.Tensor) -> torch.Tensor:
+        """The goal-space image of a raw state."""
+
+    @abc.abstractmethod
+    def goal_reached(self, achieved_goal: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        """Success test, bool of shape ``[..., 1]``."""
+
+    @abc.abstractmethod
+    def compute_reward(
+        self,
+        state: torch.Tensor,
+        action: torch.Tensor,
+        next_state: torch.Tensor,
+        goal: torch.Tensor,
+    ) -> torch.Tensor:
+        """r(s, a, s', g) of shape ``[..., 1]``, equal to what ``step`` would return."""
+
+    @abc.abstractmethod
+    def goal_conditioner(self) -> TensorDictModule:
+        """⊙: a module writing ``observation_key`` from the raw state, history and goal."""
+
+    def history_entry(self, action: torch.Tensor) -> torch.Tensor:
+        """The part of an action that enters the state's history (``[..., d]``)."""
+        raise NotImplementedError(f"{type(self).__name__} keeps no action history")
+
+
+def check_reversible(env: object) -> ReversibleEnv:
+    """Return ``env`` if it honours the contract, else raise naming what is missing."""
+    required = (
+        "back_step_action",
+        "achieved_goal",
+        "goal_reached",
+        "compute_reward",
+        "goal_conditioner",
+        "state_key",
+        "goal_key",
+        "achieved_goal_key",
+    )
+    missing = [name for name in required if not hasattr(env, name)]
+    if getattr(env, "history_length", 0) > 0 and not hasattr(env, "history_entry"):
+        missing.append("history_entry")
+    if missing:
+        raise TypeError(
+            f"{type(env).__name__} does not implement the reversible-env contract "
+            f"BER needs: missing {', '.join(missing)}"
+        )
+    return env  # type: ignore[return-value]

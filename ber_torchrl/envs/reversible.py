@@ -12,7 +12,8 @@ that on any env it needs five things from it, gathered here:
 * ``history_length`` and ``history_entry`` — how the sequential part of the state (an
   action history) is rebuilt when time runs backwards;
 * reset to a given start and goal (``reset`` with ``state_key`` and ``goal_key`` set in the
-  input tensordict), for backward trials.
+  input tensordict) and ``backward_start``, which swaps a trial's start and goal, for
+  backward trials.
 
 The replay stores raw states and goals under ``state_key``, ``goal_key`` and
 ``achieved_goal_key``; the policy input s ⊙ g is rebuilt from them by
@@ -24,6 +25,7 @@ from __future__ import annotations
 import abc
 
 import torch
+from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule
 from tensordict.utils import NestedKey
 
@@ -71,6 +73,20 @@ class ReversibleEnv(abc.ABC):
     @abc.abstractmethod
     def goal_conditioner(self) -> TensorDictModule:
         """⊙: a module writing ``observation_key`` from the raw state, history and goal."""
+
+    def backward_start(self, forward_start: TensorDictBase) -> TensorDictBase:
+        """The reset input of a backward trial: start and goal of ``forward_start`` swapped.
+
+        The default suits envs whose goal space is their state space (the bit flip);
+        envs whose goal is only part of the state override it.
+        """
+        state = forward_start[self.state_key]
+        return forward_start.empty().update(
+            {
+                self.state_key: forward_start[self.goal_key].to(state.dtype),
+                self.goal_key: self.achieved_goal(state),
+            }
+        )
 
     def history_entry(self, action: torch.Tensor) -> torch.Tensor:
         """The part of an action that enters the state's history (``[..., d]``)."""

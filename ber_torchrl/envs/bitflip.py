@@ -104,7 +104,11 @@ class BitFlipEnv(ReversibleEnv, EnvBase):
         return torch.randint(0, 2, shape, generator=self.rng, device=self.device)
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        # A partial reset ("_reset" set, as after a done inside a rollout) draws afresh; only a
+        # plain reset honours a given start and goal.
         given = tensordict if tensordict is not None else TensorDict(batch_size=self.batch_size)
+        if "_reset" in given.keys():
+            given = TensorDict(batch_size=self.batch_size)
         state = given.get(self.state_key, None)
         goal = given.get(self.goal_key, None)
         state = self._random_bits() if state is None else state.to(torch.int64).clone()

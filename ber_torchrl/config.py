@@ -1,0 +1,211 @@
+"""Structured configs: the typed schema behind ``conf/`` (Hydra's ConfigStore).
+
+Hydra validates keys and types against these dataclasses when it composes the config, so a
+misspelt key or a wrong type fails at start-up naming the key. Value checks that types
+cannot express (ranges, combinations) live in ``__post_init__`` and :func:`validate`, and
+raise :class:`ConfigError` whose message names the offending key.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, DictConfig, OmegaConf
+
+DISCRETE_BASES = ("dqn",)
+CONTINUOUS_BASES = ("ddpg", "td3", "sac")
+REPLAYS = ("uniform", "her", "ber", "ber_her")
+
+
+class ConfigError(ValueError):
+    """A user error in the config; its message names the key."""
+
+
+def _require(ok: bool, key: str, message: str) -> None:
+    if not ok:
+        raise ConfigError(f"{key}: {message}")
+
+
+def _probability(value: float | None, key: str) -> None:
+    if value is not None:
+        _require(0.0 <= value <= 1.0, key, f"must be a probability in [0, 1], got {value}")
+
+
+# -- tasks --------------------------------------------------------------------------
+
+
+@dataclass
+class TaskConfig:
+    """What every task has; ``action_space`` tells which learners fit it."""
+
+    name: str = MISSING
+    action_space: str = MISSING
+    num_envs: int = 1  # episodes collected side by side in one epoch
+
+    def __post_init__(self) -> None:
+        _require(self.num_envs >= 1, "task.num_envs", f"must be >= 1, got {self.num_envs}")
+
+
+@dataclass
+class BitFlipTaskConfig(TaskConfig):
+    """The n-bit flipping game (paper Sec. II-C)."""
+
+    name: str = "bitflip"
+    action_space: str = "discrete"
+    n_bits: int = 8
+    max_steps: int | None = None  # None: n_bits steps, as in the HER paper
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _require(self.n_bits >= 1, "task.n_bits", f"must be >= 1, got {self.n_bits}")
+        if self.max_steps is not None:
+            _require(self.max_steps >= 1, "task.max_steps", f"must be >= 1, got {self.max_steps}")
+
+
+# -- algorithms ---------------------------------------------------------------------
+
+
+@dataclass
+class ScheduleConfig:
+    """P_{t,b}, the probability of drawing a transition from R_b at epoch t.
+
+    ``paper`` is the paper's choice for the task: 1 until epoch 1,000 then 0 for the bit
+    flip (Sec. II-C), 0.5·exp(−0.002 i) until epoch 2,500 then 0 for the snake (Sec. III-C).
+    """
+
+    name: str = "paper"  # paper | exponential | step | constant | linear
+    p0: float | None = None  # starting probability (None: the schedule's default)
+    p1: float = 0.0  # final probability (linear)
+    rate: float = 0.002  # exponential decay per epoch
+    horizon: int | None = None  # last epoch with P_{t,b} > 0 (None: the schedule's default)
+
+
+@dataclass
+class BERConfig:
+    """Back-stepping Experience Replay (paper Algorithm 1)."""
+
+    schedule: ScheduleConfig = field(default_factory=ScheduleConfig)
+    backward_trials: bool = True
+    p_trial: float | None = None  # P_b; None: P_b = P_{t,b}, as in the paper
+
+    def __post_init__(self) -> None:
+        _probability(self.p_trial, "algo.ber.p_trial")
+        _probability(self.schedule.p0, "algo.ber.schedule.p0")
+        _probability(self.schedule.p1, "algo.ber.schedule.p1")
+        if self.schedule.horizon is not None:
+            _require(
+                self.schedule.horizon >= 0,
+                "algo.ber.schedule.horizon",
+                f"must be >= 0, got {self.schedule.horizon}",
+            )
+
+
+@dataclass
+class HERConfig:
+    """Hindsight relabelling through TorchRL's HERReplayBuffer."""
+
+    ratio: float = 0.8
+    strategy: str = "future"
+
+    def __post_init__(self) -> None:
+        _probability(self.ratio, "algo.her.ratio")
+
+
+@dataclass
+class AlgoConfig:
+    """An off-policy learner (``base``) fed by a replay scheme (``replay``)."""
+
+    name: str = MISSING
+    base: str = "auto"  # dqn | ddpg | td3 | sac; auto: dqn on discrete, ddpg on continuous
+    replay: str = "uniform"  # uniform | her | ber | ber_her
+    gamma: float = 0.98
+    lr: float = 1e-3
+    hidden_sizes: list[int] = field(default_factory=lambda: [256])
+    batch_size: int = 128
+    updates_per_epoch: int = 16  # N of Algorithm 1
+    buffer_size: int = 1_000_000
+    tau: float = 0.05  # Polyak step of the target networks
+    warmup_epochs: int = 1  # epochs of data before the first update
+    eps_start: float = 1.0  # DQN: ε of the ε-greedy policy, annealed linearly ...
+    eps_end: float = 0.05
+    eps_decay_epochs: int = 300  # ... over this many epochs
+    her: HERConfig = field(default_factory=HERConfig)
+    ber: BERConfig = field(default_factory=BERConfig)
+
+    def __post_init__(self) -> None:
+        bases = ("auto", *DISCRETE_BASES, *CONTINUOUS_BASES)
+        _require(self.base in bases, "algo.base", f"must be one of {bases}, got {self.base!r}")
+        _require(self.replay in REPLAYS, "algo.replay", f"must be one of {REPLAYS}")
+        _require(0.0 < self.gamma <= 1.0, "algo.gamma", f"must be in (0, 1], got {self.gamma}")
+        _require(self.lr > 0, "algo.lr", f"must be > 0, got {self.lr}")
+        _require(self.batch_size >= 1, "algo.batch_size", f"must be >= 1, got {self.batch_size}")
+        _require(self.buffer_size >= 1, "algo.buffer_size", "must be >= 1")
+        _require(self.updates_per_epoch >= 0, "algo.updates_per_epoch", "must be >= 0")
+        _require(0.0 < self.tau <= 1.0, "algo.tau", f"must be in (0, 1], got {self.tau}")
+        _require(all(h >= 1 for h in self.hidden_sizes), "algo.hidden_sizes", "must be >= 1")
+        _probability(self.eps_start, "algo.eps_start")
+        _probability(self.eps_end, "algo.eps_end")
+
+    def resolved_base(self, action_space: str) -> str:
+        if self.base != "auto":
+            return self.base
+        return "dqn" if action_space == "discrete" else "ddpg"
+
+
+# -- the run ------------------------------------------------------------------------
+
+
+@dataclass
+class RerunConfig:
+    enabled: bool = True
+    episode_every: int = 50  # log an episode's states every this many epochs
+
+
+@dataclass
+class Config:
+    defaults: list[Any] = field(
+        default_factory=lambda: ["_self_", {"algo": "dqn"}, {"task": "bitflip"}]
+    )
+    algo: Any = MISSING  # an AlgoConfig, from conf/algo/
+    task: Any = MISSING  # a TaskConfig subclass, from conf/task/
+    seed: int = 0
+    epochs: int = 2000
+    eval_episodes: int = 100  # greedy test episodes at the end of the run
+    device: str = "cpu"
+    threads: int = 1  # torch threads; small networks run fastest single-threaded
+    rerun: RerunConfig = field(default_factory=RerunConfig)
+
+    def __post_init__(self) -> None:
+        _require(self.seed >= 0, "seed", f"must be >= 0, got {self.seed}")
+        _require(self.epochs >= 1, "epochs", f"must be >= 1, got {self.epochs}")
+        _require(self.eval_episodes >= 0, "eval_episodes", "must be >= 0")
+        _require(self.threads >= 1, "threads", f"must be >= 1, got {self.threads}")
+
+
+def validate(cfg: DictConfig) -> Config:
+    """Build the typed config (running every ``__post_init__``) and check combinations."""
+    try:
+        config: Config = OmegaConf.to_object(cfg)  # type: ignore[assignment]
+    except ConfigError:
+        raise
+    except Exception as error:  # OmegaConf's own errors carry the full key
+        raise ConfigError(str(error).splitlines()[0]) from None
+    base = config.algo.resolved_base(config.task.action_space)
+    allowed = DISCRETE_BASES if config.task.action_space == "discrete" else CONTINUOUS_BASES
+    _require(
+        base in allowed,
+        "algo.base",
+        f"{base!r} cannot act in the {config.task.action_space} action space of "
+        f"task={config.task.name}; use one of {allowed}",
+    )
+    return config
+
+
+def register_configs() -> None:
+    """Register the schemas that ``conf/`` builds on."""
+    cs = ConfigStore.instance()
+    cs.store(name="config_schema", node=Config)
+    cs.store(group="algo", name="algo_schema", node=AlgoConfig)
+    cs.store(group="task", name="bitflip_schema", node=BitFlipTaskConfig)

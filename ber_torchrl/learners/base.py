@@ -1,0 +1,40 @@
+"""What the training loop needs from a learner, whatever its loss."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from torchrl.objectives import LossModule, TargetNetUpdater
+
+
+@dataclass
+class Learner:
+    """An off-policy algorithm 𝔸 of Algorithm 1: policies, loss, target nets, optimiser.
+
+    ``policy`` acts greedily (evaluation); ``explore_policy`` adds exploration (training
+    trials). Both start with the env's goal conditioner ⊙, so they read raw states and goals.
+    """
+
+    policy: TensorDictModuleBase
+    explore_policy: TensorDictModuleBase
+    loss: LossModule
+    target_updater: TargetNetUpdater
+    optimizer: torch.optim.Optimizer
+    exploration: TensorDictModuleBase | None = None  # annealed once per epoch
+
+    def update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
+        """One optimisation step on a minibatch; returns the detached loss terms."""
+        losses = self.loss(batch)
+        total = sum(value for key, value in losses.items() if key.startswith("loss_"))
+        self.optimizer.zero_grad(set_to_none=True)
+        total.backward()
+        self.optimizer.step()
+        self.target_updater.step()
+        return {key: value.detach() for key, value in losses.items() if key.startswith("loss_")}
+
+    def end_epoch(self) -> None:
+        if self.exploration is not None:
+            self.exploration.step()

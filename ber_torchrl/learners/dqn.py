@@ -1,0 +1,42 @@
+"""DQN (Mnih et al. 2015) from TorchRL parts: QValueActor, EGreedyModule, DQNLoss, SoftUpdate."""
+
+from __future__ import annotations
+
+import torch
+from tensordict.nn import TensorDictSequential
+from torchrl.envs import EnvBase
+from torchrl.modules import MLP, EGreedyModule, QValueActor
+from torchrl.objectives import DQNLoss, SoftUpdate
+
+from ber_torchrl.config import AlgoConfig
+from ber_torchrl.learners.base import Learner
+
+
+def make_dqn(env: EnvBase, algo: AlgoConfig, epochs: int) -> Learner:
+    """Q-network on s ⊙ g, ε-greedy exploration annealed per epoch, double-DQN targets."""
+    spec = env.full_action_spec["action"]
+    obs_dim = env.observation_spec[env.observation_key].shape[-1]
+    q_net = MLP(
+        in_features=obs_dim,
+        out_features=spec.n,
+        num_cells=list(algo.hidden_sizes),
+        activation_class=torch.nn.ReLU,
+    )
+    actor = QValueActor(q_net, in_keys=[env.observation_key], spec=spec)
+    policy = TensorDictSequential(env.goal_conditioner(), actor)
+    exploration = EGreedyModule(
+        spec,
+        eps_init=algo.eps_start,
+        eps_end=algo.eps_end,
+        annealing_num_steps=max(1, min(algo.eps_decay_epochs, epochs)),
+    )
+    loss = DQNLoss(policy, action_space=spec, delay_value=True, double_dqn=True)
+    loss.make_value_estimator(gamma=algo.gamma)
+    return Learner(
+        policy=policy,
+        explore_policy=TensorDictSequential(policy, exploration),
+        loss=loss,
+        target_updater=SoftUpdate(loss, tau=algo.tau),
+        optimizer=torch.optim.Adam(loss.parameters(), lr=algo.lr),
+        exploration=exploration,
+    )

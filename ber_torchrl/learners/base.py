@@ -25,15 +25,20 @@ class Learner:
     optimizer: torch.optim.Optimizer
     exploration: TensorDictModuleBase | None = None  # annealed once per epoch
 
+    @property
+    def loss_keys(self) -> list[str]:
+        """The loss terms ``update`` returns, known before the first update."""
+        return [key for key in self.loss.out_keys if key.startswith("loss")]
+
     def update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
         """One optimisation step on a minibatch; returns the detached loss terms."""
         losses = self.loss(batch)
-        total = sum(value for key, value in losses.items() if key.startswith("loss_"))
+        total = sum(losses[key] for key in self.loss_keys)
         self.optimizer.zero_grad(set_to_none=True)
         total.backward()
         self.optimizer.step()
         self.target_updater.step()
-        return {key: value.detach() for key, value in losses.items() if key.startswith("loss_")}
+        return {key: losses[key].detach() for key in self.loss_keys}
 
     def end_epoch(self) -> None:
         if self.exploration is not None:

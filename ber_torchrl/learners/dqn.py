@@ -14,7 +14,7 @@ from ber_torchrl.learners.base import Learner
 
 def make_dqn(env: EnvBase, algo: AlgoConfig, epochs: int) -> Learner:
     """Q-network on s ⊙ g, ε-greedy exploration annealed per epoch, double-DQN targets."""
-    spec = env.full_action_spec["action"]
+    spec = env.full_action_spec_unbatched["action"]
     obs_dim = env.observation_spec[env.observation_key].shape[-1]
     q_net = MLP(
         in_features=obs_dim,

@@ -3,6 +3,7 @@ defaults:
   - config_schema
   - algo: dqn
   - task: bitflip
+  - override hydra/launcher: joblib  # -m sweeps run in parallel on local cores
   - _self_
 
 hydra:

@@ -12,8 +12,8 @@ that on any env it needs five things from it, gathered here:
 * ``history_length`` and ``history_entry`` — how the sequential part of the state (an
   action history) is rebuilt when time runs backwards;
 * reset to a given start and goal (``reset`` with ``state_key`` and ``goal_key`` set in the
-  input tensordict and no ``"_reset"`` mask: a partial reset after a done draws afresh) and ``backward_start``, which swaps a trial's start and goal, for
-  backward trials.
+  input tensordict and no ``"_reset"`` mask: a partial reset after a done draws afresh),
+  and ``backward_start``, which swaps a trial's start and goal, for backward trials.
 
 The replay stores raw states and goals under ``state_key``, ``goal_key`` and
 ``achieved_goal_key``; the policy input s ⊙ g is rebuilt from them by

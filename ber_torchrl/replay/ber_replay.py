@@ -1,0 +1,188 @@
+"""BER's replay (paper Sec. II-B, Algorithm 1): R_f, R_b and the sampling strategy S_t.
+
+R_f and R_b are ordinary TorchRL replay buffers (any storage, sampler or subclass, e.g.
+``HERReplayBuffer`` as R_f for BER+HER); R_b's write-time transform is :class:`BackStep`,
+so ``backward_replay.extend(trajectory)`` stores the back-stepped twins. S_t draws each
+transition of a minibatch from R_b with probability P_{t,b} (``p_backward``) and from R_f
+otherwise, by asking each buffer's own ``sample`` for its share. This is composition rather
+than a ``ReplayBufferEnsemble``: an ensemble picks whole member buffers per batch and reads
+their storages directly, skipping the members' ``_sample`` and with it HER's relabelling.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.utils import NestedKey
+from torchrl.data import LazyTensorStorage, ReplayBuffer, TensorDictReplayBuffer
+from torchrl.envs.transforms import Compose
+
+from ber_torchrl.envs.reversible import ReversibleEnv
+from ber_torchrl.replay.schedules import Schedule
+from ber_torchrl.transforms.back_step import BackStep
+
+
+def _has_back_step(replay: ReplayBuffer) -> bool:
+    transform = replay.transform
+    parts = transform.transforms if isinstance(transform, Compose) else [transform]
+    return any(isinstance(part, BackStep) for part in parts)
+
+
+def make_backward_replay(
+    env: ReversibleEnv, storage_size: int, **kwargs: Any
+) -> TensorDictReplayBuffer:
+    """R_b: a ``TensorDictReplayBuffer`` whose write-time transform is ``BackStep(env)``.
+
+    ``kwargs`` go to the buffer (``sampler``, ``generator``, ``batch_size``…).
+    """
+    return TensorDictReplayBuffer(
+        storage=LazyTensorStorage(storage_size), transform=BackStep(env), **kwargs
+    )
+
+
+class BERReplayBuffer:
+    """R_f, R_b and S_t: the replay of Algorithm 1.
+
+    Args:
+        forward_replay: R_f, any TorchRL replay buffer of transitions.
+        backward_replay: R_b, a replay buffer with a :class:`BackStep` write-time transform
+            (see :func:`make_backward_replay`).
+        schedule: P_{t,b} as a function of the epoch (see ``schedules``).
+
+    Keyword Args:
+        trial_schedule: P_b, the probability that an epoch runs a backward trial;
+            defaults to ``schedule`` (P_b = P_{t,b}, Sec. III-C).
+        generator: the source of randomness of S_t and of the backward-trial draws
+            (the buffers keep their own samplers' generators).
+        mask_key: validity mask of collected data; invalid (padded) steps are not stored.
+        backward_key: where each sampled transition's origin is marked (True: from R_b).
+        batch_size: default size of :meth:`sample`.
+    """
+
+    def __init__(
+        self,
+        forward_replay: ReplayBuffer,
+        backward_replay: ReplayBuffer,
+        schedule: Schedule,
+        *,
+        trial_schedule: Schedule | None = None,
+        generator: torch.Generator | None = None,
+        mask_key: NestedKey = ("collector", "mask"),
+        backward_key: NestedKey = ("ber", "backward"),
+        batch_size: int | None = None,
+    ) -> None:
+        if not _has_back_step(backward_replay):
+            raise ValueError(
+                "backward_replay must have a BackStep write-time transform "
+                "(build it with make_backward_replay)"
+            )
+        self.forward_replay = forward_replay
+        self.backward_replay = backward_replay
+        self.schedule = schedule
+        self.trial_schedule = schedule if trial_schedule is None else trial_schedule
+        self.generator = torch.Generator() if generator is None else generator
+        self.mask_key = mask_key
+        self.backward_key = backward_key
+        self.batch_size = batch_size
+        self.set_epoch(0)
+
+    # -- schedule ----------------------------------------------------------------
+
+    def set_epoch(self, epoch: int) -> None:
+        """Enter epoch ``epoch``: p_backward = P_{t,b}(epoch), P_b = trial_schedule(epoch)."""
+        p_backward = self.schedule(epoch)
+        p_trial = self.trial_schedule(epoch)
+        for key, p in (("p_backward", p_backward), ("backward_trial_probability", p_trial)):
+            if not 0.0 <= p <= 1.0:
+                raise ValueError(f"{key} must be in [0, 1], got {p} at epoch {epoch}")
+        self.epoch = epoch
+        self.p_backward = p_backward
+        self.backward_trial_probability = p_trial
+
+    def runs_backward_trial(self) -> bool:
+        """Whether this epoch also runs a backward trial (Algorithm 1, line 19), w.p. P_b."""
+        draw = torch.rand((), generator=self.generator)
+        return bool(draw < self.backward_trial_probability)
+
+    # -- writing -----------------------------------------------------------------
+
+    def extend(self, trajectory: TensorDictBase) -> None:
+        """Store a trajectory's real transitions in R_f and their back-stepped twins in R_b.
+
+        ``trajectory`` is in TorchRL layout (``[T]`` or ``[B, T]``, time last); steps whose
+        ``mask_key`` is False are dropped from both.
+        """
+        forward = trajectory.reshape(-1)
+        mask = forward.get(self.mask_key, None)
+        if mask is not None:
+            forward = forward[mask.reshape(forward.shape[0], -1).all(-1)]
+        if forward.numel():
+            self.forward_replay.extend(forward)
+        self.backward_replay.extend(trajectory)
+
+    # -- sampling ----------------------------------------------------------------
+
+    def sample(self, batch_size: int | None = None) -> TensorDictBase:
+        """A minibatch in which each transition is from R_b w.p. ``p_backward`` (S_t).
+
+        The number from R_b is Binomial(batch_size, p_backward); draws that fall on an
+        empty buffer go to the other one. The origin is written under ``backward_key``.
+        """
+        batch_size = self.batch_size if batch_size is None else batch_size
+        if batch_size is None:
+            raise ValueError("batch_size must be given here or to BERReplayBuffer")
+        n_forward, n_backward = len(self.forward_replay), len(self.backward_replay)
+        if not n_forward and not n_backward:
+            raise RuntimeError("cannot sample: forward_replay and backward_replay are empty")
+        draws = torch.rand(batch_size, generator=self.generator) < self.p_backward
+        k = int(draws.sum())
+        if not n_backward:
+            k = 0
+        elif not n_forward:
+            k = batch_size
+        parts = []
+        for replay, size, backward in (
+            (self.backward_replay, k, True),
+            (self.forward_replay, batch_size - k, False),
+        ):
+            if size:
+                part = replay.sample(size)
+                part.set(self.backward_key, torch.full((size,), backward, device=part.device))
+                parts.append(part)
+        return _concatenate(parts)
+
+    def __len__(self) -> int:
+        return len(self.forward_replay) + len(self.backward_replay)
+
+    # -- checkpoints -------------------------------------------------------------
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "epoch": self.epoch,
+            "generator": self.generator.get_state(),
+            "forward_replay": self.forward_replay.state_dict(),
+            "backward_replay": self.backward_replay.state_dict(),
+        }
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        # Copies: some buffers (HERReplayBuffer) pop entries of the dict they load.
+        self.forward_replay.load_state_dict(dict(state_dict["forward_replay"]))
+        self.backward_replay.load_state_dict(dict(state_dict["backward_replay"]))
+        self.generator.set_state(state_dict["generator"])
+        self.set_epoch(state_dict["epoch"])
+
+
+def _concatenate(parts: list[TensorDictBase]) -> TensorDictBase:
+    """One minibatch from the R_b and R_f parts, which must carry the same keys."""
+    if len(parts) == 1:
+        return parts[0]
+    keys = [set(part.keys(True, True)) for part in parts]
+    if keys[0] != keys[1]:
+        raise ValueError(
+            "samples of backward_replay and forward_replay carry different keys: "
+            f"{sorted(map(str, keys[0] ^ keys[1]))}; give both buffers the same kind of "
+            "sampler and data"
+        )
+    return torch.cat(parts, 0)

@@ -1,0 +1,88 @@
+"""HER (Andrychowicz et al. 2017) via TorchRL's ``HERReplayBuffer``, built from the env contract.
+
+The relabelled reward is the env's own r(s, a, s', g). Two choices on top of TorchRL's buffer:
+
+* goals come from ``("next", achieved_goal)`` of the chosen transition, so ``future``
+  draws from the goals achieved *after* the transition (including the one it reaches), as
+  in the HER paper; the root achieved goal would offer s_t, which the transition leaves;
+* ``HERReplayBuffer`` rewrites the reward but not ``("next", "terminated")``. Left stale, a
+  relabelled transition that reaches its new goal would bootstrap past it, and one whose
+  old goal ended the episode would stop bootstrapping; so :class:`GoalHERReplayBuffer`
+  recomputes terminated = goal_reached(next achieved goal, new goal) and done =
+  terminated | truncated on the relabelled rows. Episode boundaries in storage are not
+  touched.
+
+The stored policy input (``observation``) is left stale by relabelling: rebuild it with
+``env.goal_conditioner()`` in front of the networks.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import HERReplayBuffer, LazyTensorStorage
+
+from ber_torchrl.envs.reversible import ReversibleEnv, check_reversible
+
+
+def make_her_reward_fn(env: ReversibleEnv) -> Callable[[TensorDictBase], torch.Tensor]:
+    """reward_fn(td) = env.compute_reward(s, a, s', g) with g the (relabelled) desired goal."""
+    env = check_reversible(env)
+    state_key, goal_key = env.state_key, env.goal_key
+    action_key = getattr(env, "action_key", "action")
+
+    def reward_fn(td: TensorDictBase) -> torch.Tensor:
+        return env.compute_reward(
+            td[state_key], td[action_key], td["next", state_key], td[goal_key]
+        )
+
+    return reward_fn
+
+
+class GoalHERReplayBuffer(HERReplayBuffer):
+    """``HERReplayBuffer`` whose relabelled transitions also get the env's termination."""
+
+    def __init__(self, env: ReversibleEnv, **kwargs: Any) -> None:
+        self.env = check_reversible(env)
+        kwargs.setdefault("goal_key", env.goal_key)
+        kwargs.setdefault("achieved_goal_key", ("next", env.achieved_goal_key))
+        super().__init__(make_her_reward_fn(env), **kwargs)
+
+    def _sample(self, batch_size: int) -> tuple[Any, dict]:
+        data, info = super()._sample(batch_size)
+        # HERReplayBuffer relabels the first int(n · her_ratio) rows of the batch.
+        relabelled = data[: int(data.shape[0] * self.her_ratio)]
+        if relabelled.numel():
+            nxt = relabelled.get("next")
+            terminated = self.env.goal_reached(
+                nxt[self.env.achieved_goal_key], relabelled[self.env.goal_key]
+            )
+            truncated = nxt.get("truncated", torch.zeros_like(terminated))
+            with data.unlock_():
+                nxt.set_("terminated", terminated.reshape(nxt["terminated"].shape))
+                nxt.set_("done", (terminated | truncated).reshape(nxt["done"].shape))
+        return data, info
+
+
+def make_her_replay(
+    env: ReversibleEnv,
+    storage_size: int,
+    her_ratio: float = 0.8,
+    strategy: str = "future",
+    **kwargs: Any,
+) -> GoalHERReplayBuffer:
+    """A HER replay over a 1-D ``LazyTensorStorage`` (``HERReplayBuffer`` needs 1-D).
+
+    ``kwargs`` go to the buffer (``batch_size``, ``sampler``, ``generator``…). Extend it
+    with whole episodes in time order: HER finds episodes from ``("next", "done")``.
+    """
+    return GoalHERReplayBuffer(
+        env,
+        storage=LazyTensorStorage(storage_size),
+        her_ratio=her_ratio,
+        strategy=strategy,
+        **kwargs,
+    )

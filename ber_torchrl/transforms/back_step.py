@@ -1,0 +1,226 @@
+"""Back-stepping (paper Sec. II-B, Algorithm 1 lines 13-14) as a replay-buffer write-time transform.
+
+Each real transition (s_t, a_t, r_t, s_{t+1}) of a trajectory with start s_0 becomes its
+back-stepped twin (s_{t+1} ⊙ s_0, ã_t, r_{b,t}, s_t ⊙ s_0) with ã_t = f(s_t, a_t, s_{t+1})
+and r_{b,t} = r(s_{t+1}, ã_t, s_t, s_0): the reversed trajectory runs from the last state
+back to s_0, which it reaches by construction (that is why s_0 is its goal).
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.utils import NestedKey, unravel_key
+from torchrl.envs.transforms import Transform
+
+from ber_torchrl.envs.reversible import ReversibleEnv, check_reversible
+
+
+def _flag(td: TensorDictBase, key: NestedKey, default: bool) -> torch.Tensor:
+    """A ``[N, T]`` bool view of a per-step flag such as ``("next", "done")``."""
+    value = td.get(key, None)
+    if value is None:
+        return torch.full(td.shape, default, dtype=torch.bool, device=td.device)
+    return value.reshape(*td.shape, -1).any(-1)
+
+
+def _segments(
+    done: torch.Tensor, valid: torch.Tensor, is_init: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """First and last index of the episode segment each step of a ``[N, T]`` grid lies in.
+
+    A segment starts at t = 0, after a done or an invalid step, and where ``is_init``
+    is set; it ends symmetrically. Segments never cross a done, an invalid step or a row.
+    """
+    n_rows, horizon = done.shape
+    t = torch.arange(horizon, device=done.device).expand(n_rows, horizon)
+    starts = is_init.clone()
+    starts[:, 0] = True
+    starts[:, 1:] |= done[:, :-1] | ~valid[:, :-1]
+    ends = done | ~valid
+    ends[:, -1] = True
+    ends[:, :-1] |= starts[:, 1:]
+    start = torch.where(starts, t, 0).cummax(-1).values
+    last = torch.where(ends, t, horizon - 1).flip(-1).cummin(-1).values.flip(-1)
+    return start, last
+
+
+class BackStep(Transform):
+    """Write-time transform of R_b: trajectories in, back-stepped transitions out.
+
+    Input: a trajectory tensordict in TorchRL layout (``[T]``, ``[B, T]`` or more leading
+    dims, time last) carrying the env's raw keys at the root and under ``"next"``.
+    Output (:meth:`back_step`, or ``inv`` when R_b's ``extend`` calls it): a flat ``[M]``
+    batch of back-stepped transitions with the same keys as the forward ones, where
+
+    * every key present both at the root and under ``"next"`` is swapped (s_t ↔ s_{t+1});
+    * the desired goal (root and next) is g_b = achieved_goal(s_0), s_0 the first state of
+      the transition's episode segment; achieved goals are recomputed;
+    * ``action`` = ã_t = f(s_t, a_t, s_{t+1}); ``("next", "reward")`` = r(s_{t+1}, ã_t, s_t, g_b);
+    * ``("next", "terminated")`` = ``done`` = goal_reached(achieved_goal(s_t), g_b),
+      ``truncated`` = False (root flags likewise for s_{t+1});
+    * the action history (``history_length`` > 0) is rebuilt for reversed time: at s_{t+1}
+      it holds ã_{t+1}, ã_{t+2}, …, at s_t it holds ã_t, ã_{t+1}, … (most recent first),
+      zero past the end of the segment, where the reversed episode starts;
+    * ``step_count`` and ``is_init``, when present, count reversed time;
+    * the policy input is rebuilt by ``env.goal_conditioner()`` (⊙).
+
+    Episode segments are cut at ``("next", "done")``, at invalid steps (``mask_key``, e.g. the
+    collector's ``("collector", "mask")``; invalid steps are dropped) and where ``is_init``
+    is set. A row that starts mid-episode takes its first state as s_0: the reversed
+    segment still ends exactly there, so its twins stay a goal-reaching reversed trajectory;
+    only an ``is_init`` flag inside the row says that an episode starts elsewhere. Each
+    reversed segment is written contiguously in reversed time, so R_b holds whole reversed
+    episodes (usable by episode-aware samplers), in the order of the forward segments.
+    Keys present only at the root (e.g. collector ids) are copied from the forward step.
+    """
+
+    def __init__(
+        self,
+        env: ReversibleEnv,
+        *,
+        action_key: NestedKey = "action",
+        reward_key: NestedKey = "reward",
+        mask_key: NestedKey = ("collector", "mask"),
+        is_init_key: NestedKey = "is_init",
+        step_count_key: NestedKey = "step_count",
+    ) -> None:
+        super().__init__()
+        # Kept out of the module tree: the env is a collaborator, not buffer state.
+        self.__dict__["env"] = check_reversible(env)
+        self.goal_conditioner = env.goal_conditioner()
+        self.action_key = action_key
+        self.reward_key = reward_key
+        self.mask_key = mask_key
+        self.is_init_key = is_init_key
+        self.step_count_key = step_count_key
+
+    # -- replay-buffer hooks ---------------------------------------------------
+
+    def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase | None:
+        if self.parent is not None:
+            raise ValueError("BackStep is a replay-buffer transform, not an env transform.")
+        out = self.back_step(tensordict)
+        return out if out.numel() else None
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """Sample time: the twins were built at write time, nothing left to do."""
+        return tensordict
+
+    # -- the transform ---------------------------------------------------------
+
+    def back_step(self, trajectory: TensorDictBase) -> TensorDictBase:
+        """The back-stepped transitions of ``trajectory``, flat ``[M]`` (see the class doc)."""
+        env = self.env
+        if not trajectory.ndim:
+            raise ValueError("BackStep needs a trajectory with a time dimension, got batch []")
+        td = trajectory.reshape(-1, trajectory.shape[-1])
+        n_rows, horizon = td.shape
+        valid = _flag(td, self.mask_key, True)
+        start, last = _segments(
+            _flag(td, ("next", "done"), False), valid, _flag(td, self.is_init_key, False)
+        )
+        t = torch.arange(horizon, device=td.device).expand(n_rows, horizon)
+        row = torch.arange(n_rows, device=td.device).unsqueeze(-1) * horizon
+        # Mirroring t inside its segment writes each segment in reversed time.
+        mirror = torch.where(valid, start + last - t, t)
+        src = (row + mirror)[valid]
+        t_fwd, last_fwd = mirror[valid], last[valid]  # forward time and segment end per output
+        flat = td.reshape(-1)
+        forward = flat[src]
+
+        state_key, next_state_key = env.state_key, ("next", env.state_key)
+        s_t, s_next = forward[state_key], forward[next_state_key]
+        goal = env.achieved_goal(flat[state_key][(row + start)[valid]])
+        tilde_a = env.back_step_action(s_t, forward[self.action_key], s_next)
+
+        out = _swap_root_and_next(forward)
+        out[self.action_key] = tilde_a
+        for key in (env.goal_key, ("next", env.goal_key)):
+            out[key] = goal.to(out.get(key, goal).dtype)
+        out[env.achieved_goal_key] = env.achieved_goal(s_next)
+        out["next", env.achieved_goal_key] = env.achieved_goal(s_t)
+        reward = env.compute_reward(s_next, tilde_a, s_t, goal)
+        out["next", self.reward_key] = reward.to(forward["next", self.reward_key].dtype)
+        _set_done(out, ("next",), env.goal_reached(env.achieved_goal(s_t), goal))
+        _set_done(out, (), env.goal_reached(env.achieved_goal(s_next), goal))
+        self._set_reversed_time(out, forward, (last_fwd - t_fwd).unsqueeze(-1))
+        if env.history_length > 0:
+            self._set_history(out, td.numel(), tilde_a, src, t_fwd, last_fwd)
+        self.goal_conditioner(out)
+        self.goal_conditioner(out["next"])
+        return out
+
+    def _set_reversed_time(
+        self, out: TensorDictBase, forward: TensorDictBase, steps: torch.Tensor
+    ) -> None:
+        """step_count and is_init of the reversed episode, which starts at the segment's end.
+
+        ``steps`` is each output transition's index in its reversed episode.
+        """
+        keys = set(forward.keys(True, True))
+        for key, value in (
+            (self.step_count_key, steps),
+            (("next", self.step_count_key), steps + 1),
+            (self.is_init_key, steps == 0),
+            (("next", self.is_init_key), torch.zeros_like(steps, dtype=torch.bool)),
+        ):
+            key = unravel_key(key)
+            if key in keys:
+                out[key] = value.to(forward[key].dtype).reshape(forward[key].shape)
+
+    def _set_history(
+        self,
+        out: TensorDictBase,
+        grid_size: int,
+        tilde_a: torch.Tensor,
+        src: torch.Tensor,
+        t: torch.Tensor,
+        last: torch.Tensor,
+    ) -> None:
+        """Reversed-time action histories: ã_{t+j}, j = 0 … L, zero past the segment's end.
+
+        ``src`` indexes the flat forward grid; ``t`` and ``last`` are each output
+        transition's forward time and the end of its segment. The loop runs over the
+        history length L, never over time.
+        """
+        env = self.env
+        entries = env.history_entry(tilde_a)
+        grid = entries.new_zeros((grid_size, *entries.shape[1:]))
+        grid[src] = entries  # ã of each forward step, on the forward grid
+        lagged = []
+        for j in range(env.history_length + 1):
+            inside = (t + j <= last).reshape(-1, *([1] * (entries.ndim - 1)))
+            shifted = grid[(src + j).clamp(max=grid_size - 1)]
+            lagged.append(torch.where(inside, shifted, torch.zeros_like(shifted)))
+        key = env.history_key
+        dtype = out.get(key).dtype
+        out[key] = torch.cat(lagged[1:], -1).to(dtype)
+        out["next", key] = torch.cat(lagged[:-1], -1).to(dtype)
+
+
+def _set_done(out: TensorDictBase, prefix: tuple, terminated: torch.Tensor) -> None:
+    """done = terminated, truncated = False: a back-stepped episode ends only at its goal.
+
+    Root flags are written only where the forward data carries them; under "next" the
+    done and terminated flags are always written, as every off-policy loss reads them.
+    """
+    never = torch.zeros_like(terminated)
+    for name, value in (("done", terminated), ("terminated", terminated), ("truncated", never)):
+        key = (*prefix, name)
+        current = out.get(key, None)
+        if current is not None:
+            out[key] = value.reshape(current.shape)
+        elif prefix and name != "truncated":
+            out[key] = value
+
+
+def _swap_root_and_next(forward: TensorDictBase) -> TensorDictBase:
+    """A copy of ``forward`` with each key present at the root and under "next" swapped."""
+    out = forward.clone()
+    nxt = forward.get("next")
+    root_keys = set(forward.exclude("next").keys(True, True))
+    for key in root_keys & set(nxt.keys(True, True)):
+        out[key] = nxt[key].clone()
+        out["next", key] = forward[key].clone()
+    return out

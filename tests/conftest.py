@@ -19,6 +19,6 @@ def make_config(*overrides: str) -> Config:
         return validate(compose(config_name="config", overrides=list(overrides)))
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def config_factory():
     return make_config

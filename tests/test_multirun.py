@@ -1,0 +1,35 @@
+"""Seed sweeps run through Hydra's joblib launcher and submitit's local executor."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("launcher", ["joblib", "submitit_local"])
+def test_seed_sweep_writes_one_run_per_seed(tmp_path, launcher):
+    result = subprocess.run(
+        [
+            sys.executable,
+            "train.py",
+            "-m",
+            f"hydra/launcher={launcher}",
+            "algo=dqn",
+            "task=bitflip",
+            "seed=0,1",
+            "epochs=3",
+            "task.n_bits=3",
+            "eval_episodes=2",
+            f"hydra.sweep.dir={tmp_path}",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    summaries = sorted(p.parent.name for p in tmp_path.glob("*/summary.json"))
+    assert summaries == ["bitflip_dqn_seed0_0", "bitflip_dqn_seed1_1"]

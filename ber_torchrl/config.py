@@ -131,6 +131,8 @@ class AlgoConfig:
     eps_start: float = 1.0  # DQN: ε of the ε-greedy policy, annealed linearly ...
     eps_end: float = 0.05
     eps_decay_epochs: int = 300  # ... over this many epochs
+    actor_lr: float = 1e-3  # DDPG/TD3/SAC: the actor's learning rate (``lr`` is the critics')
+    noise_sigma: float = 0.2  # DDPG/TD3: std of the Gaussian action noise
     her: HERConfig = field(default_factory=HERConfig)
     ber: BERConfig = field(default_factory=BERConfig)
 
@@ -140,6 +142,8 @@ class AlgoConfig:
         _require(self.replay in REPLAYS, "algo.replay", f"must be one of {REPLAYS}")
         _require(0.0 < self.gamma <= 1.0, "algo.gamma", f"must be in (0, 1], got {self.gamma}")
         _require(self.lr > 0, "algo.lr", f"must be > 0, got {self.lr}")
+        _require(self.actor_lr > 0, "algo.actor_lr", f"must be > 0, got {self.actor_lr}")
+        _require(self.noise_sigma >= 0, "algo.noise_sigma", "must be >= 0")
         _require(self.batch_size >= 1, "algo.batch_size", f"must be >= 1, got {self.batch_size}")
         _require(self.buffer_size >= 1, "algo.buffer_size", "must be >= 1")
         _require(self.updates_per_epoch >= 0, "algo.updates_per_epoch", "must be >= 0")

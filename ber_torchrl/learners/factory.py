@@ -5,14 +5,12 @@ from __future__ import annotations
 from torchrl.envs import EnvBase
 
 from ber_torchrl.config import AlgoConfig
+from ber_torchrl.learners.actor_critic import make_ddpg, make_sac, make_td3
 from ber_torchrl.learners.base import Learner
 from ber_torchrl.learners.dqn import make_dqn
 
-_FACTORIES = {"dqn": make_dqn}
+_FACTORIES = {"dqn": make_dqn, "ddpg": make_ddpg, "td3": make_td3, "sac": make_sac}
 
 
 def make_learner(env: EnvBase, algo: AlgoConfig, action_space: str, epochs: int) -> Learner:
-    base = algo.resolved_base(action_space)
-    if base not in _FACTORIES:
-        raise NotImplementedError(f"algo.base={base!r} is not implemented yet")
-    return _FACTORIES[base](env, algo, epochs)
+    return _FACTORIES[algo.resolved_base(action_space)](env, algo, epochs)

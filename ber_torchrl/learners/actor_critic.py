@@ -1,0 +1,120 @@
+"""Continuous-action learners from TorchRL parts: DDPG, TD3 and SAC.
+
+All three share the networks' shape: an actor on s ⊙ g and Q critics on (s ⊙ g, a), each
+behind the env's goal conditioner ⊙, so relabelled goals (HER, BER) reach them fresh.
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict.nn import NormalParamExtractor, TensorDictModule, TensorDictSequential
+from torchrl.envs import EnvBase
+from torchrl.modules import (
+    MLP,
+    AdditiveGaussianModule,
+    ProbabilisticActor,
+    TanhModule,
+    TanhNormal,
+    ValueOperator,
+)
+from torchrl.objectives import DDPGLoss, LossModule, SACLoss, SoftUpdate, TD3Loss
+
+from ber_torchrl.config import AlgoConfig
+from ber_torchrl.learners.base import Learner
+
+
+def _mlp(in_features: int, out_features: int, algo: AlgoConfig) -> MLP:
+    return MLP(
+        in_features=in_features,
+        out_features=out_features,
+        num_cells=list(algo.hidden_sizes),
+        activation_class=torch.nn.ReLU,
+    )
+
+
+def _dims(env: EnvBase) -> tuple[int, int]:
+    obs_dim = env.observation_spec[env.observation_key].shape[-1]
+    return obs_dim, env.full_action_spec_unbatched["action"].shape[-1]
+
+
+def _critic(env: EnvBase, algo: AlgoConfig) -> TensorDictSequential:
+    obs_dim, act_dim = _dims(env)
+    q = ValueOperator(_mlp(obs_dim + act_dim, 1, algo), in_keys=[env.observation_key, "action"])
+    return TensorDictSequential(env.goal_conditioner(), q)
+
+
+def _deterministic_actor(env: EnvBase, algo: AlgoConfig) -> TensorDictSequential:
+    """a = tanh-squashed MLP(s ⊙ g), within the action bounds."""
+    obs_dim, act_dim = _dims(env)
+    spec = env.full_action_spec_unbatched["action"]
+    net = TensorDictModule(_mlp(obs_dim, act_dim, algo), [env.observation_key], ["raw_action"])
+    squash = TanhModule(["raw_action"], ["action"], spec=spec)
+    return TensorDictSequential(env.goal_conditioner(), net, squash)
+
+
+def _gaussian_exploration(env: EnvBase, algo: AlgoConfig) -> AdditiveGaussianModule:
+    spec = env.full_action_spec_unbatched["action"]
+    return AdditiveGaussianModule(
+        spec, sigma_init=algo.noise_sigma, sigma_end=algo.noise_sigma, safe=True
+    )
+
+
+def _learner(loss: LossModule, policy, explore_policy, algo: AlgoConfig, exploration=None):
+    """Adam with the actor at ``algo.actor_lr`` and the critics (and SAC's α) at ``algo.lr``."""
+    actor, rest = [], []
+    for name, parameter in loss.named_parameters():
+        (actor if name.startswith("actor_network") else rest).append(parameter)
+    optimizer = torch.optim.Adam(
+        [{"params": actor, "lr": algo.actor_lr}, {"params": rest, "lr": algo.lr}]
+    )
+    loss.make_value_estimator(gamma=algo.gamma)
+    return Learner(
+        policy=policy,
+        explore_policy=explore_policy,
+        loss=loss,
+        target_updater=SoftUpdate(loss, tau=algo.tau),
+        optimizer=optimizer,
+        exploration=exploration,
+    )
+
+
+def make_ddpg(env: EnvBase, algo: AlgoConfig, epochs: int) -> Learner:
+    """DDPG (Lillicrap et al. 2016) with Gaussian action noise."""
+    actor = _deterministic_actor(env, algo)
+    loss = DDPGLoss(actor, _critic(env, algo), delay_actor=True, delay_value=True)
+    exploration = _gaussian_exploration(env, algo)
+    explore = TensorDictSequential(actor, exploration)
+    return _learner(loss, actor, explore, algo)
+
+
+def make_td3(env: EnvBase, algo: AlgoConfig, epochs: int) -> Learner:
+    """TD3 (Fujimoto et al. 2018): twin critics and target-policy smoothing.
+
+    The actor is updated at every step (no delayed policy update), since the learner takes
+    one summed loss; the twin critics and smoothing are TorchRL's TD3Loss.
+    """
+    actor = _deterministic_actor(env, algo)
+    spec = env.full_action_spec_unbatched["action"]
+    loss = TD3Loss(actor, _critic(env, algo), action_spec=spec, num_qvalue_nets=2)
+    explore = TensorDictSequential(actor, _gaussian_exploration(env, algo))
+    return _learner(loss, actor, explore, algo)
+
+
+def make_sac(env: EnvBase, algo: AlgoConfig, epochs: int) -> Learner:
+    """SAC (Haarnoja et al. 2018): a tanh-Gaussian actor; exploration is its own sampling."""
+    obs_dim, act_dim = _dims(env)
+    spec = env.full_action_spec_unbatched["action"]
+    net = TensorDictModule(
+        torch.nn.Sequential(_mlp(obs_dim, 2 * act_dim, algo), NormalParamExtractor()),
+        [env.observation_key],
+        ["loc", "scale"],
+    )
+    actor = ProbabilisticActor(
+        TensorDictSequential(env.goal_conditioner(), net),
+        in_keys=["loc", "scale"],
+        spec=spec,
+        distribution_class=TanhNormal,
+        distribution_kwargs={"low": spec.space.low, "high": spec.space.high},
+    )
+    loss = SACLoss(actor, _critic(env, algo), num_qvalue_nets=2, action_spec=spec)
+    return _learner(loss, actor, actor, algo)

@@ -1,0 +1,43 @@
+"""Physics of the soft snake robot: the serpentine model and its pneumatic actuation."""
+
+from ber_torchrl.envs.physics.pneumatic import (
+    PeriodCurvature,
+    PneumaticParams,
+    default_wiring,
+    path_biases,
+    path_pressures,
+    section_curvature,
+    static_curvature,
+)
+from ber_torchrl.envs.physics.serpentine import (
+    BodyParams,
+    CurvatureField,
+    FrictionParams,
+    SerpentineTrajectory,
+    body_points,
+    body_polyline,
+    mean_zero_antiderivative,
+    sampled_curvature,
+    simulate,
+    tangent_angle,
+)
+
+__all__ = [
+    "BodyParams",
+    "CurvatureField",
+    "FrictionParams",
+    "PeriodCurvature",
+    "PneumaticParams",
+    "SerpentineTrajectory",
+    "body_points",
+    "body_polyline",
+    "default_wiring",
+    "mean_zero_antiderivative",
+    "path_biases",
+    "path_pressures",
+    "sampled_curvature",
+    "section_curvature",
+    "simulate",
+    "static_curvature",
+    "tangent_angle",
+]

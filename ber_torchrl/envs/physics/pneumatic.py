@@ -1,0 +1,165 @@
+"""The pneumatic soft snake robot on top of the serpentine model (paper Sec. III-A/B, III-C).
+
+Four air paths carry sinusoidal pressures 90° apart (Eq. 9) plus biases set by the action
+(Eqs. 10-11). Six bending actuators of four chambers make twelve sections along the body;
+each section has a left and a right chamber, each on one air path (the wiring table), and
+bends with κ = K_b Δp, Δp = p_left − p_right (Eq. 6).
+
+Spread of Δp over a section: a chamber holds one pressure, so Δp — and κ — is uniform over
+its section and jumps at section boundaries; each section is resolved by
+``segments_per_section`` segments of the serpentine chain. Units: kPa, m, s.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import torch
+
+from ber_torchrl.envs.physics.serpentine import (
+    BodyParams,
+    FrictionParams,
+    _require_positive,
+)
+
+
+def default_wiring(n_sections: int = 12) -> tuple[tuple[int, int], ...]:
+    """(left path, right path) per section, counted from the tail, paths numbered 1-4.
+
+    Section k: left on path (k mod 4) + 1, right on path ((k + 2) mod 4) + 1 — so
+    Δp_k = 2 p_m sin(c ωt + kπ/2) + bias: a 90° phase step per section, a wavelength of
+    four sections (two actuators), travelling head-to-tail for c = +1.
+    """
+    return tuple(((k % 4) + 1, ((k + 2) % 4) + 1) for k in range(n_sections))
+
+
+@dataclass(frozen=True)
+class PneumaticParams:
+    """The robot of Sec. III-C.
+
+    ``mu_f`` is not given by the paper (only the ratios 1 : 1 : 1.5); we take μ_f = 0.2, a
+    low-friction skin on paper. The Froude number L/(gT²) ≈ 0.05 is small against it, so the
+    gait depends on the ratios much more than on this level.
+    """
+
+    p_m: float = 276.0
+    b_m: float = 276.0
+    k_b: float = 0.058
+    period: float = 1.0
+    segments_per_section: int = 4
+    wiring: tuple[tuple[int, int], ...] = field(default_factory=default_wiring)
+    length: float = 0.5
+    density: float = 1.08
+    gravity: float = 9.81
+    mu_f: float = 0.2
+    mu_b: float = 0.2
+    mu_t: float = 0.3
+    v_reg: float = 5e-3
+
+    def __post_init__(self) -> None:
+        _require_positive(
+            p_m=self.p_m,
+            b_m=self.b_m,
+            k_b=self.k_b,
+            period=self.period,
+            segments_per_section=self.segments_per_section,
+        )
+        for left, right in self.wiring:
+            if not {left, right} <= {1, 2, 3, 4} or left == right:
+                raise ValueError(
+                    f"wiring entries must be two distinct paths in 1-4, got {self.wiring}"
+                )
+        _ = self.body, self.friction  # building them validates their parameters
+
+    @property
+    def body(self) -> BodyParams:
+        return BodyParams(
+            length=self.length,
+            density=self.density,
+            gravity=self.gravity,
+            n_segments=len(self.wiring) * self.segments_per_section,
+        )
+
+    @property
+    def friction(self) -> FrictionParams:
+        return FrictionParams(mu_f=self.mu_f, mu_b=self.mu_b, mu_t=self.mu_t, v_reg=self.v_reg)
+
+    def wiring_matrix(self, dtype: torch.dtype = torch.float32) -> torch.Tensor:
+        """W [sections, 4] with Δp = W p: +1 on the left chamber's path, −1 on the right's."""
+        w = torch.zeros(len(self.wiring), 4, dtype=dtype)
+        for k, (left, right) in enumerate(self.wiring):
+            w[k, left - 1] += 1.0
+            w[k, right - 1] -= 1.0
+        return w
+
+
+def path_biases(b_a: torch.Tensor) -> torch.Tensor:
+    """Eq. 11: (b_{a,1}, b_{a,2}) [..., 2] → (b_1, b_2, b_3, b_4) [..., 4].
+
+    b_1 = max(0, b_{a,1}), b_3 = −min(0, b_{a,1}); b_2 = max(0, b_{a,2}), b_4 = −min(0, b_{a,2}).
+    """
+    pos, neg = b_a.clamp(min=0.0), -b_a.clamp(max=0.0)
+    return torch.stack([pos[..., 0], pos[..., 1], neg[..., 0], neg[..., 1]], dim=-1)
+
+
+def path_pressures(
+    t_r: torch.Tensor,
+    c: torch.Tensor,
+    bias: torch.Tensor,
+    bias_pre: torch.Tensor,
+    params: PneumaticParams,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Eq. 9: p_i = p_m sin(c 2π t_r/T + (i−1)π/2) + b_{i,pre} + (b_i − b_{i,pre}) t_r/T.
+
+    ``t_r`` [..., 1] relative time in the period, ``c`` [..., 1], biases [..., 4]. Returns
+    p, ∂p/∂t and ∂²p/∂t², each [..., 4] (kPa, kPa/s, kPa/s²).
+    """
+    omega = 2 * math.pi / params.period
+    phase = c * omega * t_r + torch.arange(4, dtype=bias.dtype) * (math.pi / 2)
+    sin, cos = torch.sin(phase), torch.cos(phase)
+    ramp = (bias - bias_pre) / params.period
+    pressure = params.p_m * sin + bias_pre + ramp * t_r
+    rate = params.p_m * c * omega * cos + ramp
+    return pressure, rate, -params.p_m * omega**2 * sin
+
+
+def section_curvature(pressures: torch.Tensor, params: PneumaticParams) -> torch.Tensor:
+    """Eq. 6: κ_k = K_b (p_left,k − p_right,k), per section [..., sections], in 1/m."""
+    return params.k_b * pressures @ params.wiring_matrix(pressures.dtype).T
+
+
+@dataclass
+class PeriodCurvature:
+    """κ(s, t_r) over one actuation period, a :class:`serpentine.CurvatureField`.
+
+    ``b_a``, ``b_a_pre`` [B, 2] in kPa (this period's and the previous period's action
+    biases), ``c`` [B] ∈ {−1, 1}. Each section's κ is repeated over its segments (uniform
+    spread). Time derivatives are analytic (Eq. 9 is a sine plus a ramp).
+    """
+
+    b_a: torch.Tensor
+    b_a_pre: torch.Tensor
+    c: torch.Tensor
+    params: PneumaticParams
+
+    def rates(
+        self, s: torch.Tensor, t: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        bias, bias_pre = path_biases(self.b_a), path_biases(self.b_a_pre)
+        c = self.c.reshape(-1, 1).to(bias.dtype)
+        m = self.params.segments_per_section
+        return tuple(  # type: ignore[return-value]
+            section_curvature(p, self.params).repeat_interleave(m, dim=-1)
+            for p in path_pressures(t, c, bias, bias_pre, self.params)
+        )
+
+    def __call__(self, s: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+        return self.rates(s, t)[0]
+
+
+def static_curvature(batch_size: int, params: PneumaticParams, dtype: torch.dtype) -> torch.Tensor:
+    """κ at t_r = 0 with zero biases — the start shape of every episode ([B, N])."""
+    zeros = torch.zeros(batch_size, 2, dtype=dtype)
+    field = PeriodCurvature(zeros, zeros, torch.ones(batch_size, dtype=dtype), params)
+    return field(params.body.arc_length(dtype), torch.zeros(1, 1, 1, dtype=dtype))[0]

@@ -1,0 +1,235 @@
+"""BERReplayBuffer: R_f, R_b and the sampling strategy S_t (Algorithm 1), with TorchRL losses."""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+from pathlib import Path
+
+import pytest
+import torch
+from tensordict.nn import TensorDictModule, TensorDictSequential
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.modules import MLP, QValueActor, ValueOperator
+from torchrl.objectives import DDPGLoss, DQNLoss
+
+from ber_torchrl.envs import BitFlipEnv
+from ber_torchrl.replay import (
+    BERReplayBuffer,
+    Constant,
+    make_backward_replay,
+    make_her_replay,
+    make_schedule,
+)
+from ber_torchrl.transforms import BackStep
+
+
+def _sibling(name: str):
+    """A module of this folder, loaded by path: tests/ is not a package."""
+    spec = importlib.util.spec_from_file_location(
+        f"_{name}", Path(__file__).with_name(f"{name}.py")
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+_back_step_tests = _sibling("test_back_step")
+PointEnv, padded = _back_step_tests.PointEnv, _back_step_tests.padded
+
+
+def make_ber(env, schedule=None, forward_replay=None, seed=0) -> BERReplayBuffer:
+    return BERReplayBuffer(
+        forward_replay or TensorDictReplayBuffer(storage=LazyTensorStorage(1000)),
+        make_backward_replay(env, 1000),
+        schedule or Constant(0.5),
+        generator=torch.Generator().manual_seed(seed),
+    )
+
+
+def bitflip_rows(n_bits=4, rows=3, steps=8, seed=0):
+    torch.manual_seed(seed)
+    return BitFlipEnv(n_bits, batch_size=rows, seed=seed).rollout(steps, break_when_any_done=False)
+
+
+# -- extend ------------------------------------------------------------------------------
+
+
+def test_extend_stores_real_transitions_in_forward_replay():
+    ber, trajectory = make_ber(BitFlipEnv(4)), bitflip_rows()
+    ber.extend(trajectory)
+    stored = ber.forward_replay[:].exclude("index")
+    assert (stored == trajectory.reshape(-1)).all()
+
+
+def test_extend_stores_back_stepped_twins_in_backward_replay():
+    env = BitFlipEnv(4)
+    ber, trajectory = make_ber(env), bitflip_rows()
+    ber.extend(trajectory)
+    assert (ber.backward_replay[:].exclude("index") == BackStep(env).back_step(trajectory)).all()
+
+
+def test_extend_drops_masked_steps_from_both_buffers():
+    ber, row = make_ber(BitFlipEnv(4)), bitflip_rows(rows=1, steps=5)[0]
+    ber.extend(padded(row, 8))
+    assert len(ber.forward_replay) == len(ber.backward_replay) == 5
+    assert ber.forward_replay[:]["collector", "mask"].all()
+
+
+# -- schedule and backward trials -------------------------------------------------------
+
+
+def test_set_epoch_sets_p_backward_from_the_schedule():
+    ber = make_ber(BitFlipEnv(4), make_schedule("exponential"))
+    ber.set_epoch(100)
+    assert ber.p_backward == pytest.approx(0.5 * math.exp(-0.2))
+    ber.set_epoch(2501)
+    assert ber.p_backward == 0.0
+
+
+def test_backward_trial_probability_defaults_to_p_backward():
+    ber = make_ber(BitFlipEnv(4), make_schedule("linear", horizon=10))
+    ber.set_epoch(5)
+    assert ber.backward_trial_probability == ber.p_backward == pytest.approx(0.25)
+
+
+def test_backward_trials_run_with_probability_p_b():
+    ber = make_ber(BitFlipEnv(4), Constant(0.3))
+    runs = sum(ber.runs_backward_trial() for _ in range(4000))
+    assert abs(runs - 1200) < 4.5 * math.sqrt(4000 * 0.3 * 0.7)
+
+
+def test_backward_trials_are_reproducible_from_the_generator():
+    a, b = make_ber(BitFlipEnv(4), seed=7), make_ber(BitFlipEnv(4), seed=7)
+    draws = [[ber.runs_backward_trial() for _ in range(50)] for ber in (a, b)]
+    assert draws[0] == draws[1]
+
+
+# -- sampling ----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("p", [0.1, 0.5, 0.9])
+def test_minibatch_share_from_backward_replay_matches_p_backward(p):
+    ber = make_ber(BitFlipEnv(4), Constant(p))
+    ber.extend(bitflip_rows())
+    n, batches = 64, 100
+    from_backward = sum(int(ber.sample(n)["ber", "backward"].sum()) for _ in range(batches))
+    total = n * batches
+    # 4.5σ binomial band: a false failure about once in 150,000 runs.
+    assert abs(from_backward - p * total) < 4.5 * math.sqrt(total * p * (1 - p))
+
+
+def test_minibatches_mix_within_a_batch_not_only_whole_batches():
+    ber = make_ber(BitFlipEnv(4), Constant(0.5))
+    ber.extend(bitflip_rows())
+    shares = {int(ber.sample(32)["ber", "backward"].sum()) for _ in range(20)}
+    assert shares - {0, 16, 32}
+
+
+def test_origin_mark_names_the_buffer_a_transition_came_from():
+    ber = make_ber(BitFlipEnv(4), Constant(0.5))
+    ber.extend(bitflip_rows())
+    batch = ber.sample(64)
+    for backward, replay in ((True, ber.backward_replay), (False, ber.forward_replay)):
+        part = batch[batch["ber", "backward"] == backward]
+        stored = replay[part["index"]]
+        assert (stored.exclude("index") == part.exclude("index", "ber")).all()
+
+
+@pytest.mark.parametrize("p", [0.0, 0.7])
+def test_empty_backward_replay_or_zero_p_samples_all_from_forward_replay(p):
+    ber = make_ber(BitFlipEnv(4), Constant(p))
+    trajectory = bitflip_rows()
+    if p:
+        ber.forward_replay.extend(trajectory.reshape(-1))  # R_b left empty
+    else:
+        ber.extend(trajectory)
+    assert not ber.sample(50)["ber", "backward"].any()
+
+
+def test_sampling_two_empty_buffers_is_an_error():
+    with pytest.raises(RuntimeError, match="empty"):
+        make_ber(BitFlipEnv(4)).sample(8)
+
+
+def test_backward_replay_without_back_step_is_an_error():
+    plain = TensorDictReplayBuffer(storage=LazyTensorStorage(10))
+    with pytest.raises(ValueError, match="BackStep"):
+        BERReplayBuffer(plain, plain, Constant(0.5))
+
+
+def test_schedule_value_outside_unit_interval_is_an_error_naming_it():
+    with pytest.raises(ValueError, match="p_backward"):
+        make_ber(BitFlipEnv(4), schedule=lambda epoch: 1.5)
+
+
+# -- checkpoints ---------------------------------------------------------------------------
+
+
+def test_state_dict_round_trip_restores_epoch_generator_and_buffers():
+    ber = make_ber(BitFlipEnv(4), make_schedule("exponential"))
+    ber.extend(bitflip_rows())
+    ber.set_epoch(42)
+    state = ber.state_dict()
+    expected_draws = [ber.runs_backward_trial() for _ in range(20)]
+    restored = make_ber(BitFlipEnv(4), make_schedule("exponential"), seed=99)
+    restored.load_state_dict(state)
+    assert restored.epoch == 42 and restored.p_backward == ber.p_backward
+    assert [restored.runs_backward_trial() for _ in range(20)] == expected_draws
+    assert (restored.backward_replay[:] == ber.backward_replay[:]).all()
+    assert (restored.forward_replay[:] == ber.forward_replay[:]).all()
+
+
+# -- the same objects with TorchRL's off-policy losses -------------------------------------
+
+
+def one_step(loss_module, batch) -> float:
+    losses = loss_module(batch)
+    total = sum(value for key, value in losses.items() if key.startswith("loss"))
+    optimiser = torch.optim.Adam(loss_module.parameters(), lr=1e-3)
+    optimiser.zero_grad()
+    total.backward()
+    optimiser.step()
+    return float(total.detach())
+
+
+def test_dqn_loss_trains_on_a_ber_her_minibatch():
+    env = BitFlipEnv(4)
+    q_net = QValueActor(
+        MLP(in_features=8, out_features=4, num_cells=[16]),
+        in_keys=["observation"],
+        spec=env.action_spec,
+    )
+    value_network = TensorDictSequential(env.goal_conditioner(), q_net)
+    loss = DQNLoss(value_network, action_space=env.action_spec, delay_value=False)
+    ber = make_ber(env, forward_replay=make_her_replay(env, 1000, her_ratio=0.5))
+    ber.extend(bitflip_rows())
+    assert math.isfinite(one_step(loss, ber.sample(32)))
+
+
+def test_ddpg_loss_trains_on_a_ber_minibatch_with_history():
+    env = PointEnv(batch_size=(2,))
+    conditioner = env.goal_conditioner()
+    actor = TensorDictSequential(
+        conditioner,
+        TensorDictModule(
+            torch.nn.Sequential(
+                MLP(in_features=6, out_features=3, num_cells=[16]), torch.nn.Tanh()
+            ),
+            in_keys=["observation"],
+            out_keys=["action"],
+        ),
+    )
+    value = TensorDictSequential(
+        conditioner,
+        ValueOperator(
+            MLP(in_features=9, out_features=1, num_cells=[16]), in_keys=["observation", "action"]
+        ),
+    )
+    loss = DDPGLoss(actor, value, delay_actor=False, delay_value=False)
+    ber = make_ber(env, Constant(0.5))
+    torch.manual_seed(0)
+    ber.extend(env.rollout(6, break_when_any_done=False))
+    batch = ber.sample(16)
+    assert batch["ber", "backward"].any() and not batch["ber", "backward"].all()
+    assert math.isfinite(one_step(loss, batch))

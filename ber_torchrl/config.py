@@ -17,6 +17,7 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 DISCRETE_BASES = ("dqn",)
 CONTINUOUS_BASES = ("ddpg", "td3", "sac")
 REPLAYS = ("uniform", "her", "ber", "ber_her")
+SCHEDULE_NAMES = ("paper", "exponential", "step", "constant", "linear")
 
 
 class ConfigError(ValueError):
@@ -77,7 +78,7 @@ class ScheduleConfig:
 
     name: str = "paper"  # paper | exponential | step | constant | linear
     p0: float | None = None  # starting probability (None: the schedule's default)
-    p1: float = 0.0  # final probability (linear)
+    p_end: float = 0.0  # final probability (linear)
     rate: float = 0.002  # exponential decay per epoch
     horizon: int | None = None  # last epoch with P_{t,b} > 0 (None: the schedule's default)
 
@@ -91,9 +92,14 @@ class BERConfig:
     p_trial: float | None = None  # P_b; None: P_b = P_{t,b}, as in the paper
 
     def __post_init__(self) -> None:
+        _require(
+            self.schedule.name in SCHEDULE_NAMES,
+            "algo.ber.schedule.name",
+            f"must be one of {SCHEDULE_NAMES}, got {self.schedule.name!r}",
+        )
         _probability(self.p_trial, "algo.ber.p_trial")
         _probability(self.schedule.p0, "algo.ber.schedule.p0")
-        _probability(self.schedule.p1, "algo.ber.schedule.p1")
+        _probability(self.schedule.p_end, "algo.ber.schedule.p_end")
         if self.schedule.horizon is not None:
             _require(
                 self.schedule.horizon >= 0,

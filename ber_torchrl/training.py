@@ -13,14 +13,15 @@ from typing import Any
 
 import numpy as np
 import torch
-from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from ber_torchrl.config import Config
 from ber_torchrl.learners import make_learner
 from ber_torchrl.logging import RunLogger
+from ber_torchrl.replay.ber_replay import BERReplayBuffer
+from ber_torchrl.replay.factory import make_replay
 from ber_torchrl.tasks import make_env
-from ber_torchrl.trials import MASK_KEY, run_trial, trial_stats, valid_transitions
+from ber_torchrl.trials import MASK_KEY, run_trial, trial_stats
 
 WINDOW = 50  # epochs in the moving window of the paper's learning curves
 
@@ -45,20 +46,29 @@ def train(config: Config, run_dir: Path, run_name: str = "run") -> dict[str, Any
     seed_everything(config.seed)
     env = make_env(config.task, config.task.num_envs, seed=config.seed, device=config.device)
     learner = make_learner(env, config.algo, config.task.action_space, config.epochs)
-    replay = TensorDictReplayBuffer(
-        storage=LazyTensorStorage(config.algo.buffer_size, device=config.device),
-        batch_size=config.algo.batch_size,
-    )
+    replay = make_replay(env, config.algo, config.task.name, config.seed)
+    ber = isinstance(replay, BERReplayBuffer)
     logger = RunLogger(run_dir, config.epochs, run_name, rerun_enabled=config.rerun.enabled)
 
     successes: deque[float] = deque(maxlen=WINDOW)
     env_steps, epochs_to_90, start = 0, None, time.perf_counter()
     for epoch in range(config.epochs):
+        if ber:
+            replay.set_epoch(epoch)
         with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
             trajectory = run_trial(env, learner.explore_policy)
-        replay.extend(valid_transitions(trajectory))
-        stats = trial_stats(trajectory)
-        env_steps += int(stats["length"].sum())
+            replay.extend(trajectory)
+            stats = trial_stats(trajectory)
+            env_steps += int(stats["length"].sum())
+            backward_success = float("nan")
+            if ber and replay.runs_backward_trial():
+                # Algorithm 1, line 19: a trial from the goal back to the start.
+                swapped = env.backward_start(trajectory[..., 0])
+                backward = run_trial(env, learner.explore_policy, swapped)
+                replay.extend(backward)
+                backward_stats = trial_stats(backward)
+                env_steps += int(backward_stats["length"].sum())
+                backward_success = backward_stats["success"].mean().item()
 
         losses: dict[str, list[torch.Tensor]] = {key: [] for key in learner.loss_keys}
         if epoch >= config.algo.warmup_epochs:
@@ -81,6 +91,8 @@ def train(config: Config, run_dir: Path, run_name: str = "run") -> dict[str, Any
             "wall_s": time.perf_counter() - start,
             **{key: _mean(values) for key, values in losses.items()},
         }
+        if ber:
+            row.update(p_backward=replay.p_backward, backward_success=backward_success)
         logger.log_epoch(row)
         if epoch % config.rerun.episode_every == 0 or epoch == config.epochs - 1:
             log_episode(logger, epoch, trajectory, env.state_key)

@@ -1,0 +1,82 @@
+"""Build the replay that ``algo.replay`` names: uniform, HER, BER or BER over HER."""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import LazyTensorStorage, ReplayBuffer, TensorDictReplayBuffer
+
+from ber_torchrl.config import AlgoConfig, ScheduleConfig
+from ber_torchrl.envs.reversible import ReversibleEnv, check_reversible
+from ber_torchrl.replay.ber_replay import BERReplayBuffer, make_backward_replay
+from ber_torchrl.replay.her import make_her_replay
+from ber_torchrl.replay.schedules import Constant, Schedule, make_schedule
+from ber_torchrl.trials import valid_transitions
+
+# "paper" schedules: Sec. II-C for the bit flip, Sec. III-C for the snake.
+PAPER_SCHEDULES = {"bitflip": "step"}
+PAPER_SCHEDULE_DEFAULT = "exponential"
+
+
+def make_p_backward_schedule(config: ScheduleConfig, task_name: str) -> Schedule:
+    """P_{t,b} from ``algo.ber.schedule``; unset fields keep the schedule's defaults."""
+    name = config.name
+    if name == "paper":
+        name = PAPER_SCHEDULES.get(task_name, PAPER_SCHEDULE_DEFAULT)
+    fields = {
+        "exponential": {"p0": config.p0, "rate": config.rate, "horizon": config.horizon},
+        "step": {"p0": config.p0, "horizon": config.horizon},
+        "constant": {"p": config.p0},
+        "linear": {"p0": config.p0, "p_end": config.p_end, "horizon": config.horizon},
+    }
+    return make_schedule(name, **{k: v for k, v in fields[name].items() if v is not None})
+
+
+def _forward_replay(env: ReversibleEnv, algo: AlgoConfig, her: bool) -> ReplayBuffer:
+    if her:
+        return make_her_replay(
+            env,
+            algo.buffer_size,
+            her_ratio=algo.her.ratio,
+            strategy=algo.her.strategy,
+            batch_size=algo.batch_size,
+        )
+    return TensorDictReplayBuffer(
+        storage=LazyTensorStorage(algo.buffer_size), batch_size=algo.batch_size
+    )
+
+
+class ForwardOnlyReplay:
+    """A single replay R_f fed with the valid steps of each trial (no BER)."""
+
+    def __init__(self, replay: ReplayBuffer) -> None:
+        self.forward_replay = replay
+
+    def extend(self, trajectory: TensorDictBase) -> None:
+        self.forward_replay.extend(valid_transitions(trajectory))
+
+    def sample(self) -> TensorDictBase:
+        return self.forward_replay.sample()
+
+
+def make_replay(
+    env: ReversibleEnv, algo: AlgoConfig, task_name: str, seed: int
+) -> ForwardOnlyReplay | BERReplayBuffer:
+    """R_f alone (``uniform``, ``her``) or BER's R_f + R_b (``ber``, ``ber_her``)."""
+    forward = _forward_replay(env, algo, her=algo.replay in ("her", "ber_her"))
+    if algo.replay in ("uniform", "her"):
+        return ForwardOnlyReplay(forward)
+    check_reversible(env)
+    schedule = make_p_backward_schedule(algo.ber.schedule, task_name)
+    if not algo.ber.backward_trials:
+        trial_schedule: Schedule | None = Constant(0.0)
+    else:
+        trial_schedule = None if algo.ber.p_trial is None else Constant(algo.ber.p_trial)
+    return BERReplayBuffer(
+        forward,
+        make_backward_replay(env, algo.buffer_size, batch_size=algo.batch_size),
+        schedule,
+        trial_schedule=trial_schedule,
+        generator=torch.Generator().manual_seed(seed),
+        batch_size=algo.batch_size,
+    )

@@ -1,0 +1,30 @@
+"""python -m ber_torchrl.report bitflip <run dirs> [--out DIR]: figures and tables."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ber_torchrl.report.bitflip import report_bitflip
+
+REPORTS = {"bitflip": report_bitflip}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m ber_torchrl.report", description=__doc__)
+    parser.add_argument("study", choices=sorted(REPORTS))
+    parser.add_argument("runs", nargs="+", type=Path, help="run or sweep directories")
+    parser.add_argument("--out", type=Path, default=Path("report"), help="output directory")
+    args = parser.parse_args(argv)
+    try:
+        written = REPORTS[args.study](args.runs, args.out)
+    except FileNotFoundError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    print("\n".join(str(path) for path in written))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,92 @@
+"""The bit-flip study (paper Fig. 2): learning curves and the epochs-to-90 % table."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ber_torchrl.report.runs import epochs_to_reach, find_runs, group_runs, moving_average  # noqa: E402
+
+WINDOW = 50  # the paper's moving window
+LEVEL = 0.9
+
+
+def _curve(runs, column: str) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and std over seeds of the moving-averaged column (truncated to the shortest)."""
+    length = min(len(run.metrics[column]) for run in runs)
+    curves = np.stack([moving_average(run.metrics[column][:length], WINDOW) for run in runs])
+    return curves.mean(0), curves.std(0)
+
+
+def _table_rows(groups) -> list[dict]:
+    rows = []
+    for (n_bits, algo), runs in groups.items():
+        reached = [epochs_to_reach(run.metrics["success"], LEVEL, WINDOW) for run in runs]
+        hit = [r for r in reached if r is not None]
+        rows.append(
+            {
+                "n_bits": n_bits,
+                "algo": algo,
+                "seeds": len(runs),
+                "epochs": int(min(len(run.metrics["epoch"]) for run in runs)),
+                "reached_90": f"{len(hit)}/{len(runs)}",
+                "epochs_to_90_mean": f"{np.mean(hit):.0f}" if hit else "never",
+                "epochs_to_90_std": f"{np.std(hit):.0f}" if hit else "",
+                "final_success_mean50": f"{np.mean([run.metrics['success'][-WINDOW:].mean() for run in runs]):.3f}",
+                "eval_success": f"{np.mean([run.summary.get('eval_success', np.nan) for run in runs]):.3f}",
+                "wall_s_mean": f"{np.mean([run.summary['wall_s'] for run in runs]):.0f}",
+            }
+        )
+    return rows
+
+
+def _write_tables(rows: list[dict], out: Path) -> list[Path]:
+    csv_path, md_path = out / "bitflip_table.csv", out / "bitflip_table.md"
+    with csv_path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    header = list(rows[0])
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(row[key]) for key in header) + " |" for row in rows]
+    md_path.write_text("\n".join(lines) + "\n")
+    return [csv_path, md_path]
+
+
+def _plot(groups, out: Path) -> Path:
+    sizes = sorted({n for n, _ in groups})
+    fig, axes = plt.subplots(2, len(sizes), figsize=(4 * len(sizes), 6), squeeze=False)
+    for col, n_bits in enumerate(sizes):
+        for (n, algo), runs in groups.items():
+            if n != n_bits:
+                continue
+            for row, (column, label) in enumerate(
+                (("return", "return"), ("success", "success rate"))
+            ):
+                mean, std = _curve(runs, column)
+                ax = axes[row, col]
+                ax.plot(mean, label=f"{algo} ({len(runs)} seeds)")
+                ax.fill_between(np.arange(len(mean)), mean - std, mean + std, alpha=0.25)
+                ax.set_ylabel(label)
+                ax.set_xlabel("epoch")
+        axes[0, col].set_title(f"n = {n_bits}")
+        axes[1, col].legend(fontsize=8)
+    fig.suptitle(f"Bit flip: {WINDOW}-epoch moving average, mean ± std over seeds")
+    fig.tight_layout()
+    path = out / "bitflip_curves.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def report_bitflip(paths: list[Path], out: Path) -> list[Path]:
+    """Curves (PNG) and a table (markdown, CSV) of bit-flip runs grouped by n and algo."""
+    groups = group_runs(find_runs(paths), ("task.n_bits", "algo.name"))
+    out.mkdir(parents=True, exist_ok=True)
+    return [_plot(groups, out), *_write_tables(_table_rows(groups), out)]

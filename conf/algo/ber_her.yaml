@@ -1,0 +1,13 @@
+# BER whose forward replay R_f is a HER buffer: relabelled forward and back-stepped transitions.
+defaults:
+  - algo_schema
+  - _self_
+
+name: ber_her
+replay: ber_her
+her:
+  ratio: 0.8
+  strategy: future
+ber:
+  schedule:
+    name: paper

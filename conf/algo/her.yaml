@@ -1,0 +1,10 @@
+# HER (Andrychowicz et al. 2017) on the task's off-policy learner, via TorchRL's HERReplayBuffer.
+defaults:
+  - algo_schema
+  - _self_
+
+name: her
+replay: her
+her:
+  ratio: 0.8
+  strategy: future

@@ -29,6 +29,8 @@ def _table_rows(groups) -> list[dict]:
     for (n_bits, algo), runs in groups.items():
         reached = [epochs_to_reach(run.metrics["success"], LEVEL, WINDOW) for run in runs]
         hit = [r for r in reached if r is not None]
+        final = np.mean([run.metrics["success"][-WINDOW:].mean() for run in runs])
+        evaluated = np.mean([run.summary.get("eval_success", np.nan) for run in runs])
         rows.append(
             {
                 "n_bits": n_bits,
@@ -38,8 +40,8 @@ def _table_rows(groups) -> list[dict]:
                 "reached_90": f"{len(hit)}/{len(runs)}",
                 "epochs_to_90_mean": f"{np.mean(hit):.0f}" if hit else "never",
                 "epochs_to_90_std": f"{np.std(hit):.0f}" if hit else "",
-                "final_success_mean50": f"{np.mean([run.metrics['success'][-WINDOW:].mean() for run in runs]):.3f}",
-                "eval_success": f"{np.mean([run.summary.get('eval_success', np.nan) for run in runs]):.3f}",
+                "final_success_mean50": f"{final:.3f}",
+                "eval_success": f"{evaluated:.3f}",
                 "wall_s_mean": f"{np.mean([run.summary['wall_s'] for run in runs]):.0f}",
             }
         )

@@ -76,6 +76,13 @@ def test_extend_drops_masked_steps_from_both_buffers():
     assert ber.forward_replay[:]["collector", "mask"].all()
 
 
+def test_extend_with_every_step_masked_stores_nothing():
+    ber, row = make_ber(BitFlipEnv(4)), bitflip_rows(rows=1, steps=5)[0]
+    row["collector", "mask"] = torch.zeros(5, dtype=torch.bool)
+    ber.extend(row)
+    assert len(ber) == 0
+
+
 # -- schedule and backward trials -------------------------------------------------------
 
 

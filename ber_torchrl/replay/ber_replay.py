@@ -118,7 +118,7 @@ class BERReplayBuffer:
         mask = forward.get(self.mask_key, None)
         if mask is not None:
             forward = forward[mask.reshape(forward.shape[0], -1).all(-1)]
-        if forward.numel():
+        if forward.shape[0]:
             self.forward_replay.extend(forward)
         self.backward_replay.extend(trajectory)
 

@@ -55,7 +55,7 @@ class GoalHERReplayBuffer(HERReplayBuffer):
         data, info = super()._sample(batch_size)
         # HERReplayBuffer relabels the first int(n · her_ratio) rows of the batch.
         relabelled = data[: int(data.shape[0] * self.her_ratio)]
-        if relabelled.numel():
+        if relabelled.shape[0]:
             nxt = relabelled.get("next")
             terminated = self.env.goal_reached(
                 nxt[self.env.achieved_goal_key], relabelled[self.env.goal_key]

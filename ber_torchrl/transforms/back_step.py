@@ -101,7 +101,7 @@ class BackStep(Transform):
         if self.parent is not None:
             raise ValueError("BackStep is a replay-buffer transform, not an env transform.")
         out = self.back_step(tensordict)
-        return out if out.numel() else None
+        return out if out.shape[0] else None  # (TensorDict.numel() of [0] is 1)
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         """Sample time: the twins were built at write time, nothing left to do."""
@@ -146,7 +146,7 @@ class BackStep(Transform):
         _set_done(out, (), env.goal_reached(env.achieved_goal(s_next), goal))
         self._set_reversed_time(out, forward, (last_fwd - t_fwd).unsqueeze(-1))
         if env.history_length > 0:
-            self._set_history(out, td.numel(), tilde_a, src, t_fwd, last_fwd)
+            self._set_history(out, n_rows * horizon, tilde_a, src, t_fwd, last_fwd)
         self.goal_conditioner(out)
         self.goal_conditioner(out["next"])
         return out

@@ -127,38 +127,36 @@ class BackStep(Transform):
         src = (row + mirror)[valid]
         t_fwd, last_fwd = mirror[valid], last[valid]  # forward time and segment end per output
         flat = td.reshape(-1)
-        forward = flat[src]
+        out = flat[src]  # the forward transitions in output order (a copy), edited below
 
-        state_key, next_state_key = env.state_key, ("next", env.state_key)
-        s_t, s_next = forward[state_key], forward[next_state_key]
+        state_key = env.state_key
+        s_t, s_next = out[state_key], out["next", state_key]
         goal = env.achieved_goal(flat[state_key][(row + start)[valid]])
-        tilde_a = env.back_step_action(s_t, forward[self.action_key], s_next)
+        tilde_a = env.back_step_action(s_t, out[self.action_key], s_next)
 
-        out = _swap_root_and_next(forward)
+        _swap_root_and_next(out)
         out[self.action_key] = tilde_a
         for key in (env.goal_key, ("next", env.goal_key)):
             out[key] = goal.to(out.get(key, goal).dtype)
         out[env.achieved_goal_key] = env.achieved_goal(s_next)
         out["next", env.achieved_goal_key] = env.achieved_goal(s_t)
         reward = env.compute_reward(s_next, tilde_a, s_t, goal)
-        out["next", self.reward_key] = reward.to(forward["next", self.reward_key].dtype)
+        out["next", self.reward_key] = reward.to(out["next", self.reward_key].dtype)
         _set_done(out, ("next",), env.goal_reached(env.achieved_goal(s_t), goal))
         _set_done(out, (), env.goal_reached(env.achieved_goal(s_next), goal))
-        self._set_reversed_time(out, forward, (last_fwd - t_fwd).unsqueeze(-1))
+        self._set_reversed_time(out, (last_fwd - t_fwd).unsqueeze(-1))
         if env.history_length > 0:
             self._set_history(out, n_rows * horizon, tilde_a, src, t_fwd, last_fwd)
         self.goal_conditioner(out)
         self.goal_conditioner(out["next"])
         return out
 
-    def _set_reversed_time(
-        self, out: TensorDictBase, forward: TensorDictBase, steps: torch.Tensor
-    ) -> None:
+    def _set_reversed_time(self, out: TensorDictBase, steps: torch.Tensor) -> None:
         """step_count and is_init of the reversed episode, which starts at the segment's end.
 
         ``steps`` is each output transition's index in its reversed episode.
         """
-        keys = set(forward.keys(True, True))
+        keys = set(out.keys(True, True))
         for key, value in (
             (self.step_count_key, steps),
             (("next", self.step_count_key), steps + 1),
@@ -167,7 +165,7 @@ class BackStep(Transform):
         ):
             key = unravel_key(key)
             if key in keys:
-                out[key] = value.to(forward[key].dtype).reshape(forward[key].shape)
+                out[key] = value.to(out[key].dtype).reshape(out[key].shape)
 
     def _set_history(
         self,
@@ -215,12 +213,8 @@ def _set_done(out: TensorDictBase, prefix: tuple, terminated: torch.Tensor) -> N
             out[key] = value
 
 
-def _swap_root_and_next(forward: TensorDictBase) -> TensorDictBase:
-    """A copy of ``forward`` with each key present at the root and under "next" swapped."""
-    out = forward.clone()
-    nxt = forward.get("next")
-    root_keys = set(forward.exclude("next").keys(True, True))
-    for key in root_keys & set(nxt.keys(True, True)):
-        out[key] = nxt[key].clone()
-        out["next", key] = forward[key].clone()
-    return out
+def _swap_root_and_next(td: TensorDictBase) -> None:
+    """Swap, in place, each entry present both at the root and under "next" (s_t ↔ s_{t+1})."""
+    nxt = td.get("next")
+    for key in set(td.exclude("next").keys(True, True)) & set(nxt.keys(True, True)):
+        td[key], nxt[key] = nxt[key], td[key]

@@ -68,11 +68,12 @@ class BackStep(Transform):
     Episode segments are cut at ``("next", "done")``, at invalid steps (``mask_key``, e.g. the
     collector's ``("collector", "mask")``; invalid steps are dropped) and where ``is_init``
     is set. A row that starts mid-episode takes its first state as s_0: the reversed
-    segment still ends exactly there, so its twins stay a goal-reaching reversed trajectory;
-    only an ``is_init`` flag inside the row says that an episode starts elsewhere. Each
+    segment still ends exactly there, so its twins stay a goal-reaching reversed trajectory
+    (``is_init`` marks starts that no done precedes, it does not move s_0 out of the row). Each
     reversed segment is written contiguously in reversed time, so R_b holds whole reversed
     episodes (usable by episode-aware samplers), in the order of the forward segments.
-    Keys present only at the root (e.g. collector ids) are copied from the forward step.
+    Keys present only at the root (collector ids, policy outputs) are copied from the forward
+    step; losses recompute policy outputs.
     """
 
     def __init__(

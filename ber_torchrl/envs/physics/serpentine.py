@@ -23,11 +23,15 @@ Discretisation (used throughout):
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import torch
+
+#: Largest excess amplification of perturbations that RK4 may add over a run of steps.
+MAX_EXCESS_GROWTH = 2.0
 
 #: κ(s, t): s of shape [N], t of shape [T, 1, 1]; returns κ broadcastable to [T, B, N] (1/m).
 CurvatureFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
@@ -301,19 +305,28 @@ def _friction_jacobian(
     return jac
 
 
-def _check_stability(jacobians: torch.Tensor, dt: float) -> None:
-    """Raise unless every frozen-coefficient eigenvalue λ gives |R(λ dt)| ≤ max(1, |e^{λ dt}|),
-    R(z) = 1 + z + z²/2 + z³/6 + z⁴/24 the RK4 amplification factor: the integrator may
-    grow a mode only as fast as the dynamics itself does."""
+def _check_stability(jacobians: torch.Tensor, dt: float, batch_size: int) -> None:
+    """Raise when RK4 amplifies perturbations beyond the dynamics' own growth by more than
+    ``MAX_EXCESS_GROWTH`` over any run of consecutive steps.
+
+    Per step and body, from the frozen-coefficient eigenvalues λ of ``jacobians``
+    [steps · B, 3, 3]: excess = max_λ |R(λ dt)| / max(1, |e^{λ dt}|), with
+    R(z) = 1 + z + z²/2 + z³/6 + z⁴/24 the RK4 amplification factor. The log-excess is
+    accumulated like a CUSUM (reset at zero), so an isolated step just outside the stability
+    region — a body point passing through rest — is tolerated, a step size that is too
+    large everywhere is not.
+    """
     z = torch.linalg.eigvals(jacobians.double()) * dt
     amplification = (1 + z * (1 + z / 2 * (1 + z / 3 * (1 + z / 4)))).abs()
-    allowed = torch.clamp(z.real.exp(), min=1.0) * (1 + 1e-6)
-    excess = amplification / allowed
-    if excess.max() > 1:
-        worst = z.flatten()[excess.flatten().argmax()]
+    allowed = torch.clamp(z.real.exp(), min=1.0)
+    log_excess = (amplification / allowed).log().amax(-1).view(-1, batch_size)
+    total = torch.cumsum(log_excess, dim=0)
+    running_min = torch.cummin(torch.cat([torch.zeros_like(total[:1]), total]), dim=0).values
+    worst = float((total - running_min[1:]).max())
+    if worst > math.log(MAX_EXCESS_GROWTH):
         raise FloatingPointError(
-            f"dt = {dt} s is too large for stability: λ dt reached {complex(worst):.2f}, "
-            "outside the RK4 stability region; reduce dt"
+            f"dt = {dt} s is too large for stability: RK4 amplified perturbations "
+            f"{math.exp(worst):.3g}x beyond the dynamics (limit {MAX_EXCESS_GROWTH}x); reduce dt"
         )
 
 
@@ -388,7 +401,7 @@ def simulate(
         terms.spin_damping[starts].flatten(),
         friction,
     )
-    _check_stability(jacobians, dt)
+    _check_stability(jacobians, dt, batch_size)
 
     states = torch.stack(saved)
     save_idx = torch.arange(0, 2 * n_steps + 1, 2 * save_every)
@@ -404,31 +417,36 @@ def simulate(
 def sampled_curvature(times: torch.Tensor, values: torch.Tensor) -> CurvatureFn:
     """A curvature field from samples: ``values`` [T_s, B or 1, N] at increasing ``times``.
 
-    Between samples the field is the cubic Hermite interpolant with central-difference
-    slopes (one-sided at the ends), so κ, κ̇ are continuous and κ̈ is piecewise linear.
+    Between samples the field is the quintic Hermite interpolant of the values and of their
+    first and second time derivatives, which are estimated by second-order finite
+    differences (``torch.gradient``, one-sided at the ends). So κ, κ̇ and κ̈ — all three
+    enter the dynamics — are continuous and second-order accurate in the sample spacing.
     The samples must be given at the segment midpoints of the body that is simulated.
     """
-    if values.dim() != 3 or values.shape[0] != times.shape[0] or times.shape[0] < 2:
-        raise ValueError("values must be [T_s, B, N] with T_s = len(times) >= 2")
-    slopes = torch.empty_like(values)
-    gaps = (times[1:] - times[:-1]).view(-1, 1, 1)
-    slopes[1:-1] = (values[2:] - values[:-2]) / (gaps[1:] + gaps[:-1])
-    slopes[0] = (values[1] - values[0]) / gaps[0]
-    slopes[-1] = (values[-1] - values[-2]) / gaps[-1]
+    if values.dim() != 3 or values.shape[0] != times.shape[0] or times.shape[0] < 3:
+        raise ValueError("values must be [T_s, B, N] with T_s = len(times) >= 3")
+    rate = torch.gradient(values, spacing=(times,), dim=0, edge_order=2)[0]
+    accel = torch.gradient(rate, spacing=(times,), dim=0, edge_order=2)[0]
 
     def curvature(s: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
         flat = t.reshape(-1)
-        i = torch.searchsorted(times.to(flat.dtype), flat.detach(), right=True) - 1
-        i = i.clamp(0, times.shape[0] - 2)
-        t_lo, gap = times[i].to(flat.dtype), (times[i + 1] - times[i]).to(flat.dtype)
-        x = ((flat - t_lo) / gap).view(-1, 1, 1)
-        gap = gap.view(-1, 1, 1)
-        x2, x3 = x * x, x * x * x
+        knots = times.to(flat.dtype)
+        i = torch.searchsorted(knots, flat.detach(), right=True).sub(1).clamp(0, len(knots) - 2)
+        gap = (knots[i + 1] - knots[i]).view(-1, 1, 1)
+        x = (flat - knots[i]).view(-1, 1, 1) / gap
+        x3 = x**3
+        lo = 1 - x3 * (10 - 15 * x + 6 * x * x)
+        lo_rate = x - x3 * (6 - 8 * x + 3 * x * x)
+        lo_accel = 0.5 * x * x - x3 * (1.5 - 1.5 * x + 0.5 * x * x)
+        hi_rate = -x3 * (4 - 7 * x + 3 * x * x)
+        hi_accel = x3 * (0.5 - x + 0.5 * x * x)
         return (
-            (2 * x3 - 3 * x2 + 1) * values[i]
-            + (x3 - 2 * x2 + x) * gap * slopes[i]
-            + (-2 * x3 + 3 * x2) * values[i + 1]
-            + (x3 - x2) * gap * slopes[i + 1]
+            lo * values[i]
+            + lo_rate * gap * rate[i]
+            + lo_accel * gap**2 * accel[i]
+            + (1 - lo) * values[i + 1]
+            + hi_rate * gap * rate[i + 1]
+            + hi_accel * gap**2 * accel[i + 1]
         )
 
     return curvature

@@ -1,0 +1,318 @@
+"""The soft snake robot's locomotion and navigation task (paper Sec. III-B) as a TorchRL env."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import TensorDictModule
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from ber_torchrl.envs.physics.pneumatic import PeriodCurvature, PneumaticParams
+from ber_torchrl.envs.physics.serpentine import body_polyline, simulate
+from ber_torchrl.envs.reversible import ReversibleEnv
+
+#: Converged RK4 step for the default robot (docs/results/snake/README.md, convergence study).
+DEFAULT_DT = 0.04
+FIXED_TARGET = (0.0, 0.5)
+#: Half ring of the random targets (Sec. III-C-3): d ∈ [0.3, 1] m, α ∈ [0, π].
+RING_RADII = (0.3, 1.0)
+TASKS = ("fixed_target", "random_target")
+#: Raw state layout: COM pose, COM velocity, and the episode's start COM (for ΔL_0).
+STATE_DIM = 8
+
+
+def wrap_angle(angle: torch.Tensor) -> torch.Tensor:
+    """Wrap to (−π, π]."""
+    return math.pi - torch.remainder(math.pi - angle, 2 * math.pi)
+
+
+def relative_target(state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+    """(ΔX, ΔY, Δθ) of Eq. 12: target minus COM, and θ_g − θ̄ ∈ (−π, π], θ_g = atan2(ΔY, ΔX)."""
+    delta = goal - state[..., :2]
+    heading = torch.atan2(delta[..., 1], delta[..., 0])
+    return torch.cat([delta, wrap_angle(heading - state[..., 2]).unsqueeze(-1)], dim=-1)
+
+
+def snake_policy_input(
+    state: torch.Tensor, action_history: torch.Tensor, goal: torch.Tensor
+) -> torch.Tensor:
+    """s ⊙ g of Eq. 12: (ΔX, ΔY, Δθ) followed by the two-step bias history."""
+    return torch.cat([relative_target(state, goal), action_history], dim=-1)
+
+
+def deflection(delta_theta: torch.Tensor) -> torch.Tensor:
+    """Δθ_r ∈ [0, π/2] of Eq. 14: approaching head-first or tail-first counts the same."""
+    magnitude = delta_theta.abs()
+    return torch.where(magnitude <= math.pi / 2, magnitude, math.pi - magnitude)
+
+
+def wave_direction(action: torch.Tensor) -> torch.Tensor:
+    """c ∈ {−1, 1} from the action's third entry: its sign, with 0 → +1."""
+    return torch.where(action[..., 2] >= 0, 1.0, -1.0).to(action.dtype)
+
+
+class SoftSnakeEnv(ReversibleEnv, EnvBase):
+    """Pneumatic soft snake robot reaching a target on the plane; one step = one period T.
+
+    Keys: ``state`` [*B, 8] = (x̄, ȳ, θ̄, ẋ̄, ẏ̄, θ̄', x̄_0, ȳ_0) — the COM pose and velocity
+    (the Markov state of the physics; θ̄ is not wrapped) and the episode's start COM, which
+    fixes ΔL_0 of Eq. 13; ``desired_goal`` and ``achieved_goal`` [*B, 2] (target, COM);
+    ``action_history`` [*B, 4] = (b_{a,1}, b_{a,2}) of the last two actions normalised by
+    b_m, most recent first (its first entry is also b_pre of Eq. 9); ``observation`` [*B, 7]
+    = s ⊙ g (:func:`snake_policy_input`); ``step_count``.
+
+    Action [*B, 3] ∈ [−1, 1]: b_{a,1} = b_m a_0, b_{a,2} = b_m a_1 (Eq. 10-11) and
+    c = sign(a_2) with 0 → +1. Out-of-range entries are clipped to [−1, 1]; NaN/inf or a
+    wrong shape raise ``ValueError``.
+
+    Reward Eq. 13-14 with w_1 = −0.15, w_2 = −1, R_g = 50, ε = 0.03 m, evaluated after the
+    step; ``terminated`` when ΔL ≤ ε, ``truncated`` after ``max_steps`` periods.
+
+    Tasks: ``fixed_target`` (0, 0.5) m; ``random_target`` on the half ring, area-uniform
+    over the sectors α ∈ [0, ψ] ∪ (π/2 − ψ, π/2 + ψ] ∪ (π − ψ, π] with ψ = π i²/(4n²) for
+    epoch i of n (:meth:`set_epoch`), or over the whole half ring when ``evaluation``.
+
+    Reset: COM at the origin, θ̄ = 0, at rest, in the static shape of zero-bias pressures at
+    t_r = 0, zero history. Entries ``state`` (a pose [*B, 3], pose and velocity [*B, 6] or a
+    full state; the start is set to its COM), ``desired_goal`` and ``action_history`` of the
+    input tensordict replace these (BER's backward trials).
+    """
+
+    def __init__(
+        self,
+        batch_size: int | tuple[int, ...] = (),
+        task: str = "fixed_target",
+        params: PneumaticParams | None = None,
+        dt: float = DEFAULT_DT,
+        max_steps: int = 150,
+        w_1: float = -0.15,
+        w_2: float = -1.0,
+        success_reward: float = 50.0,
+        success_radius: float = 0.03,
+        total_epochs: int = 10_000,
+        evaluation: bool = False,
+        seed: int | None = None,
+        dtype: torch.dtype = torch.float32,
+        device: str | torch.device = "cpu",
+    ) -> None:
+        if task not in TASKS:
+            raise ValueError(f"task must be one of {TASKS}, got {task!r}")
+        for name, value in (("max_steps", max_steps), ("total_epochs", total_epochs)):
+            if value < 1:
+                raise ValueError(f"{name} must be >= 1, got {value}")
+        if not (dt > 0 and success_radius > 0):
+            raise ValueError(f"dt and success_radius must be positive, got {dt}, {success_radius}")
+        batch_size = torch.Size([batch_size] if isinstance(batch_size, int) else batch_size)
+        super().__init__(device=device, batch_size=batch_size)
+        self.task = task
+        self.params = params or PneumaticParams()
+        self.dt = dt
+        self.max_steps = max_steps
+        self.w_1, self.w_2 = w_1, w_2
+        self.success_reward = success_reward
+        self.success_radius = success_radius
+        self.total_epochs = total_epochs
+        self.evaluation = evaluation
+        self.epoch = 0
+        self.dtype = dtype
+        self.history_length = 2
+        self._make_specs()
+        self.set_seed(0 if seed is None else seed)
+
+    def _make_specs(self) -> None:
+        b, kw = self.batch_size, {"device": self.device, "dtype": self.dtype}
+        self.observation_spec = Composite(
+            state=Unbounded(shape=(*b, STATE_DIM), **kw),
+            desired_goal=Unbounded(shape=(*b, 2), **kw),
+            achieved_goal=Unbounded(shape=(*b, 2), **kw),
+            action_history=Bounded(-1.0, 1.0, shape=(*b, 2 * self.history_length), **kw),
+            observation=Unbounded(shape=(*b, 3 + 2 * self.history_length), **kw),
+            step_count=Bounded(
+                0, self.max_steps, shape=(*b, 1), dtype=torch.int64, device=self.device
+            ),
+            shape=b,
+        )
+        self.action_spec = Bounded(-1.0, 1.0, shape=(*b, 3), **kw)
+        self.reward_spec = Unbounded(shape=(*b, 1), **kw)
+        flag = {"shape": (*b, 1), "dtype": torch.bool, "device": self.device}
+        self.done_spec = Composite(
+            done=Categorical(2, **flag),
+            terminated=Categorical(2, **flag),
+            truncated=Categorical(2, **flag),
+            shape=b,
+        )
+
+    # -- the reversible-env contract -----------------------------------------
+
+    def back_step_action(self, state, action, next_state) -> torch.Tensor:
+        """f(a) = (b_{a,1}, b_{a,2}, −c): the same biases with the wave reversed."""
+        return torch.cat([action[..., :2], -wave_direction(action).unsqueeze(-1)], dim=-1)
+
+    def history_entry(self, action: torch.Tensor) -> torch.Tensor:
+        """The normalised biases (b_{a,1}, b_{a,2}) / b_m, clipped like the step clips them."""
+        return action[..., :2].clamp(-1.0, 1.0)
+
+    def achieved_goal(self, state: torch.Tensor) -> torch.Tensor:
+        return state[..., :2]
+
+    def goal_reached(self, achieved_goal: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        return torch.linalg.vector_norm(goal - achieved_goal, dim=-1, keepdim=True) <= (
+            self.success_radius
+        )
+
+    def compute_reward(self, state, action, next_state, goal) -> torch.Tensor:
+        """Eq. 13 at s_{t+1}; ΔL_0 = |g − start| floored at ε (a start inside ε is a success)."""
+        distance = torch.linalg.vector_norm(goal - next_state[..., :2], dim=-1, keepdim=True)
+        start_distance = torch.linalg.vector_norm(goal - next_state[..., 6:8], dim=-1, keepdim=True)
+        start_distance = start_distance.clamp(min=self.success_radius)
+        delta_theta = relative_target(next_state, goal)[..., 2:3]
+        heading_error = 2 * deflection(delta_theta) / math.pi
+        reward = self.w_1 * distance / start_distance + self.w_2 * heading_error
+        return reward + self.success_reward * (distance <= self.success_radius).to(reward.dtype)
+
+    def goal_conditioner(self) -> TensorDictModule:
+        return TensorDictModule(
+            snake_policy_input,
+            in_keys=[self.state_key, self.history_key, self.goal_key],
+            out_keys=[self.observation_key],
+        )
+
+    # -- tasks ---------------------------------------------------------------------
+
+    def set_epoch(self, epoch: int) -> None:
+        """Training epoch i of the expanding-sectors curriculum (Sec. III-C-3)."""
+        if epoch < 0:
+            raise ValueError(f"epoch must be >= 0, got {epoch}")
+        self.epoch = epoch
+
+    @property
+    def curriculum_angle(self) -> float:
+        """ψ = π i² / (4 n²), capped at π/4 (the whole half ring); π/4 in evaluation."""
+        if self.evaluation:
+            return math.pi / 4
+        return min(math.pi * self.epoch**2 / (4 * self.total_epochs**2), math.pi / 4)
+
+    def _draw_goal(self, n: int) -> torch.Tensor:
+        kw = {"dtype": self.dtype, "device": self.device}
+        if self.task == "fixed_target":
+            return torch.tensor(FIXED_TARGET, **kw).expand(n, 2).clone()
+        u_radius, u_angle = torch.rand(2, n, generator=self.rng, **kw)
+        r_min, r_max = RING_RADII
+        radius = torch.sqrt(r_min**2 + u_radius * (r_max**2 - r_min**2))
+        # Map u ∈ [0, 4ψ) onto the three sectors of widths ψ, 2ψ, ψ.
+        psi = self.curriculum_angle
+        u = 4 * psi * u_angle
+        alpha = torch.where(
+            u < psi, u, torch.where(u < 3 * psi, u + math.pi / 2 - 2 * psi, u + math.pi - 4 * psi)
+        )
+        return torch.stack([radius * torch.cos(alpha), radius * torch.sin(alpha)], dim=-1)
+
+    # -- Rerun view ----------------------------------------------------------------
+
+    def body_polyline(self, tensordict: TensorDictBase) -> torch.Tensor:
+        """The body as N + 1 world-frame points, tail first ([*B, N + 1, 2]), for logging.
+
+        At a period boundary the shape depends only on the last biases (Eq. 9 at t_r = T).
+        """
+        state = tensordict[self.state_key]
+        last = tensordict[self.history_key][..., :2] * self.params.b_m
+        flat_state, flat_last = state.reshape(-1, STATE_DIM), last.reshape(-1, 2)
+        field = PeriodCurvature(
+            flat_last, flat_last, torch.ones(flat_last.shape[0], dtype=state.dtype), self.params
+        )
+        s = self.params.body.arc_length(state.dtype)
+        kappa = field(s, torch.zeros(1, 1, 1, dtype=state.dtype))[0]
+        nodes = body_polyline(
+            flat_state[:, :2], flat_state[:, 2], kappa, self.params.body.segment_length
+        )
+        return nodes.reshape(*state.shape[:-1], *nodes.shape[-2:])
+
+    # -- EnvBase ---------------------------------------------------------------
+
+    def _set_seed(self, seed: int | None) -> None:
+        self.rng = torch.Generator(device=self.device)
+        self.rng.manual_seed(int(seed) if seed is not None else 0)
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        given = tensordict if tensordict is not None else TensorDict(batch_size=self.batch_size)
+        n, kw = self.batch_size.numel(), {"dtype": self.dtype, "device": self.device}
+        state = torch.zeros(*self.batch_size, STATE_DIM, **kw)
+        start = given.get(self.state_key, None)
+        if start is not None:
+            # A pose [*B, 3], a pose and velocity [*B, 6] or a full state; missing entries 0.
+            width = min(start.shape[-1], 6)
+            state[..., :width] = start[..., :width].to(**kw)
+        state[..., 6:] = state[..., :2]
+        goal = given.get(self.goal_key, None)
+        goal = self._draw_goal(n).reshape(*self.batch_size, 2) if goal is None else goal.to(**kw)
+        history = given.get(self.history_key, None)
+        shape = (*self.batch_size, 2 * self.history_length)
+        history = torch.zeros(shape, **kw) if history is None else history.to(**kw)
+        step_count = torch.zeros(*self.batch_size, 1, dtype=torch.int64, device=self.device)
+        return self._observe(state, goal, history, step_count)
+
+    def _observe(
+        self,
+        state: torch.Tensor,
+        goal: torch.Tensor,
+        history: torch.Tensor,
+        step_count: torch.Tensor,
+    ) -> TensorDict:
+        return TensorDict(
+            {
+                self.state_key: state,
+                self.goal_key: goal,
+                self.achieved_goal_key: self.achieved_goal(state),
+                self.history_key: history,
+                self.observation_key: snake_policy_input(state, history, goal),
+                "step_count": step_count,
+            },
+            batch_size=self.batch_size,
+            device=self.device,
+        )
+
+    def _checked_action(self, action: torch.Tensor) -> torch.Tensor:
+        expected = (*self.batch_size, 3)
+        if tuple(action.shape) != expected:
+            raise ValueError(f"'action' must have shape {expected}, got {tuple(action.shape)}")
+        if not torch.isfinite(action).all():
+            raise ValueError("'action' contains NaN or inf")
+        return action.to(self.dtype).clamp(-1.0, 1.0)
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = self._checked_action(tensordict["action"])
+        state, goal = tensordict[self.state_key], tensordict[self.goal_key]
+        history = tensordict[self.history_key]
+        flat_state = state.reshape(-1, STATE_DIM)
+        b_m = self.params.b_m
+        field = PeriodCurvature(
+            b_a=action[..., :2].reshape(-1, 2) * b_m,
+            b_a_pre=history[..., :2].reshape(-1, 2) * b_m,
+            c=wave_direction(action).reshape(-1),
+            params=self.params,
+        )
+        trajectory = simulate(
+            field,
+            duration=self.params.period,
+            dt=self.dt,
+            body=self.params.body,
+            friction=self.params.friction,
+            pose=flat_state[:, :3],
+            velocity=flat_state[:, 3:6],
+            batch_size=flat_state.shape[0],
+            dtype=self.dtype,
+        )
+        moved = torch.cat([trajectory.pose[-1], trajectory.velocity[-1]], dim=-1)
+        next_state = torch.cat([moved.reshape(*self.batch_size, 6), state[..., 6:]], dim=-1)
+        next_history = torch.cat([self.history_entry(action), history[..., :2]], dim=-1)
+        step_count = tensordict["step_count"] + 1
+        terminated = self.goal_reached(self.achieved_goal(next_state), goal)
+        truncated = (step_count >= self.max_steps) & ~terminated
+        out = self._observe(next_state, goal, next_history, step_count)
+        out["reward"] = self.compute_reward(state, action, next_state, goal)
+        out["terminated"], out["truncated"] = terminated, truncated
+        out["done"] = terminated | truncated
+        return out

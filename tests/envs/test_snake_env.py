@@ -1,0 +1,180 @@
+"""SoftSnakeEnv: specs, reward, episode ends, given resets, seeding, tasks and bad input."""
+
+import math
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.envs.utils import check_env_specs
+
+from ber_torchrl.envs.reversible import check_reversible
+from ber_torchrl.envs.snake import SoftSnakeEnv, deflection, wrap_angle
+
+
+def _step(env, td, action):
+    td["action"] = torch.as_tensor(action, dtype=torch.float32).expand(*env.batch_size, 3).clone()
+    return env.step(td)
+
+
+@pytest.mark.parametrize("batch_size", [(), (3,)])
+def test_specs_pass_check_env_specs(batch_size):
+    check_env_specs(SoftSnakeEnv(batch_size=batch_size, task="random_target", seed=0))
+
+
+def test_honours_the_reversible_contract():
+    assert check_reversible(SoftSnakeEnv()).history_length == 2
+
+
+def test_reward_equals_compute_reward():
+    env = SoftSnakeEnv(batch_size=4, task="random_target", seed=1)
+    td = env.reset()
+    for action in ([0.5, -0.3, 1.0], [-1.0, 0.2, -0.4]):
+        out = _step(env, td, action)
+        expected = env.compute_reward(
+            out["state"], out["action"], out["next", "state"], out["desired_goal"]
+        )
+        torch.testing.assert_close(out["next", "reward"], expected)
+        td = out["next"]
+
+
+def test_reward_follows_eq_13_and_14():
+    env = SoftSnakeEnv()
+    goal = torch.tensor([0.0, 0.5])
+    state = torch.zeros(8)
+    next_state = torch.tensor([0.1, 0.0, 0.3, 0, 0, 0, 0, 0])
+    distance = math.hypot(0.1, 0.5)
+    delta_theta = math.atan2(0.5, -0.1) - 0.3
+    expected = (
+        -0.15 * distance / 0.5 - 2 * min(abs(delta_theta), math.pi - abs(delta_theta)) / math.pi
+    )
+    reward = env.compute_reward(state, torch.zeros(3), next_state, goal)
+    assert reward.item() == pytest.approx(expected, rel=1e-5)
+
+
+def test_deflection_counts_tail_first_like_head_first():
+    angles = torch.tensor([0.2, -0.2, math.pi - 0.2, -math.pi + 0.2])
+    torch.testing.assert_close(deflection(angles), torch.full((4,), 0.2))
+
+
+def test_delta_theta_is_wrapped_to_half_open_interval():
+    wrapped = wrap_angle(torch.tensor([math.pi, -math.pi, 3 * math.pi, 0.5 - 2 * math.pi]))
+    torch.testing.assert_close(wrapped, torch.tensor([math.pi, math.pi, math.pi, 0.5]))
+
+
+def test_terminated_with_success_reward_inside_epsilon():
+    env = SoftSnakeEnv()
+    td = env.reset(TensorDict({"desired_goal": torch.tensor([0.0, 0.01])}))
+    out = _step(env, td, [0.0, 0.0, 1.0])["next"]
+    assert out["terminated"].item() and out["done"].item() and not out["truncated"].item()
+    assert out["reward"].item() > 40
+
+
+def test_truncated_after_max_steps():
+    env = SoftSnakeEnv(max_steps=2)
+    td = env.reset()
+    td = _step(env, td, [0.0, 0.0, 1.0])["next"]
+    assert not td["done"].item()
+    td = _step(env, td, [0.0, 0.0, 1.0])["next"]
+    assert td["truncated"].item() and td["done"].item() and not td["terminated"].item()
+
+
+def test_default_reset_is_at_rest_at_origin_with_zero_history():
+    td = SoftSnakeEnv(batch_size=2).reset()
+    assert (td["state"] == 0).all() and (td["action_history"] == 0).all()
+    torch.testing.assert_close(td["desired_goal"], torch.tensor([[0.0, 0.5]] * 2))
+
+
+def test_reset_to_given_start_goal_and_history():
+    env = SoftSnakeEnv(batch_size=2)
+    pose = torch.tensor([[0.2, -0.1, 1.0], [0.0, 0.3, -2.0]])
+    goal = torch.tensor([[1.0, 1.0], [-0.5, 0.0]])
+    history = torch.tensor([[0.1, 0.2, 0.3, 0.4], [-0.1, 0.0, 0.0, 0.5]])
+    given = TensorDict({"state": pose, "desired_goal": goal, "action_history": history}, [2])
+    td = env.reset(given)
+    torch.testing.assert_close(td["state"][:, :3], pose)
+    torch.testing.assert_close(td["state"][:, 6:], pose[:, :2])
+    torch.testing.assert_close(td["desired_goal"], goal)
+    torch.testing.assert_close(td["action_history"], history)
+    torch.testing.assert_close(td["achieved_goal"], pose[:, :2])
+
+
+def test_same_seed_reproduces_and_other_seed_differs():
+    def goals_and_path(seed):
+        env = SoftSnakeEnv(batch_size=3, task="random_target", evaluation=True, seed=seed)
+        td = env.reset()
+        return td["desired_goal"], _step(env, td, [0.3, 0.1, 1.0])["next", "state"]
+
+    goal_a, path_a = goals_and_path(7)
+    goal_b, path_b = goals_and_path(7)
+    goal_c, _ = goals_and_path(8)
+    assert torch.equal(goal_a, goal_b) and torch.equal(path_a, path_b)
+    assert not torch.equal(goal_a, goal_c)
+
+
+def test_history_keeps_last_two_biases_most_recent_first():
+    env = SoftSnakeEnv()
+    td = _step(env, env.reset(), [0.5, -0.25, 1.0])["next"]
+    td = _step(env, td, [-1.0, 0.75, -1.0])["next"]
+    torch.testing.assert_close(td["action_history"], torch.tensor([-1.0, 0.75, 0.5, -0.25]))
+
+
+def test_observation_is_goal_conditioner_output():
+    env = SoftSnakeEnv(batch_size=2, task="random_target", evaluation=True)
+    td = _step(env, env.reset(), [0.5, 0.5, -1.0])["next"]
+    rebuilt = env.goal_conditioner()(td.exclude("observation"))
+    torch.testing.assert_close(rebuilt["observation"], td["observation"])
+
+
+def test_out_of_range_actions_are_clipped():
+    env = SoftSnakeEnv()
+    clipped = _step(env, env.reset(), [3.0, -7.0, 0.5])["next", "state"]
+    limit = _step(env, env.reset(), [1.0, -1.0, 0.5])["next", "state"]
+    torch.testing.assert_close(clipped, limit)
+
+
+@pytest.mark.parametrize("action", [[float("nan"), 0.0, 1.0], [0.0, float("inf"), 1.0], [0.0, 1.0]])
+def test_bad_action_raises_naming_the_key(action):
+    env = SoftSnakeEnv()
+    td = env.reset()
+    td["action"] = torch.tensor(action)
+    with pytest.raises(ValueError, match="'action'"):
+        env.step(td)
+
+
+def test_back_step_action_reverses_the_wave_with_tie_to_plus_one():
+    env = SoftSnakeEnv()
+    action = torch.tensor([[0.3, -0.2, 0.7], [0.1, 0.1, -0.4], [0.0, 0.5, 0.0]])
+    back = env.back_step_action(None, action, None)
+    torch.testing.assert_close(back[:, :2], action[:, :2])
+    torch.testing.assert_close(back[:, 2], torch.tensor([-1.0, 1.0, -1.0]))
+
+
+def test_curriculum_sectors_expand_with_the_epoch():
+    env = SoftSnakeEnv(batch_size=2000, task="random_target", total_epochs=100, seed=0)
+    env.set_epoch(50)
+    psi = math.pi * 50**2 / (4 * 100**2)
+    assert env.curriculum_angle == pytest.approx(psi)
+    goal = env.reset()["desired_goal"]
+    radius, alpha = goal.norm(dim=-1), torch.atan2(goal[:, 1], goal[:, 0])
+    assert radius.min() >= 0.3 - 1e-6 and radius.max() <= 1.0 + 1e-6
+    in_sector = (alpha <= psi) | ((alpha - math.pi / 2).abs() <= psi) | (alpha >= math.pi - psi)
+    assert in_sector.all()
+    assert (alpha > math.pi / 2).any() and (alpha < math.pi / 2).any()
+
+
+def test_evaluation_draws_from_the_whole_half_ring():
+    env = SoftSnakeEnv(batch_size=2000, task="random_target", evaluation=True, seed=0)
+    goal = env.reset()["desired_goal"]
+    alpha = torch.atan2(goal[:, 1], goal[:, 0])
+    assert alpha.min() >= 0 and alpha.max() <= math.pi
+    counts = torch.histc(alpha, bins=4, min=0, max=math.pi)
+    assert (counts > 350).all()
+
+
+def test_body_polyline_is_centred_on_the_com():
+    env = SoftSnakeEnv(batch_size=2)
+    td = _step(env, env.reset(), [0.4, -0.6, 1.0])["next"]
+    nodes = env.body_polyline(td)
+    assert nodes.shape == (2, env.params.body.n_segments + 1, 2)
+    mid = 0.5 * (nodes[:, 1:] + nodes[:, :-1])
+    torch.testing.assert_close(mid.mean(1), td["state"][:, :2], atol=1e-6, rtol=0)

@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 
 import ber_torchrl.envs.gym  # noqa: F401  (registers the envs)
 from ber_torchrl.envs import BitFlipEnv
+from ber_torchrl.envs.snake import STATE_DIM, SoftSnakeEnv
 
 
 def _make(n_bits=6, **kwargs):
@@ -127,3 +128,75 @@ def test_sb3_dqn_with_her_runs_on_the_registered_env():
     )
     model.learn(40)
     assert model.num_timesteps == 40 and model.replay_buffer.size() > 0
+
+
+# -- SoftSnake-v0 ------------------------------------------------------------------------
+
+
+def _snake(**kwargs):
+    kwargs.setdefault("max_steps", 3)
+    return gymnasium.make("SoftSnake-v0", **kwargs)
+
+
+SNAKE_ACTIONS = np.array([[0.5, -0.3, 1.0], [-0.8, 0.2, -1.0], [1.0, 1.0, 0.0]], np.float32)
+
+
+def test_snake_gymnasium_env_checker_passes():
+    with pytest.warns(UserWarning, match="infinity"):  # unbounded positions, as in the TorchRL spec
+        gymnasium_check_env(_snake().unwrapped, skip_render_check=True)
+
+
+def test_snake_steps_equal_the_torchrl_envs():
+    gym_env = _snake(task="random_target", evaluation=True)
+    obs, _ = gym_env.reset(seed=3)
+    env = SoftSnakeEnv(task="random_target", evaluation=True, max_steps=3, seed=3)
+    td = env.reset()
+    for action in SNAKE_ACTIONS:
+        np.testing.assert_array_equal(obs["desired_goal"], td["desired_goal"].numpy())
+        obs, reward, terminated, truncated, info = gym_env.step(action)
+        td["action"] = torch.as_tensor(action)
+        td = env.step(td)["next"]
+        assert reward == td["reward"].item()
+        assert (terminated, truncated) == (td["terminated"].item(), td["truncated"].item())
+        np.testing.assert_array_equal(obs["achieved_goal"], td["achieved_goal"].numpy())
+        np.testing.assert_array_equal(obs["observation"][:STATE_DIM], td["state"].numpy())
+    assert truncated
+
+
+def test_snake_compute_reward_is_vectorised_over_relabelled_goals():
+    env = _snake().unwrapped
+    env.reset(seed=0)
+    infos, achieved = [], []
+    for action in SNAKE_ACTIONS:
+        obs, _, _, _, info = env.step(action)
+        infos.append(info)
+        achieved.append(obs["achieved_goal"])
+    goals = np.array([[0.0, 0.5], [0.01, 0.0], [-0.3, 0.2]], np.float32)  # relabelled
+    rewards = env.compute_reward(np.array(achieved), goals, np.array(infos))
+    assert rewards.shape == (3,)
+    state = torch.as_tensor(np.stack([i["state"] for i in infos]))
+    expected = env.torchrl_env.compute_reward(None, None, state, torch.as_tensor(goals))
+    np.testing.assert_array_equal(rewards, expected.squeeze(-1).numpy())
+    for row in range(3):
+        assert rewards[row] == env.compute_reward(achieved[row], goals[row], infos[row])
+
+
+def test_snake_compute_reward_without_the_state_is_an_error():
+    env = _snake().unwrapped
+    with pytest.raises(ValueError, match=r"info\['state'\]"):
+        env.compute_reward(np.zeros(2), np.zeros(2), {})
+
+
+def test_snake_same_seed_same_targets():
+    def targets(seed):
+        env = _snake(task="random_target", evaluation=True)
+        first = env.reset(seed=seed)[0]["desired_goal"]
+        return np.stack([first] + [env.reset()[0]["desired_goal"] for _ in range(3)])
+
+    np.testing.assert_array_equal(targets(5), targets(5))
+    assert not np.array_equal(targets(5), targets(6))
+
+
+def test_snake_sb3_env_checker_passes():
+    env_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    env_checker.check_env(_snake().unwrapped)

@@ -185,6 +185,9 @@ class Config:
     eval_episodes: int = 100  # greedy test episodes at the end of the run
     device: str = "cpu"
     threads: int = 1  # torch threads; small networks run fastest single-threaded
+    checkpoint_every: int = 100  # epochs between checkpoints (also written at the end)
+    resume: str | None = None  # a run directory to continue, or "auto" (see README)
+    overwrite: bool = False  # allow starting afresh in a directory holding a run
     rerun: RerunConfig = field(default_factory=RerunConfig)
 
     def __post_init__(self) -> None:
@@ -192,6 +195,7 @@ class Config:
         _require(self.epochs >= 1, "epochs", f"must be >= 1, got {self.epochs}")
         _require(self.eval_episodes >= 0, "eval_episodes", "must be >= 0")
         _require(self.threads >= 1, "threads", f"must be >= 1, got {self.threads}")
+        _require(self.checkpoint_every >= 1, "checkpoint_every", "must be >= 1")
 
 
 def validate(cfg: DictConfig) -> Config:

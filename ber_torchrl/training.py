@@ -1,22 +1,28 @@
 """The training loop of Algorithm 1, for any off-policy learner and replay scheme.
 
 One epoch = one forward trial per env of the batch (then, for BER, a backward trial with
-probability P_b), then N optimisation steps on minibatches from the replay.
+probability P_b), then N optimisation steps on minibatches from the replay. Every
+``checkpoint_every`` epochs, and when asked to stop (SIGINT, SIGTERM), the run is
+checkpointed at an epoch boundary; ``resume`` continues it from there.
 """
 
 from __future__ import annotations
 
+import signal
 import time
-from collections import deque
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
+from tensordict import TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from ber_torchrl.checkpoint import LoopState, read_checkpoint, restore_checkpoint, save_checkpoint
 from ber_torchrl.config import Config
-from ber_torchrl.learners import make_learner
+from ber_torchrl.learners import Learner, make_learner
 from ber_torchrl.logging import RunLogger
 from ber_torchrl.replay.ber_replay import BERReplayBuffer
 from ber_torchrl.replay.factory import make_replay
@@ -26,13 +32,17 @@ from ber_torchrl.trials import MASK_KEY, run_trial, trial_stats
 WINDOW = 50  # epochs in the moving window of the paper's learning curves
 
 
+class NumericsError(RuntimeError):
+    """A NaN or inf in the run; the message names the epoch and the quantity."""
+
+
 def seed_everything(seed: int) -> None:
     """Seed torch's global generator (exploration, minibatch sampling) and NumPy's."""
     torch.manual_seed(seed)
     np.random.seed(seed)
 
 
-def evaluate(config: Config, learner, episodes: int) -> dict[str, float]:
+def evaluate(config: Config, learner: Learner, episodes: int) -> dict[str, float]:
     """Greedy test trials on fresh starts and goals (a seed stream apart from training)."""
     env = make_env(config.task, episodes, seed=config.seed + 1_000_003, device=config.device)
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
@@ -40,80 +50,141 @@ def evaluate(config: Config, learner, episodes: int) -> dict[str, float]:
     return {f"eval_{key}": value.float().mean().item() for key, value in stats.items()}
 
 
-def train(config: Config, run_dir: Path, run_name: str = "run") -> dict[str, Any]:
-    """Train as ``config`` says, writing metrics, recording and summary into ``run_dir``."""
+def _check_finite(epoch: int, trajectory: TensorDictBase, env) -> None:
+    mask = trajectory[MASK_KEY]
+    for key in (env.observation_key, "action", ("next", env.observation_key), ("next", "reward")):
+        if not torch.isfinite(trajectory[key][mask].float()).all():
+            raise NumericsError(f"epoch {epoch}: non-finite {key} in a trial")
+
+
+def _collect(epoch: int, env, learner: Learner, replay) -> tuple[TensorDictBase, dict]:
+    """The epoch's trials, stored in the replay; returns the forward trial and its figures."""
+    figures: dict[str, float] = {}
+    with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
+        trajectory = run_trial(env, learner.explore_policy)
+        _check_finite(epoch, trajectory, env)
+        replay.extend(trajectory)
+        stats = trial_stats(trajectory)
+        figures["env_steps"] = int(stats["length"].sum())
+        if isinstance(replay, BERReplayBuffer):
+            figures.update(p_backward=replay.p_backward, backward_success=float("nan"))
+            if replay.runs_backward_trial():
+                # Algorithm 1, line 19: a trial from the goal back to the start.
+                backward = run_trial(
+                    env, learner.explore_policy, env.backward_start(trajectory[..., 0])
+                )
+                _check_finite(epoch, backward, env)
+                replay.extend(backward)
+                backward_stats = trial_stats(backward)
+                figures["env_steps"] += int(backward_stats["length"].sum())
+                figures["backward_success"] = backward_stats["success"].mean().item()
+    figures.update(
+        {"return": stats["return"].mean().item(), "success": stats["success"].mean().item()}
+    )
+    return trajectory, figures
+
+
+def _optimise(epoch: int, config: Config, learner: Learner, replay) -> dict[str, float]:
+    """N optimisation steps (none during warm-up); the mean of each loss term."""
+    losses: dict[str, list[torch.Tensor]] = {key: [] for key in learner.loss_keys}
+    if epoch >= config.algo.warmup_epochs:
+        for _ in range(config.algo.updates_per_epoch):
+            for key, value in learner.update(replay.sample()).items():
+                losses[key].append(value)
+    means = {k: torch.stack(v).mean().item() if v else float("nan") for k, v in losses.items()}
+    for key, value in means.items():
+        if not np.isfinite(value) and losses[key]:
+            raise NumericsError(f"epoch {epoch}: non-finite {key}")
+    return means
+
+
+@contextmanager
+def _stop_requests() -> Iterator[list[int]]:
+    """SIGINT/SIGTERM ask the loop to stop at the next epoch boundary (checkpointed)."""
+    requested: list[int] = []
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        for sig in previous:
+            signal.signal(sig, lambda number, frame: requested.append(number))
+    except ValueError:  # not the main thread: leave the handlers alone
+        previous = {}
+    try:
+        yield requested
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def train(
+    config: Config, run_dir: Path, run_name: str = "run", resume: bool = False
+) -> dict[str, Any]:
+    """Train as ``config`` says, writing metrics, recording and summary into ``run_dir``.
+
+    With ``resume``, continue from ``run_dir``'s checkpoint (checked against ``config``
+    before anything is written). Returns the summary, or ``{"stopped_at_epoch": i}`` when
+    a stop was requested.
+    """
     torch.set_num_threads(config.threads)
     seed_everything(config.seed)
     env = make_env(config.task, config.task.num_envs, seed=config.seed, device=config.device)
     learner = make_learner(env, config.algo, config.task.action_space, config.epochs)
     replay = make_replay(env, config.algo, config.task.name, config.seed)
-    ber = isinstance(replay, BERReplayBuffer)
-    logger = RunLogger(run_dir, config.epochs, run_name, rerun_enabled=config.rerun.enabled)
+    loop = LoopState()
+    if resume:
+        loop = restore_checkpoint(read_checkpoint(run_dir, config), learner, replay, env)
+    logger = RunLogger(
+        run_dir, config.epochs, run_name, rerun_enabled=config.rerun.enabled, start_epoch=loop.epoch
+    )
 
-    successes: deque[float] = deque(maxlen=WINDOW)
-    env_steps, epochs_to_90, start = 0, None, time.perf_counter()
-    for epoch in range(config.epochs):
-        if ber:
-            replay.set_epoch(epoch)
-        with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
-            trajectory = run_trial(env, learner.explore_policy)
-            replay.extend(trajectory)
-            stats = trial_stats(trajectory)
-            env_steps += int(stats["length"].sum())
-            backward_success = float("nan")
-            if ber and replay.runs_backward_trial():
-                # Algorithm 1, line 19: a trial from the goal back to the start.
-                swapped = env.backward_start(trajectory[..., 0])
-                backward = run_trial(env, learner.explore_policy, swapped)
-                replay.extend(backward)
-                backward_stats = trial_stats(backward)
-                env_steps += int(backward_stats["length"].sum())
-                backward_success = backward_stats["success"].mean().item()
+    started = time.perf_counter() - loop.wall_s
+    with _stop_requests() as stop:
+        for epoch in range(loop.epoch, config.epochs):
+            if isinstance(replay, BERReplayBuffer):
+                replay.set_epoch(epoch + 1)  # schedules count epochs from 1, as Algorithm 1
+            trajectory, figures = _collect(epoch, env, learner, replay)
+            losses = _optimise(epoch, config, learner, replay)
+            learner.end_epoch()
 
-        losses: dict[str, list[torch.Tensor]] = {key: [] for key in learner.loss_keys}
-        if epoch >= config.algo.warmup_epochs:
-            for _ in range(config.algo.updates_per_epoch):
-                for key, value in learner.update(replay.sample()).items():
-                    losses[key].append(value)
-        learner.end_epoch()
+            loop.env_steps += figures.pop("env_steps")
+            loop.successes = (loop.successes + [figures["success"]])[-WINDOW:]
+            success_mean = float(np.mean(loop.successes))
+            if loop.epochs_to_90 is None and len(loop.successes) == WINDOW and success_mean >= 0.9:
+                loop.epochs_to_90 = epoch
+            loop.epoch, loop.wall_s = epoch + 1, time.perf_counter() - started
+            logger.log_epoch(
+                {
+                    "epoch": epoch,
+                    "env_steps": loop.env_steps,
+                    "return": figures.pop("return"),
+                    "success": figures.pop("success"),
+                    "success_mean50": success_mean,
+                    "wall_s": loop.wall_s,
+                    **losses,
+                    **figures,
+                }
+            )
+            if epoch % config.rerun.episode_every == 0 or epoch == config.epochs - 1:
+                log_episode(logger, epoch, trajectory, env.state_key)
+            if stop or loop.epoch % config.checkpoint_every == 0:
+                save_checkpoint(run_dir, config, loop, learner, replay, env)
+            if stop:
+                logger.close()
+                return {"stopped_at_epoch": loop.epoch}
 
-        success = stats["success"].mean().item()
-        successes.append(success)
-        success_mean = float(np.mean(successes))
-        if epochs_to_90 is None and len(successes) == WINDOW and success_mean >= 0.9:
-            epochs_to_90 = epoch
-        row = {
-            "epoch": epoch,
-            "env_steps": env_steps,
-            "return": stats["return"].mean().item(),
-            "success": success,
-            "success_mean50": success_mean,
-            "wall_s": time.perf_counter() - start,
-            **{key: _mean(values) for key, values in losses.items()},
-        }
-        if ber:
-            row.update(p_backward=replay.p_backward, backward_success=backward_success)
-        logger.log_epoch(row)
-        if epoch % config.rerun.episode_every == 0 or epoch == config.epochs - 1:
-            log_episode(logger, epoch, trajectory, env.state_key)
-
+    save_checkpoint(run_dir, config, loop, learner, replay, env)
     summary = {
         "epochs": config.epochs,
-        "env_steps": env_steps,
-        "wall_s": time.perf_counter() - start,
-        "final_success_mean50": float(np.mean(successes)),
-        "epochs_to_90": epochs_to_90,
+        "env_steps": loop.env_steps,
+        "wall_s": loop.wall_s,
+        "final_success_mean50": float(np.mean(loop.successes)),
+        "epochs_to_90": loop.epochs_to_90,
         **(evaluate(config, learner, config.eval_episodes) if config.eval_episodes else {}),
     }
     logger.close(summary)
     return summary
 
 
-def _mean(values: list[torch.Tensor]) -> float:
-    return torch.stack(values).mean().item() if values else float("nan")
-
-
-def log_episode(logger: RunLogger, epoch: int, trajectory, state_key) -> None:
+def log_episode(logger: RunLogger, epoch: int, trajectory: TensorDictBase, state_key) -> None:
     """The first env's episode as a (time × state) tensor, start state first."""
     row = trajectory[(0,) * (trajectory.ndim - 1)]
     row = row[row[MASK_KEY]]

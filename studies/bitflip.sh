@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The bit-flip study (paper Sec. II-C, Fig. 2, and beyond it), resumable: a run whose
-# summary.json exists is skipped, an unfinished one starts over.
+# The bit-flip study (paper Sec. II-C, Fig. 2, and beyond it), resumable: a finished run is
+# skipped, a stopped one continues from its checkpoint (resume=auto).
 #
 #   bash studies/bitflip.sh [RUNS_DIR] [JOBS]
 #
@@ -21,7 +21,6 @@ JOBS=${2:-2}
   done; done; done
 } | xargs -P "$JOBS" -L 1 bash -c '
   dir="$0/n$1/$2/seed$3"
-  [ -f "$dir/summary.json" ] && exit 0
   python train.py algo="$2" task=bitflip task.n_bits="$1" seed="$3" epochs="$4" \
-    hydra.run.dir="$dir" > /dev/null 2>&1 && echo "done n=$1 $2 seed=$3"
+    resume=auto hydra.run.dir="$dir" > /dev/null 2>&1 && echo "done n=$1 $2 seed=$3"
 ' "$RUNS"

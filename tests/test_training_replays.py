@@ -63,9 +63,9 @@ def test_ber_run_logs_p_backward_and_backward_trials(tmp_path, config_factory):
     )
     train(config, tmp_path, "ber")
     rows = _rows(tmp_path / "metrics.csv")
-    assert [float(r["p_backward"]) for r in rows] == [1.0, 1.0, 1.0, 0.0, 0.0, 0.0]
+    assert [float(r["p_backward"]) for r in rows] == [1.0, 1.0, 0.0, 0.0, 0.0, 0.0]
     trials = [not math.isnan(float(r["backward_success"])) for r in rows]
-    assert trials == [True, True, True, False, False, False]
+    assert trials == [True, True, False, False, False, False]
 
 
 def test_ber_without_backward_trials_runs_none(tmp_path, config_factory):

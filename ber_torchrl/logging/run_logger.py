@@ -1,6 +1,9 @@
 """One run's outputs in its directory: ``metrics.csv``, ``summary.json``, ``run.rrd``.
 
-Rows are flushed as each epoch ends, so a run that dies keeps every finished epoch.
+Rows are flushed as each epoch ends, so a run that dies keeps every finished epoch. A resumed
+run (``start_epoch > 0``) first drops the rows after its checkpoint, which it will run again,
+and records into ``run.resume<epoch>.rrd`` beside ``run.rrd`` under the same recording id, so
+that the viewer shows the pieces as one run (``rerun run*.rrd``).
 """
 
 from __future__ import annotations
@@ -28,19 +31,40 @@ class RunLogger:
         run_name: str,
         rerun_enabled: bool = True,
         show_progress: bool | None = None,
+        start_epoch: int = 0,
     ) -> None:
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         self.metrics_path = self.run_dir / "metrics.csv"
         self._csv_file = None
         self._csv_writer: csv.DictWriter | None = None
+        if start_epoch > 0:
+            self._keep_rows_before(start_epoch)
         self.recording: rr.RecordingStream | None = None
         if rerun_enabled:
+            name = "run.rrd" if start_epoch == 0 else f"run.resume{start_epoch}.rrd"
             self.recording = rr.RecordingStream(APPLICATION_ID, recording_id=run_name)
-            self.recording.save(str(self.run_dir / "run.rrd"))
+            self.recording.save(str(self.run_dir / name))
         # The bar is for people at a terminal; logs and pipes stay clean.
         quiet = not sys.stdout.isatty() if show_progress is None else not show_progress
-        self.progress = tqdm(total=epochs, desc=run_name, unit="epoch", disable=quiet)
+        self.progress = tqdm(
+            total=epochs, initial=start_epoch, desc=run_name, unit="epoch", disable=quiet
+        )
+
+    def _keep_rows_before(self, epoch: int) -> None:
+        """Rewrite metrics.csv (atomically) with the rows of epochs before ``epoch``."""
+        with self.metrics_path.open(newline="") as f:
+            reader = csv.DictReader(f)
+            fieldnames = reader.fieldnames or []
+            rows = [row for row in reader if int(row["epoch"]) < epoch]
+        tmp = self.metrics_path.with_suffix(".tmp")
+        with tmp.open("w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=fieldnames)
+            writer.writeheader()
+            writer.writerows(rows)
+        tmp.replace(self.metrics_path)
+        self._csv_file = self.metrics_path.open("a", newline="")
+        self._csv_writer = csv.DictWriter(self._csv_file, fieldnames=fieldnames)
 
     def log_epoch(self, row: dict[str, float]) -> None:
         """Append one epoch's row (its ``epoch`` key sets the Rerun time)."""
@@ -70,14 +94,15 @@ class RunLogger:
             self.recording.set_time("epoch", sequence=epoch)
             self.recording.log(path, rr.LineStrips2D(strips))
 
-    def close(self, summary: dict[str, Any]) -> None:
-        """Write ``summary.json`` and finish the recording and the bar."""
-        (self.run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    def close(self, summary: dict[str, Any] | None = None) -> None:
+        """Finish the recording and the bar; with a summary, write ``summary.json``."""
+        if summary is not None:
+            (self.run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         self.progress.close()
         if self._csv_file is not None:
             self._csv_file.close()
         if self.recording is not None:
-            for key, value in summary.items():
+            for key, value in (summary or {}).items():
                 if isinstance(value, int | float):
                     self.recording.log(f"summary/{key}", rr.Scalars(float(value)), static=True)
             self.recording.flush()

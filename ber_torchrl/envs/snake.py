@@ -75,6 +75,9 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
     over the sectors α ∈ [0, ψ] ∪ (π/2 − ψ, π/2 + ψ] ∪ (π − ψ, π] with ψ = π i²/(4n²) for
     epoch i of n (:meth:`set_epoch`), or over the whole half ring when ``evaluation``.
 
+    ``compile_physics`` runs the simulator through ``torch.compile`` (~3x faster steps after
+    a compile of ~10-20 s at the first step); ``dt`` is the RK4 step of the simulator.
+
     Reset: COM at the origin, θ̄ = 0, at rest, in the static shape of zero-bias pressures at
     t_r = 0, zero history. Entries ``state`` (a pose [*B, 3], pose and velocity [*B, 6] or a
     full state; the start is set to its COM), ``desired_goal`` and ``action_history`` of the
@@ -96,6 +99,7 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
         evaluation: bool = False,
         seed: int | None = None,
         dtype: torch.dtype = torch.float32,
+        compile_physics: bool = False,
         device: str | torch.device = "cpu",
     ) -> None:
         if task not in TASKS:
@@ -118,6 +122,7 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
         self.evaluation = evaluation
         self.epoch = 0
         self.dtype = dtype
+        self.compile_physics = compile_physics
         self.history_length = 2
         self._make_specs()
         self.set_seed(0 if seed is None else seed)
@@ -304,6 +309,7 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
             velocity=flat_state[:, 3:6],
             batch_size=flat_state.shape[0],
             dtype=self.dtype,
+            compile=self.compile_physics,
         )
         moved = torch.cat([trajectory.pose[-1], trajectory.velocity[-1]], dim=-1)
         next_state = torch.cat([moved.reshape(*self.batch_size, 6), state[..., 6:]], dim=-1)

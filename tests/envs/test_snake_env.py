@@ -178,3 +178,10 @@ def test_body_polyline_is_centred_on_the_com():
     assert nodes.shape == (2, env.params.body.n_segments + 1, 2)
     mid = 0.5 * (nodes[:, 1:] + nodes[:, :-1])
     torch.testing.assert_close(mid.mean(1), td["state"][:, :2], atol=1e-6, rtol=0)
+
+
+def test_compiled_physics_matches_eager():
+    eager, compiled = SoftSnakeEnv(batch_size=2), SoftSnakeEnv(batch_size=2, compile_physics=True)
+    action = [0.7, -0.2, -1.0]
+    expected = _step(eager, eager.reset(), action)["next", "state"]
+    torch.testing.assert_close(_step(compiled, compiled.reset(), action)["next", "state"], expected)

@@ -23,6 +23,7 @@ Discretisation (used throughout):
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -305,6 +306,30 @@ def _friction_jacobian(
     return jac
 
 
+def _rk4_step(
+    state: torch.Tensor,
+    coeff: torch.Tensor,
+    load_scale: torch.Tensor,
+    spin_damping: torch.Tensor,
+    deformation_torque: torch.Tensor,
+    dt: float,
+    friction: FrictionParams,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """One classical RK4 step; the shape terms are given at the stage times t, t + dt/2,
+    t + dt (leading index 0, 1, 2). Also returns the local velocities at the first stage."""
+    terms = _ShapeTerms(coeff, load_scale, spin_damping, deformation_torque)
+    k1, u = _com_acceleration(state, terms, 0, friction)
+    k2 = _com_acceleration(state + 0.5 * dt * k1, terms, 1, friction)[0]
+    k3 = _com_acceleration(state + 0.5 * dt * k2, terms, 1, friction)[0]
+    k4 = _com_acceleration(state + dt * k3, terms, 2, friction)[0]
+    return state + (dt / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4), u
+
+
+@functools.cache
+def _compiled(fn: Callable) -> Callable:
+    return torch.compile(fn, dynamic=False)
+
+
 def _check_stability(jacobians: torch.Tensor, dt: float, batch_size: int) -> None:
     """Raise when RK4 amplifies perturbations beyond the dynamics' own growth by more than
     ``MAX_EXCESS_GROWTH`` over any run of consecutive steps.
@@ -342,6 +367,7 @@ def simulate(
     t0: float = 0.0,
     save_every: int | None = None,
     dtype: torch.dtype = torch.float32,
+    compile: bool = False,
 ) -> SerpentineTrajectory:
     """Integrate the COM dynamics for ``duration`` seconds under the curvature field κ(s, t).
 
@@ -351,6 +377,10 @@ def simulate(
     given as samples. ``pose`` [B, 3] = (x̄, ȳ, θ̄) and ``velocity`` [B, 3] default to zero.
     ``duration / dt`` must be an integer; the state is saved every ``save_every`` steps
     (default: only the start and the end).
+
+    ``compile=True`` runs the shape precomputation and the RK4 step through
+    ``torch.compile`` (about 3x faster on CPU once compiled; the first call per batch size
+    and dtype compiles for ~10-20 s).
 
     Raises ``ValueError`` for non-positive parameters and ``FloatingPointError`` when ``dt``
     is outside the RK4 stability region of the friction relaxation at any step (see
@@ -376,17 +406,22 @@ def simulate(
     kappa, kappa_t, kappa_tt = (
         k.expand(-1, batch_size, -1) for k in _with_time_derivatives(curvature, s, stage_times)
     )
-    terms = _shape_terms(kappa, kappa_t, kappa_tt, body)
+    terms = (_compiled(_shape_terms) if compile else _shape_terms)(kappa, kappa_t, kappa_tt, body)
 
+    step_fn = _compiled(_rk4_step) if compile else _rk4_step
     saved, local_velocity = [state], []
     for step in range(n_steps):
-        k = 2 * step
-        k1, u = _com_acceleration(state, terms, k, friction)
+        window = slice(2 * step, 2 * step + 3)
+        state, u = step_fn(
+            state,
+            terms.coeff[window],
+            terms.load_scale[window],
+            terms.spin_damping[window],
+            terms.deformation_torque[window],
+            dt,
+            friction,
+        )
         local_velocity.append(u)
-        k2 = _com_acceleration(state + 0.5 * dt * k1, terms, k + 1, friction)[0]
-        k3 = _com_acceleration(state + 0.5 * dt * k2, terms, k + 1, friction)[0]
-        k4 = _com_acceleration(state + dt * k3, terms, k + 2, friction)[0]
-        state = state + (dt / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
         if (step + 1) % save_every == 0:
             saved.append(state)
 

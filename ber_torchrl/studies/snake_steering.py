@@ -1,0 +1,107 @@
+"""Steering of the snake (paper Fig. 3F): COM paths, speed and turning rate against the biases.
+
+Each setting holds one action (b_{a,1}, b_{a,2}, c) for ``--periods`` periods from the default
+start. Speed = COM distance over the last ``periods − 5`` periods / their duration (the
+first five settle the gait); turning rate = change of θ̄ over the same periods / duration.
+
+    python -m ber_torchrl.studies.snake_steering [--periods 30]
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import torch  # noqa: E402
+
+from ber_torchrl.envs.snake import SoftSnakeEnv  # noqa: E402
+
+SETTLE = 5
+LEVELS = (-1.0, -0.5, 0.0, 0.5, 1.0)
+SHOWN = ((0.0, 0.0, 1.0), (0.5, 0.0, 1.0), (1.0, 0.0, 1.0), (-1.0, 0.0, 1.0), (0.0, 1.0, 1.0))
+
+
+def run(actions: torch.Tensor, periods: int) -> torch.Tensor:
+    """States [periods + 1, B, 8] under constant normalised actions [B, 3]."""
+    env = SoftSnakeEnv(batch_size=actions.shape[0], max_steps=periods)
+    td = env.reset()
+    states = [td["state"]]
+    for _ in range(periods):
+        td["action"] = actions
+        td = env.step(td)["next"]
+        states.append(td["state"])
+    return torch.stack(states)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--periods", type=int, default=30)
+    parser.add_argument("--out", type=Path, default=Path("docs/results/snake"))
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    grid = torch.tensor(list(itertools.product(LEVELS, LEVELS, (1.0, -1.0))))
+    states = run(grid, args.periods)
+    b_m = SoftSnakeEnv().params.b_m
+    duration = args.periods - SETTLE
+    speed = torch.linalg.vector_norm(states[-1, :, :2] - states[SETTLE, :, :2], dim=-1) / duration
+    turn = (states[-1, :, 2] - states[SETTLE, :, 2]) / duration
+
+    rows = [
+        "| b_a1 (kPa) | b_a2 (kPa) | c | speed (mm/s) | turning rate (deg/s) |",
+        "|---|---|---|---|---|",
+    ]
+    for (b1, b2, c), v, w in zip(grid.tolist(), speed.tolist(), turn.tolist(), strict=True):
+        rows.append(
+            f"| {b1 * b_m:.0f} | {b2 * b_m:.0f} | {c:+.0f} | {1e3 * v:.2f} | {w * 57.2958:+.2f} |"
+        )
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    fig, (paths, rates) = plt.subplots(1, 2, figsize=(11, 4.5))
+    for setting in SHOWN:
+        i = next(j for j, row in enumerate(grid.tolist()) if tuple(row) == setting)
+        label = f"b_a1={setting[0] * b_m:.0f}, b_a2={setting[1] * b_m:.0f}, c={setting[2]:+.0f}"
+        paths.plot(states[:, i, 0], states[:, i, 1], label=label)
+    paths.set(xlabel="x (m)", ylabel="y (m)", title=f"COM paths, {args.periods} periods")
+    paths.axis("equal")
+    paths.legend(fontsize=7)
+    for b2 in LEVELS:
+        mask = (grid[:, 1] == b2) & (grid[:, 2] == 1.0)
+        rates.plot(grid[mask, 0] * b_m, turn[mask] * 57.2958, "o-", label=f"b_a2={b2 * b_m:.0f}")
+    rates.set(xlabel="b_a1 (kPa)", ylabel="turning rate (deg/s)", title="turning rate, c = +1")
+    rates.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(args.out / "steering.png", dpi=120)
+
+    straight = (grid[:, 0] == 0) & (grid[:, 1] == 0)
+    text = "\n".join(
+        [
+            "# Steering (Fig. 3F)",
+            "",
+            f"Command: `python -m ber_torchrl.studies.snake_steering --periods {args.periods}`",
+            "",
+            "Zero-bias (straight) speed: "
+            + ", ".join(
+                f"c = {c:+.0f}: {1e3 * v:.2f} mm/s, {57.2958 * w:+.2f} deg/s"
+                for c, v, w in zip(
+                    grid[straight, 2].tolist(),
+                    speed[straight].tolist(),
+                    turn[straight].tolist(),
+                    strict=True,
+                )
+            )
+            + ". Figure: `steering.png`.",
+            "",
+            *rows,
+        ]
+    )
+    (args.out / "steering.md").write_text(text + "\n")
+    print(text)
+
+
+if __name__ == "__main__":
+    main()

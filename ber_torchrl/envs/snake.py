@@ -10,8 +10,8 @@ from tensordict.nn import TensorDictModule
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from ber_torchrl.envs.physics.pneumatic import PeriodCurvature, PneumaticParams
-from ber_torchrl.envs.physics.serpentine import body_polyline, simulate
+from ber_torchrl.envs.physics.pneumatic import PeriodCurvature, PneumaticParams, simulate_period
+from ber_torchrl.envs.physics.serpentine import body_polyline
 from ber_torchrl.envs.reversible import ReversibleEnv
 
 #: Converged RK4 step for the default robot (docs/results/snake/README.md, convergence study).
@@ -293,22 +293,14 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
         history = tensordict[self.history_key]
         flat_state = state.reshape(-1, STATE_DIM)
         b_m = self.params.b_m
-        field = PeriodCurvature(
+        trajectory = simulate_period(
             b_a=action[..., :2].reshape(-1, 2) * b_m,
             b_a_pre=history[..., :2].reshape(-1, 2) * b_m,
             c=wave_direction(action).reshape(-1),
-            params=self.params,
-        )
-        trajectory = simulate(
-            field,
-            duration=self.params.period,
-            dt=self.dt,
-            body=self.params.body,
-            friction=self.params.friction,
             pose=flat_state[:, :3],
             velocity=flat_state[:, 3:6],
-            batch_size=flat_state.shape[0],
-            dtype=self.dtype,
+            dt=self.dt,
+            params=self.params,
             compile=self.compile_physics,
         )
         moved = torch.cat([trajectory.pose[-1], trajectory.velocity[-1]], dim=-1)

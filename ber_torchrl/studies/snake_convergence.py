@@ -16,8 +16,7 @@ from pathlib import Path
 
 import torch
 
-from ber_torchrl.envs.physics.pneumatic import PeriodCurvature, PneumaticParams
-from ber_torchrl.envs.physics.serpentine import simulate
+from ber_torchrl.envs.physics.pneumatic import PneumaticParams, simulate_period
 
 PERIODS = 5
 SEED = 0
@@ -52,18 +51,7 @@ def displacement(actions: torch.Tensor, dt: float, params: PneumaticParams) -> t
     velocity = torch.zeros_like(pose)
     previous = torch.zeros(batch, 2, dtype=torch.float64)
     for action in actions:
-        field = PeriodCurvature(action[:, :2], previous, action[:, 2], params)
-        out = simulate(
-            field,
-            params.period,
-            dt,
-            body=params.body,
-            friction=params.friction,
-            pose=pose,
-            velocity=velocity,
-            batch_size=batch,
-            dtype=torch.float64,
-        )
+        out = simulate_period(action[:, :2], previous, action[:, 2], pose, velocity, dt, params)
         pose, velocity, previous = out.pose[-1], out.velocity[-1], action[:, :2]
     return torch.linalg.vector_norm(pose[:, :2], dim=-1)
 

@@ -7,6 +7,7 @@ from ber_torchrl.envs.physics.pneumatic import (
     path_biases,
     path_pressures,
     section_curvature,
+    simulate_period,
     static_curvature,
 )
 from ber_torchrl.envs.physics.serpentine import (
@@ -38,6 +39,7 @@ __all__ = [
     "sampled_curvature",
     "section_curvature",
     "simulate",
+    "simulate_period",
     "static_curvature",
     "tangent_angle",
 ]

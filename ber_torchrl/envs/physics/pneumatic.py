@@ -20,7 +20,9 @@ import torch
 from ber_torchrl.envs.physics.serpentine import (
     BodyParams,
     FrictionParams,
+    SerpentineTrajectory,
     _require_positive,
+    simulate,
 )
 
 
@@ -156,6 +158,32 @@ class PeriodCurvature:
 
     def __call__(self, s: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
         return self.rates(s, t)[0]
+
+
+def simulate_period(
+    b_a: torch.Tensor,
+    b_a_pre: torch.Tensor,
+    c: torch.Tensor,
+    pose: torch.Tensor,
+    velocity: torch.Tensor,
+    dt: float,
+    params: PneumaticParams,
+    compile: bool = False,
+) -> SerpentineTrajectory:
+    """One actuation period of B robots from ``pose``/``velocity`` [B, 3] (dtype of ``pose``);
+    biases in kPa as in :class:`PeriodCurvature`."""
+    return simulate(
+        PeriodCurvature(b_a, b_a_pre, c, params),
+        params.period,
+        dt,
+        body=params.body,
+        friction=params.friction,
+        pose=pose,
+        velocity=velocity,
+        batch_size=pose.shape[0],
+        dtype=pose.dtype,
+        compile=compile,
+    )
 
 
 def static_curvature(batch_size: int, params: PneumaticParams, dtype: torch.dtype) -> torch.Tensor:

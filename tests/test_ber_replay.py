@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import importlib.util
 import math
-from pathlib import Path
 
 import pytest
 import torch
@@ -22,20 +20,7 @@ from ber_torchrl.replay import (
     make_schedule,
 )
 from ber_torchrl.transforms import BackStep
-
-
-def _sibling(name: str):
-    """A module of this folder, loaded by path: tests/ is not a package."""
-    spec = importlib.util.spec_from_file_location(
-        f"_{name}", Path(__file__).with_name(f"{name}.py")
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-_back_step_tests = _sibling("test_back_step")
-PointEnv, padded = _back_step_tests.PointEnv, _back_step_tests.padded
+from tests.fakes import PointEnv, padded
 
 
 def make_ber(env, schedule=None, forward_replay=None, seed=0) -> BERReplayBuffer:

@@ -1,0 +1,62 @@
+"""Learners from TorchRL parts: each takes a finite step and reads raw states through ⊙."""
+
+import pytest
+import torch
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from ber_torchrl.config import AlgoConfig
+from ber_torchrl.envs import BitFlipEnv
+from ber_torchrl.learners import make_learner
+from ber_torchrl.trials import run_trial, valid_transitions
+from tests.fakes import PointEnv
+
+CASES = [("dqn", "discrete"), ("ddpg", "continuous"), ("td3", "continuous"), ("sac", "continuous")]
+
+
+def _env(action_space):
+    return BitFlipEnv(4, batch_size=(4,)) if action_space == "discrete" else PointEnv((4,))
+
+
+def _learner_and_batch(base, action_space):
+    torch.manual_seed(0)
+    env = _env(action_space)
+    learner = make_learner(
+        env, AlgoConfig(name=base, base=base, hidden_sizes=[32]), action_space, 10
+    )
+    with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
+        trajectory = run_trial(env, learner.explore_policy)
+    replay = TensorDictReplayBuffer(storage=LazyTensorStorage(1000), batch_size=16)
+    replay.extend(valid_transitions(trajectory))
+    return env, learner, replay.sample()
+
+
+@pytest.mark.parametrize("base, action_space", CASES)
+def test_one_update_gives_finite_losses_and_moves_the_parameters(base, action_space):
+    _, learner, batch = _learner_and_batch(base, action_space)
+    before = [p.detach().clone() for p in learner.loss.parameters()]
+    losses = learner.update(batch)
+    assert set(losses) == set(learner.loss_keys) and losses
+    assert all(torch.isfinite(value) for value in losses.values())
+    assert any(
+        not torch.equal(a, b) for a, b in zip(before, learner.loss.parameters(), strict=True)
+    )
+
+
+@pytest.mark.parametrize("base, action_space", CASES)
+def test_policy_rebuilds_its_input_from_the_relabelled_goal(base, action_space):
+    env, learner, batch = _learner_and_batch(base, action_space)
+    stale = batch.clone()
+    stale[env.goal_key] = stale[env.achieved_goal_key]  # relabel without touching observation
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        out = learner.policy(stale)
+    expected = env.goal_conditioner()(stale.clone())[env.observation_key]
+    assert torch.equal(out[env.observation_key], expected)
+
+
+@pytest.mark.parametrize("base", ["ddpg", "td3", "sac"])
+def test_continuous_actions_stay_within_the_action_bounds(base):
+    env, learner, batch = _learner_and_batch(base, "continuous")
+    with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
+        action = learner.explore_policy(batch.clone())["action"]
+    assert action.abs().max() <= 1.0

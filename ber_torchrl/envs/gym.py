@@ -73,8 +73,8 @@ class TorchRLGoalEnv(gymnasium.Env):
             "desired_goal": self._goal(td[env.goal_key]),
         }
 
-    def _info(self) -> dict[str, Any]:
-        return {"is_success": bool(self._td.get("terminated", torch.tensor(False)))}
+    def _info(self, success: bool) -> dict[str, Any]:
+        return {"is_success": success}
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -91,21 +91,15 @@ class TorchRLGoalEnv(gymnasium.Env):
         if options:
             given = TensorDict({k: torch.as_tensor(np.asarray(v)) for k, v in options.items()})
         self._td = self.torchrl_env._reset(given)
-        return self._obs(), self._info()
+        return self._obs(), self._info(False)
 
     def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         if self._td is None:
             raise RuntimeError("call reset() before step()")
         self._td["action"] = self._action(action)
-        self._td = self.torchrl_env._step(self._td)
-        reward = float(self._td["reward"])
-        return (
-            self._obs(),
-            reward,
-            bool(self._td["terminated"]),
-            bool(self._td["truncated"]),
-            (self._info()),
-        )
+        td = self._td = self.torchrl_env._step(self._td)
+        terminated, truncated = bool(td["terminated"]), bool(td["truncated"])
+        return self._obs(), float(td["reward"]), terminated, truncated, self._info(terminated)
 
 
 class BitFlipGymEnv(TorchRLGoalEnv):
@@ -177,9 +171,9 @@ class SoftSnakeGymEnv(TorchRLGoalEnv):
         env = self.torchrl_env
         return torch.cat([td[env.state_key], td[env.history_key]], -1).numpy().astype(np.float32)
 
-    def _info(self) -> dict[str, Any]:
+    def _info(self, success: bool) -> dict[str, Any]:
         state = self._td[self.torchrl_env.state_key].numpy().astype(np.float32)
-        return {**super()._info(), "state": state}
+        return {"is_success": success, "state": state}
 
     def compute_reward(
         self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any

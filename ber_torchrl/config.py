@@ -15,8 +15,8 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
 DISCRETE_BASES = ("dqn",)
-CONTINUOUS_BASES = ("ddpg", "td3", "sac")
-REPLAYS = ("uniform", "her", "ber", "ber_her")
+CONTINUOUS_BASES = ("ddpg", "td3", "sac", "ppo")
+REPLAYS = ("uniform", "her", "ber", "ber_her", "on_policy")
 SCHEDULE_NAMES = ("paper", "exponential", "step", "constant", "linear")
 
 
@@ -124,8 +124,8 @@ class AlgoConfig:
     """An off-policy learner (``base``) fed by a replay scheme (``replay``)."""
 
     name: str = MISSING
-    base: str = "auto"  # dqn | ddpg | td3 | sac; auto: dqn on discrete, ddpg on continuous
-    replay: str = "uniform"  # uniform | her | ber | ber_her
+    base: str = "auto"  # dqn | ddpg | td3 | sac | ppo; auto: dqn on discrete, else ddpg
+    replay: str = "uniform"  # uniform | her | ber | ber_her | on_policy (ppo)
     gamma: float = 0.98
     lr: float = 1e-3
     hidden_sizes: list[int] = field(default_factory=lambda: [256])
@@ -139,6 +139,9 @@ class AlgoConfig:
     eps_decay_epochs: int = 300  # ... over this many epochs
     actor_lr: float = 1e-3  # DDPG/TD3/SAC: the actor's learning rate (``lr`` is the critics')
     noise_sigma: float = 0.2  # DDPG/TD3: std of the Gaussian action noise
+    clip_epsilon: float = 0.2  # PPO: clipping of the probability ratio
+    gae_lambda: float = 0.95  # PPO: λ of the advantage estimate
+    entropy_coef: float = 1e-3  # PPO: weight of the entropy bonus
     her: HERConfig = field(default_factory=HERConfig)
     ber: BERConfig = field(default_factory=BERConfig)
 
@@ -155,6 +158,11 @@ class AlgoConfig:
         _require(self.updates_per_epoch >= 0, "algo.updates_per_epoch", "must be >= 0")
         _require(0.0 < self.tau <= 1.0, "algo.tau", f"must be in (0, 1], got {self.tau}")
         _require(all(h >= 1 for h in self.hidden_sizes), "algo.hidden_sizes", "must be >= 1")
+        _require(
+            (self.base == "ppo") == (self.replay == "on_policy"),
+            "algo.replay",
+            "on_policy goes with algo.base=ppo, and ppo with on_policy",
+        )
         _probability(self.eps_start, "algo.eps_start")
         _probability(self.eps_end, "algo.eps_end")
 

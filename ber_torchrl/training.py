@@ -128,7 +128,7 @@ def train(
     seed_everything(config.seed)
     env = make_env(config.task, config.task.num_envs, seed=config.seed, device=config.device)
     learner = make_learner(env, config.algo, config.task.action_space, config.epochs)
-    replay = make_replay(env, config.algo, config.task.name, config.seed)
+    replay = make_replay(env, config.algo, config.task.name, config.seed, learner)
     loop = LoopState()
     if resume:
         loop = restore_checkpoint(read_checkpoint(run_dir, config), learner, replay, env)

@@ -28,14 +28,14 @@ def _rows(path):
 )
 def test_algo_picks_its_replay(config_factory, algo, kind, forward_kind):
     config = config_factory(f"algo={algo}", "task.n_bits=3")
-    replay = make_replay(BitFlipEnv(3), config.algo, "bitflip", seed=0)
+    replay = make_replay(BitFlipEnv(3), config.algo, "bitflip", seed=0, learner=None)
     assert type(replay).__name__ == kind
     assert type(replay.forward_replay).__name__ == forward_kind
 
 
 def test_ber_her_forward_replay_relabels(config_factory):
     config = config_factory("algo=ber_her")
-    replay = make_replay(BitFlipEnv(3), config.algo, "bitflip", seed=0)
+    replay = make_replay(BitFlipEnv(3), config.algo, "bitflip", seed=0, learner=None)
     assert isinstance(replay, BERReplayBuffer)
     assert isinstance(replay.forward_replay, GoalHERReplayBuffer)
 

@@ -23,7 +23,7 @@ from ber_torchrl.config import AlgoConfig
 from ber_torchrl.learners.base import Learner
 
 
-def _mlp(in_features: int, out_features: int, algo: AlgoConfig) -> MLP:
+def make_mlp(in_features: int, out_features: int, algo: AlgoConfig) -> MLP:
     return MLP(
         in_features=in_features,
         out_features=out_features,
@@ -32,22 +32,22 @@ def _mlp(in_features: int, out_features: int, algo: AlgoConfig) -> MLP:
     )
 
 
-def _dims(env: EnvBase) -> tuple[int, int]:
+def obs_action_dims(env: EnvBase) -> tuple[int, int]:
     obs_dim = env.observation_spec[env.observation_key].shape[-1]
     return obs_dim, env.full_action_spec_unbatched["action"].shape[-1]
 
 
 def _critic(env: EnvBase, algo: AlgoConfig) -> TensorDictSequential:
-    obs_dim, act_dim = _dims(env)
-    q = ValueOperator(_mlp(obs_dim + act_dim, 1, algo), in_keys=[env.observation_key, "action"])
+    obs_dim, act_dim = obs_action_dims(env)
+    q = ValueOperator(make_mlp(obs_dim + act_dim, 1, algo), in_keys=[env.observation_key, "action"])
     return TensorDictSequential(env.goal_conditioner(), q)
 
 
 def _deterministic_actor(env: EnvBase, algo: AlgoConfig) -> TensorDictSequential:
     """a = tanh-squashed MLP(s ⊙ g), within the action bounds."""
-    obs_dim, act_dim = _dims(env)
+    obs_dim, act_dim = obs_action_dims(env)
     spec = env.full_action_spec_unbatched["action"]
-    net = TensorDictModule(_mlp(obs_dim, act_dim, algo), [env.observation_key], ["raw_action"])
+    net = TensorDictModule(make_mlp(obs_dim, act_dim, algo), [env.observation_key], ["raw_action"])
     squash = TanhModule(["raw_action"], ["action"], spec=spec)
     return TensorDictSequential(env.goal_conditioner(), net, squash)
 
@@ -102,10 +102,10 @@ def make_td3(env: EnvBase, algo: AlgoConfig, epochs: int) -> Learner:
 
 def make_sac(env: EnvBase, algo: AlgoConfig, epochs: int) -> Learner:
     """SAC (Haarnoja et al. 2018): a tanh-Gaussian actor; exploration is its own sampling."""
-    obs_dim, act_dim = _dims(env)
+    obs_dim, act_dim = obs_action_dims(env)
     spec = env.full_action_spec_unbatched["action"]
     net = TensorDictModule(
-        torch.nn.Sequential(_mlp(obs_dim, 2 * act_dim, algo), NormalParamExtractor()),
+        torch.nn.Sequential(make_mlp(obs_dim, 2 * act_dim, algo), NormalParamExtractor()),
         [env.observation_key],
         ["loc", "scale"],
     )

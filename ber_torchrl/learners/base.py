@@ -21,9 +21,10 @@ class Learner:
     policy: TensorDictModuleBase
     explore_policy: TensorDictModuleBase
     loss: LossModule
-    target_updater: TargetNetUpdater
+    target_updater: TargetNetUpdater | None  # None for on-policy learners
     optimizer: torch.optim.Optimizer
     exploration: TensorDictModuleBase | None = None  # annealed once per epoch
+    advantage: TensorDictModuleBase | None = None  # on-policy learners: GAE on new trials
 
     @property
     def loss_keys(self) -> list[str]:
@@ -37,7 +38,8 @@ class Learner:
         self.optimizer.zero_grad(set_to_none=True)
         total.backward()
         self.optimizer.step()
-        self.target_updater.step()
+        if self.target_updater is not None:
+            self.target_updater.step()
         return {key: losses[key].detach() for key in self.loss_keys}
 
     def end_epoch(self) -> None:

@@ -8,8 +8,15 @@ from ber_torchrl.config import AlgoConfig
 from ber_torchrl.learners.actor_critic import make_ddpg, make_sac, make_td3
 from ber_torchrl.learners.base import Learner
 from ber_torchrl.learners.dqn import make_dqn
+from ber_torchrl.learners.ppo import make_ppo
 
-_FACTORIES = {"dqn": make_dqn, "ddpg": make_ddpg, "td3": make_td3, "sac": make_sac}
+_FACTORIES = {
+    "dqn": make_dqn,
+    "ddpg": make_ddpg,
+    "td3": make_td3,
+    "sac": make_sac,
+    "ppo": make_ppo,
+}
 
 
 def make_learner(env: EnvBase, algo: AlgoConfig, action_space: str, epochs: int) -> Learner:

@@ -8,8 +8,10 @@ from torchrl.data import LazyTensorStorage, ReplayBuffer, TensorDictReplayBuffer
 
 from ber_torchrl.config import AlgoConfig, ScheduleConfig
 from ber_torchrl.envs.reversible import ReversibleEnv, check_reversible
+from ber_torchrl.learners.base import Learner
 from ber_torchrl.replay.ber_replay import BERReplayBuffer, make_backward_replay
 from ber_torchrl.replay.her import make_her_replay
+from ber_torchrl.replay.on_policy import OnPolicyReplay
 from ber_torchrl.replay.schedules import Constant, Schedule, make_schedule
 from ber_torchrl.trials import valid_transitions
 
@@ -60,9 +62,12 @@ class ForwardOnlyReplay:
 
 
 def make_replay(
-    env: ReversibleEnv, algo: AlgoConfig, task_name: str, seed: int
-) -> ForwardOnlyReplay | BERReplayBuffer:
-    """R_f alone (``uniform``, ``her``) or BER's R_f + R_b (``ber``, ``ber_her``)."""
+    env: ReversibleEnv, algo: AlgoConfig, task_name: str, seed: int, learner: Learner
+) -> ForwardOnlyReplay | BERReplayBuffer | OnPolicyReplay:
+    """R_f alone (``uniform``, ``her``), BER's R_f + R_b (``ber``, ``ber_her``) or PPO's batch."""
+    if algo.replay == "on_policy":
+        capacity = env.batch_size.numel() * env.max_steps
+        return OnPolicyReplay(learner.advantage, capacity, algo.batch_size)
     forward = _forward_replay(env, algo, her=algo.replay in ("her", "ber_her"))
     if algo.replay in ("uniform", "her"):
         return ForwardOnlyReplay(forward)

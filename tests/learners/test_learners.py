@@ -60,3 +60,20 @@ def test_continuous_actions_stay_within_the_action_bounds(base):
     with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
         action = learner.explore_policy(batch.clone())["action"]
     assert action.abs().max() <= 1.0
+
+
+def test_ppo_takes_a_finite_step_on_its_on_policy_batch():
+    from ber_torchrl.replay.factory import make_replay
+
+    torch.manual_seed(0)
+    env = PointEnv((4,))
+    algo = AlgoConfig(name="ppo", base="ppo", replay="on_policy", batch_size=8, hidden_sizes=[32])
+    learner = make_learner(env, algo, "continuous", 10)
+    replay = make_replay(env, algo, "point", seed=0, learner=learner)
+    with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
+        replay.extend(run_trial(env, learner.explore_policy))
+    batch = replay.sample()
+    assert "advantage" in batch.keys() and "action_log_prob" in batch.keys()
+    losses = learner.update(batch)
+    assert set(losses) == {"loss_objective", "loss_critic", "loss_entropy"}
+    assert all(torch.isfinite(value) for value in losses.values())

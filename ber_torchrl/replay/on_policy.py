@@ -1,0 +1,36 @@
+"""The on-policy batch of PPO: the latest epoch's trials, with GAE advantages."""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from torchrl.data import LazyTensorStorage, SamplerWithoutReplacement, TensorDictReplayBuffer
+
+from ber_torchrl.trials import valid_transitions
+
+
+class OnPolicyReplay:
+    """Holds only the newest trials; each ``extend`` replaces the batch.
+
+    Advantages are computed on the whole ``[B, T]`` rollout (GAE reads its done flags)
+    before the steps after each row's first episode are dropped. Minibatches are drawn
+    without replacement, so one pass of ``len / batch_size`` samples visits every step.
+    """
+
+    def __init__(self, advantage: TensorDictModuleBase, capacity: int, batch_size: int) -> None:
+        self.advantage = advantage
+        self.forward_replay = TensorDictReplayBuffer(
+            storage=LazyTensorStorage(capacity),
+            sampler=SamplerWithoutReplacement(),
+            batch_size=batch_size,
+        )
+
+    def extend(self, trajectory: TensorDictBase) -> None:
+        with torch.no_grad():
+            self.advantage(trajectory)
+        self.forward_replay.empty()
+        self.forward_replay.extend(valid_transitions(trajectory))
+
+    def sample(self) -> TensorDictBase:
+        return self.forward_replay.sample()

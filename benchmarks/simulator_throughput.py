@@ -32,6 +32,13 @@ from ber_torchrl.envs.snake import DEFAULT_DT, SoftSnakeEnv
 ROOT = Path(__file__).resolve().parents[1]
 BATCHES = (1, 4, 16, 64, 256)
 SECTION = "## Simulator throughput"
+NOTE = (
+    "Compiled = `simulate(..., compile=True)` / `SoftSnakeEnv(compile_physics=True)`, timed "
+    "after its one-off compile (~10-20 s per batch size). Small tensors on two cores: one "
+    "thread is faster at every batch size, and two threads collapse when the machine is "
+    "shared (see the load average); train with `torch.set_num_threads(1)` and the compiled "
+    "simulator."
+)
 
 
 def _load_oracle():
@@ -113,23 +120,29 @@ def main() -> None:
     params = PneumaticParams()
     header = machine()
     rates = {}
+    # One compiled graph per batch size (and thread setting) must fit in dynamo's cache.
+    torch._dynamo.config.cache_size_limit = 64
     for threads in (1, 2):
         torch.set_num_threads(threads)
         for batch in BATCHES:
-            rates[threads, batch] = physics_rate(batch, args.seconds, params)
-        rates[threads, "env"] = env_rate(64, args.seconds)
+            for compile in (False, True):
+                rates[threads, batch, compile] = physics_rate(batch, args.seconds, params, compile)
+        rates[threads, "env", False] = env_rate(64, args.seconds)
     oracle = oracle_rate(args.seconds, params)
 
     rows = [
-        "| batch B | periods/s, 1 thread | periods/s, 2 threads | best / oracle |",
-        "|---|---|---|---|",
+        "| batch B | eager, 1 thread | eager, 2 threads | compiled, 1 thread "
+        "| compiled, 2 threads | best / oracle |",
+        "|---|---|---|---|---|---|",
     ]
     for batch in BATCHES:
-        one, two = rates[1, batch], rates[2, batch]
-        rows.append(f"| {batch} | {one:,.0f} | {two:,.0f} | {max(one, two) / oracle:,.0f}x |")
-    one, two = rates[1, "env"], rates[2, "env"]
+        cells = [rates[t, batch, c] for c in (False, True) for t in (1, 2)]
+        row = " | ".join(f"{x:,.0f}" for x in cells)
+        rows.append(f"| {batch} | {row} | {max(cells) / oracle:,.0f}x |")
+    one, two = rates[1, "env", False], rates[2, "env", False]
     rows.append(
-        f"| 64, `SoftSnakeEnv.step` | {one:,.0f} | {two:,.0f} | {max(one, two) / oracle:,.0f}x |"
+        f"| 64, `SoftSnakeEnv.step` (eager) | {one:,.0f} | {two:,.0f} | – | – "
+        f"| {max(one, two) / oracle:,.0f}x |"
     )
     text = "\n".join(
         [
@@ -146,6 +159,8 @@ def main() -> None:
             f"{oracle:.2f} periods/s.",
             "",
             *rows,
+            "",
+            NOTE,
             "",
         ]
     )

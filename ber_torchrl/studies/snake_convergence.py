@@ -97,6 +97,7 @@ def main() -> None:
     text = "\n\n".join(
         [
             "# Convergence of the snake simulator",
+            "Command: `python -m ber_torchrl.studies.snake_convergence`",
             f"D = COM displacement after {PERIODS} periods, {actions.shape[1]} action sequences "
             f"(5 fixed, {N_RANDOM} random, seed {SEED}), float64, RK4, default robot "
             f"(N = {params.body.n_segments}, v_reg = {params.v_reg} m/s).",

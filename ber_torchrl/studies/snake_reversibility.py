@@ -62,14 +62,16 @@ def measure_k(batch: int, steps: int, seed: int) -> dict[str, torch.Tensor]:
 
 
 def reversed_replay(periods: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """COM paths [periods + 1, 2] of a random-action trajectory and of its back-stepped
-    replay (ã_{T−1}, …, ã_0 from the end, the history carried by the replay itself)."""
+    """COM paths [periods + 1, 2] of a trajectory under random biases with c = +1 (so that
+    it goes somewhere) and of its back-stepped replay (ã_{T−1}, …, ã_0 from the end, the
+    history carried by the replay itself)."""
     env = SoftSnakeEnv(seed=seed)
     g = torch.Generator().manual_seed(seed + 1)
     td = env.reset()
     path, actions = [td["state"][:2]], []
     for _ in range(periods):
         action = torch.rand(3, generator=g) * 2 - 1
+        action[2] = 1.0
         td = _act(env, td, action)
         path.append(td["state"][:2])
         actions.append(action)
@@ -101,7 +103,7 @@ def main() -> None:
 
     args.out.mkdir(parents=True, exist_ok=True)
     fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4))
-    left.plot(forward[:, 0], forward[:, 1], "o-", ms=3, label="forward, random actions")
+    left.plot(forward[:, 0], forward[:, 1], "o-", ms=3, label="forward, random biases, c=+1")
     left.plot(backward[:, 0], backward[:, 1], "s--", ms=3, label="back-stepped replay")
     left.plot(*forward[0], "k*", ms=12, label="start")
     left.set(xlabel="x (m)", ylabel="y (m)", title="20 periods and their reversal")
@@ -131,8 +133,8 @@ def main() -> None:
             summary("COM position, a repeats b_pre", k["position/repeated"]),
             summary("pose, a repeats b_pre", k["pose/repeated"]),
             "",
-            f"Replay of 20 random periods: the start is missed by {gap:.4f} m after "
-            f"travelling {travelled:.4f} m. Figure: `reversibility.png`.",
+            "Replay of 20 periods (random biases, c = +1): the start is missed by "
+            f"{gap:.4f} m after travelling {travelled:.4f} m. Figure: `reversibility.png`.",
         ]
     )
     (args.out / "reversibility.md").write_text(text + "\n")

@@ -273,3 +273,13 @@ def test_back_stepping_twice_gives_the_original_transitions_back(n_bits, steps, 
     again = step.back_step(twins)
     for key in ("state", ("next", "state"), "action"):
         assert torch.equal(again[key], trajectory[key])
+
+
+def test_states_recording_their_start_get_the_reversed_episodes_start():
+    episode = point_episode([[1.0, 0.0, 1.0], [0.0, 2.0, 1.0]])
+    env = PointEnv()
+    seen = []
+    env.with_episode_start = lambda state, start: seen.append(start) or state
+    BackStep(env).back_step(episode)
+    last_state = episode["next", "state"][-1]
+    assert len(seen) == 2 and all(torch.equal(s, last_state.expand_as(s)) for s in seen)

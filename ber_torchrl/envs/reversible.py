@@ -10,7 +10,8 @@ that on any env it needs five things from it, gathered here:
 * ``compute_reward`` and ``goal_reached`` — r(s, a, s', g) and the success test, vectorised
   over any batch shape, so relabelled transitions get the env's own reward;
 * ``history_length`` and ``history_entry`` — how the sequential part of the state (an
-  action history) is rebuilt when time runs backwards;
+  action history) is rebuilt when time runs backwards, and ``with_episode_start`` for a
+  state that records where its episode began (a reversed episode begins at the end);
 * reset to a given start and goal (``reset`` with ``state_key`` and ``goal_key`` set in the
   input tensordict and no ``"_reset"`` mask: a partial reset after a done draws afresh),
   and ``backward_start``, which swaps a trial's start and goal, for backward trials.
@@ -87,6 +88,11 @@ class ReversibleEnv(abc.ABC):
                 self.goal_key: self.achieved_goal(state),
             }
         )
+
+    def with_episode_start(self, state: torch.Tensor, start: torch.Tensor) -> torch.Tensor:
+        """``state`` with its record of the episode's start set to ``start``'s; by default
+        states keep no such record and are returned unchanged."""
+        return state
 
     def history_entry(self, action: torch.Tensor) -> torch.Tensor:
         """The part of an action that enters the state's history (``[..., d]``)."""

@@ -53,7 +53,9 @@ class BackStep(Transform):
     Output (:meth:`back_step`, or ``inv`` when R_b's ``extend`` calls it): a flat ``[M]``
     batch of back-stepped transitions with the same keys as the forward ones, where
 
-    * every key present both at the root and under ``"next"`` is swapped (s_t ↔ s_{t+1});
+    * every key present both at the root and under ``"next"`` is swapped (s_t ↔ s_{t+1}),
+      and states that record their episode's start get the reversed one's
+      (``env.with_episode_start``, the segment's last state);
     * the desired goal (root and next) is g_b = achieved_goal(s_0), s_0 the first state of
       the transition's episode segment; achieved goals are recomputed;
     * ``action`` = ã_t = f(s_t, a_t, s_{t+1}); ``("next", "reward")`` = r(s_{t+1}, ã_t, s_t, g_b);
@@ -134,8 +136,13 @@ class BackStep(Transform):
         s_t, s_next = out[state_key], out["next", state_key]
         goal = env.achieved_goal(flat[state_key][(row + start)[valid]])
         tilde_a = env.back_step_action(s_t, out[self.action_key], s_next)
+        # The reversed episode starts where the forward segment ended.
+        reversed_start = flat["next", state_key][(row + last)[valid]]
+        s_t = env.with_episode_start(s_t, reversed_start)
+        s_next = env.with_episode_start(s_next, reversed_start)
 
         _swap_root_and_next(out)
+        out[state_key], out["next", state_key] = s_next, s_t
         out[self.action_key] = tilde_a
         for key in (env.goal_key, ("next", env.goal_key)):
             out[key] = goal.to(out.get(key, goal).dtype)

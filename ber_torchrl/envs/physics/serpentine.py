@@ -15,10 +15,13 @@ Discretisation (used throughout):
 * I_0 is the cumulative midpoint rule h(Σ_{i<j} f_i + f_j/2) minus its mean over j, exact
   for a curvature that is constant over each segment;
 * body integrals ∫·ds are sums over the segments times h;
-* time derivatives of κ come from forward-mode autodiff of the curvature callable, so the
-  shape-change terms of the rotation equation are exact for the prescribed field;
+* κ̇ and κ̈ come from the field's own ``rates`` (:class:`CurvatureField`, analytic for the
+  pneumatic robot) or from forward-mode autodiff of a plain callable, so the shape-change
+  terms of the rotation equation are exact for the prescribed field;
 * time stepping is classical RK4 at a fixed step, with the shape precomputed for every stage
-  time of the whole run at once (vectorised over time, bodies and segments).
+  time of the whole run at once (vectorised over time, bodies and segments); a step size
+  outside RK4's stability region for the friction relaxation is detected after the run
+  (:func:`_check_stability`).
 """
 
 from __future__ import annotations

@@ -126,7 +126,7 @@ def run_ours(env, base: str, task_name: str, episodes: int, seed: int) -> dict[s
     algo = algo_config(base)
     action_space = "discrete" if base == "dqn" else "continuous"
     learner = make_learner(env, algo, action_space, episodes)
-    replay = make_replay(env, algo, task_name, seed)
+    replay = make_replay(env, algo, task_name, seed, learner)
     phases, steps, updates = Phases(), 0, 0
     start = time.perf_counter()
     for epoch in range(episodes):
@@ -233,7 +233,7 @@ def updates_only_ours(env, base: str, task_name: str, fill: int, updates: int) -
     algo = algo_config(base)
     action_space = "discrete" if base == "dqn" else "continuous"
     learner = make_learner(env, algo, action_space, fill)
-    replay = make_replay(env, algo, task_name, 0)
+    replay = make_replay(env, algo, task_name, 0, learner)
     with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
         for _ in range(fill):
             replay.extend(run_trial(env, learner.explore_policy))

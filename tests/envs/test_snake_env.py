@@ -185,3 +185,9 @@ def test_compiled_physics_matches_eager():
     action = [0.7, -0.2, -1.0]
     expected = _step(eager, eager.reset(), action)["next", "state"]
     torch.testing.assert_close(_step(compiled, compiled.reset(), action)["next", "state"], expected)
+
+
+def test_float64_on_request():
+    env = SoftSnakeEnv(batch_size=2, dtype=torch.float64)
+    check_env_specs(env)
+    assert _step(env, env.reset(), [0.2, 0.1, 1.0])["next", "state"].dtype == torch.float64

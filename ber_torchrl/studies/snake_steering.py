@@ -38,6 +38,20 @@ def run(actions: torch.Tensor, periods: int) -> torch.Tensor:
     return torch.stack(states)
 
 
+def heading_changes(batch: int = 256, periods: int = 10, seed: int = 0) -> torch.Tensor:
+    """|Δθ̄| per period (rad) under uniform random actions, new each period."""
+    env = SoftSnakeEnv(batch_size=batch, max_steps=periods)
+    g = torch.Generator().manual_seed(seed)
+    td = env.reset()
+    changes = []
+    for _ in range(periods):
+        td["action"] = torch.rand(batch, 3, generator=g) * 2 - 1
+        nxt = env.step(td)["next"]
+        changes.append((nxt["state"][:, 2] - td["state"][:, 2]).abs())
+        td = nxt
+    return torch.cat(changes)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--periods", type=int, default=30)
@@ -78,6 +92,8 @@ def main() -> None:
     fig.savefig(args.out / "steering.png", dpi=120)
 
     straight = (grid[:, 0] == 0) & (grid[:, 1] == 0)
+    dtheta = heading_changes() * 57.2958
+    q50, q95 = torch.quantile(dtheta, torch.tensor([0.5, 0.95])).tolist()
     text = "\n".join(
         [
             "# Steering (Fig. 3F)",
@@ -95,6 +111,10 @@ def main() -> None:
                 )
             )
             + ". Figure: `steering.png`.",
+            "",
+            "Changing the biases turns faster than holding them: under uniform random actions "
+            "(256 robots × 10 periods, generator seed 0) |Δθ̄| per period has median "
+            f"{q50:.2f} deg, 95th percentile {q95:.2f} deg, max {dtheta.max():.2f} deg.",
             "",
             *rows,
         ]

@@ -65,6 +65,24 @@ class BitFlipTaskConfig(TaskConfig):
             _require(self.max_steps >= 1, "task.max_steps", f"must be >= 1, got {self.max_steps}")
 
 
+@dataclass
+class SnakeTaskConfig(TaskConfig):
+    """The soft snake robot reaching a target (paper Sec. III); ``name`` is the task."""
+
+    name: str = "fixed_target"  # fixed_target | random_target
+    action_space: str = "continuous"
+    max_steps: int = 150  # periods (1 s each) before truncation
+    dt: float = 0.04  # the simulator's RK4 step (s), from the convergence study
+    compile_physics: bool = False  # torch.compile the simulator (pays off on long runs)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        tasks = ("fixed_target", "random_target")
+        _require(self.name in tasks, "task.name", f"must be one of {tasks}, got {self.name!r}")
+        _require(self.max_steps >= 1, "task.max_steps", f"must be >= 1, got {self.max_steps}")
+        _require(self.dt > 0, "task.dt", f"must be > 0, got {self.dt}")
+
+
 # -- algorithms ---------------------------------------------------------------------
 
 
@@ -120,6 +138,24 @@ class HERConfig:
 
 
 @dataclass
+class PPOConfig:
+    """PPO's own settings (its batch is each epoch's trials, not a replay)."""
+
+    lr: float = 3e-4
+    minibatch_size: int = 64
+    passes: int = 10  # passes over each epoch's batch
+    clip_epsilon: float = 0.2  # clipping of the probability ratio
+    gae_lambda: float = 0.95  # λ of the advantage estimate
+    entropy_coef: float = 1e-3  # weight of the entropy bonus
+
+    def __post_init__(self) -> None:
+        _require(self.lr > 0, "algo.ppo.lr", f"must be > 0, got {self.lr}")
+        _require(self.minibatch_size >= 1, "algo.ppo.minibatch_size", "must be >= 1")
+        _require(self.passes >= 1, "algo.ppo.passes", "must be >= 1")
+        _probability(self.gae_lambda, "algo.ppo.gae_lambda")
+
+
+@dataclass
 class AlgoConfig:
     """An off-policy learner (``base``) fed by a replay scheme (``replay``)."""
 
@@ -139,9 +175,7 @@ class AlgoConfig:
     eps_decay_epochs: int = 300  # ... over this many epochs
     actor_lr: float = 1e-3  # DDPG/TD3/SAC: the actor's learning rate (``lr`` is the critics')
     noise_sigma: float = 0.2  # DDPG/TD3: std of the Gaussian action noise
-    clip_epsilon: float = 0.2  # PPO: clipping of the probability ratio
-    gae_lambda: float = 0.95  # PPO: λ of the advantage estimate
-    entropy_coef: float = 1e-3  # PPO: weight of the entropy bonus
+    ppo: PPOConfig = field(default_factory=lambda: PPOConfig())
     her: HERConfig = field(default_factory=HERConfig)
     ber: BERConfig = field(default_factory=BERConfig)
 
@@ -231,3 +265,4 @@ def register_configs() -> None:
     cs.store(name="config_schema", node=Config)
     cs.store(group="algo", name="algo_schema", node=AlgoConfig)
     cs.store(group="task", name="bitflip_schema", node=BitFlipTaskConfig)
+    cs.store(group="task", name="snake_schema", node=SnakeTaskConfig)

@@ -26,6 +26,7 @@ from ber_torchrl.learners import Learner, make_learner
 from ber_torchrl.logging import RunLogger
 from ber_torchrl.replay.ber_replay import BERReplayBuffer
 from ber_torchrl.replay.factory import make_replay
+from ber_torchrl.replay.on_policy import OnPolicyReplay
 from ber_torchrl.tasks import make_env
 from ber_torchrl.trials import MASK_KEY, run_trial, trial_stats
 
@@ -88,7 +89,8 @@ def _optimise(epoch: int, config: Config, learner: Learner, replay) -> dict[str,
     """N optimisation steps (none during warm-up); the mean of each loss term."""
     losses: dict[str, list[torch.Tensor]] = {key: [] for key in learner.loss_keys}
     if epoch >= config.algo.warmup_epochs:
-        for _ in range(config.algo.updates_per_epoch):
+        updates = replay.updates() if isinstance(replay, OnPolicyReplay) else None
+        for _ in range(config.algo.updates_per_epoch if updates is None else updates):
             for key, value in learner.update(replay.sample()).items():
                 losses[key].append(value)
     means = {k: torch.stack(v).mean().item() if v else float("nan") for k, v in losses.items()}

@@ -3,6 +3,7 @@ defaults:
   - config_schema
   - algo: dqn
   - task: bitflip
+  - optional tuning: ${task}  # per-task learner settings (conf/tuning/), after algo
   - override hydra/launcher: joblib  # -m sweeps run in parallel on local cores
   - override hydra/job_logging: stdout  # the run directory holds only the run's own files
   - _self_

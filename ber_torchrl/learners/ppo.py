@@ -42,10 +42,10 @@ def make_ppo(env: EnvBase, algo: AlgoConfig, epochs: int) -> Learner:
     loss = ClipPPOLoss(
         actor,
         critic,
-        clip_epsilon=algo.clip_epsilon,
-        entropy_coeff=algo.entropy_coef,
+        clip_epsilon=algo.ppo.clip_epsilon,
+        entropy_coeff=algo.ppo.entropy_coef,
         normalize_advantage=True,
     )
-    optimizer = torch.optim.Adam(loss.parameters(), lr=algo.lr)
-    advantage = GAE(gamma=algo.gamma, lmbda=algo.gae_lambda, value_network=critic)
+    optimizer = torch.optim.Adam(loss.parameters(), lr=algo.ppo.lr)
+    advantage = GAE(gamma=algo.gamma, lmbda=algo.ppo.gae_lambda, value_network=critic)
     return Learner(actor, actor, loss, None, optimizer, advantage=advantage)

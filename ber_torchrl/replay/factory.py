@@ -67,7 +67,7 @@ def make_replay(
     """R_f alone (``uniform``, ``her``), BER's R_f + R_b (``ber``, ``ber_her``) or PPO's batch."""
     if algo.replay == "on_policy":
         capacity = env.batch_size.numel() * env.max_steps
-        return OnPolicyReplay(learner.advantage, capacity, algo.batch_size)
+        return OnPolicyReplay(learner.advantage, capacity, algo.ppo.minibatch_size, algo.ppo.passes)
     forward = _forward_replay(env, algo, her=algo.replay in ("her", "ber_her"))
     if algo.replay in ("uniform", "her"):
         return ForwardOnlyReplay(forward)

@@ -15,11 +15,14 @@ class OnPolicyReplay:
 
     Advantages are computed on the whole ``[B, T]`` rollout (GAE reads its done flags)
     before the steps after each row's first episode are dropped. Minibatches are drawn
-    without replacement, so one pass of ``len / batch_size`` samples visits every step.
+    without replacement; :meth:`updates` is how many make ``passes`` over the batch.
     """
 
-    def __init__(self, advantage: TensorDictModuleBase, capacity: int, batch_size: int) -> None:
+    def __init__(
+        self, advantage: TensorDictModuleBase, capacity: int, batch_size: int, passes: int
+    ) -> None:
         self.advantage = advantage
+        self.passes = passes
         self.forward_replay = TensorDictReplayBuffer(
             storage=LazyTensorStorage(capacity),
             sampler=SamplerWithoutReplacement(),
@@ -31,6 +34,11 @@ class OnPolicyReplay:
             self.advantage(trajectory)
         self.forward_replay.empty()
         self.forward_replay.extend(valid_transitions(trajectory))
+
+    def updates(self) -> int:
+        """Minibatch steps for ``passes`` passes over the current batch."""
+        batch_size = self.forward_replay.batch_size
+        return self.passes * -(-len(self.forward_replay) // batch_size)
 
     def sample(self) -> TensorDictBase:
         return self.forward_replay.sample()

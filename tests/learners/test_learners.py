@@ -67,7 +67,7 @@ def test_ppo_takes_a_finite_step_on_its_on_policy_batch():
 
     torch.manual_seed(0)
     env = PointEnv((4,))
-    algo = AlgoConfig(name="ppo", base="ppo", replay="on_policy", batch_size=8, hidden_sizes=[32])
+    algo = AlgoConfig(name="ppo", base="ppo", replay="on_policy", hidden_sizes=[32])
     learner = make_learner(env, algo, "continuous", 10)
     replay = make_replay(env, algo, "point", seed=0, learner=learner)
     with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):

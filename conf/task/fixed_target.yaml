@@ -1,0 +1,6 @@
+# The soft snake robot to the fixed target (0, 0.5) m, paper Sec. III-C-2.
+defaults:
+  - snake_schema
+  - _self_
+
+name: fixed_target

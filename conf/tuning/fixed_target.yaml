@@ -1,0 +1,13 @@
+# @package _global_
+# Learner settings for the soft snake (the paper leaves them open; see docs/results/snake).
+# Applied after algo, so command-line overrides (algo.lr=...) still win. PPO keeps algo.ppo.
+algo:
+  hidden_sizes: [256, 256]
+  gamma: 0.99
+  batch_size: 256
+  updates_per_epoch: 50
+  tau: 0.005
+  lr: 1.0e-3
+  actor_lr: 1.0e-4
+  noise_sigma: 0.2
+  warmup_epochs: 5

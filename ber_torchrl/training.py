@@ -45,9 +45,11 @@ def seed_everything(seed: int) -> None:
 
 def evaluate(config: Config, learner: Learner, episodes: int) -> dict[str, float]:
     """Greedy test trials on fresh starts and goals (a seed stream apart from training)."""
-    env = make_env(config.task, episodes, seed=config.seed + 1_000_003, device=config.device)
+    env = make_env(
+        config.task, episodes, seed=config.seed + 1_000_003, device=config.device, evaluation=True
+    )
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-        stats = trial_stats(run_trial(env, learner.policy))
+        stats = trial_stats(run_trial(env, learner.policy), env)
     return {f"eval_{key}": value.float().mean().item() for key, value in stats.items()}
 
 
@@ -65,7 +67,7 @@ def _collect(epoch: int, env, learner: Learner, replay) -> tuple[TensorDictBase,
         trajectory = run_trial(env, learner.explore_policy)
         _check_finite(epoch, trajectory, env)
         replay.extend(trajectory)
-        stats = trial_stats(trajectory)
+        stats = trial_stats(trajectory, env)
         figures["env_steps"] = int(stats["length"].sum())
         if isinstance(replay, BERReplayBuffer):
             figures.update(p_backward=replay.p_backward, backward_success=float("nan"))
@@ -80,7 +82,7 @@ def _collect(epoch: int, env, learner: Learner, replay) -> tuple[TensorDictBase,
                 figures["env_steps"] += int(backward_stats["length"].sum())
                 figures["backward_success"] = backward_stats["success"].mean().item()
     figures.update(
-        {"return": stats["return"].mean().item(), "success": stats["success"].mean().item()}
+        {key: value.float().mean().item() for key, value in stats.items() if key != "length"}
     )
     return trajectory, figures
 
@@ -128,7 +130,9 @@ def train(
     """
     torch.set_num_threads(config.threads)
     seed_everything(config.seed)
-    env = make_env(config.task, config.task.num_envs, seed=config.seed, device=config.device)
+    env = make_env(
+        config.task, config.task.num_envs, config.seed, config.device, epochs=config.epochs
+    )
     learner = make_learner(env, config.algo, config.task.action_space, config.epochs)
     replay = make_replay(env, config.algo, config.task.name, config.seed, learner)
     loop = LoopState()
@@ -143,6 +147,8 @@ def train(
         for epoch in range(loop.epoch, config.epochs):
             if isinstance(replay, BERReplayBuffer):
                 replay.set_epoch(epoch + 1)  # schedules count epochs from 1, as Algorithm 1
+            if hasattr(env, "set_epoch"):
+                env.set_epoch(epoch + 1)  # the random-target curriculum
             trajectory, figures = _collect(epoch, env, learner, replay)
             losses = _optimise(epoch, config, learner, replay)
             learner.end_epoch()
@@ -166,7 +172,7 @@ def train(
                 }
             )
             if epoch % config.rerun.episode_every == 0 or epoch == config.epochs - 1:
-                log_episode(logger, epoch, trajectory, env.state_key)
+                log_episode(logger, epoch, trajectory, env)
             if stop or loop.epoch % config.checkpoint_every == 0:
                 save_checkpoint(run_dir, config, loop, learner, replay, env)
             if stop:
@@ -186,10 +192,17 @@ def train(
     return summary
 
 
-def log_episode(logger: RunLogger, epoch: int, trajectory: TensorDictBase, state_key) -> None:
-    """The first env's episode as a (time × state) tensor, start state first."""
+def log_episode(logger: RunLogger, epoch: int, trajectory: TensorDictBase, env) -> None:
+    """The first env's episode: its states as a (time × state) tensor and its goal; for an
+    env with a body (the snake), the COM path, the target and the body shape at each step."""
     row = trajectory[(0,) * (trajectory.ndim - 1)]
     row = row[row[MASK_KEY]]
-    states = torch.cat([row[state_key][:1], row["next", state_key]])
+    states = torch.cat([row[env.state_key][:1], row["next", env.state_key]])
     logger.log_tensor(epoch, "episode/states", states.cpu().numpy())
-    logger.log_tensor(epoch, "episode/goal", row["desired_goal"][:1].cpu().numpy())
+    logger.log_tensor(epoch, "episode/goal", row[env.goal_key][:1].cpu().numpy())
+    if hasattr(env, "body_polyline"):
+        path = torch.cat([row[env.achieved_goal_key][:1], row["next", env.achieved_goal_key]])
+        logger.log_lines(epoch, "episode/com_path", [path.cpu().numpy()])
+        logger.log_points(epoch, "episode/target", row[env.goal_key][:1].cpu().numpy())
+        bodies = env.body_polyline(row["next"]).cpu().numpy()
+        logger.log_lines(epoch, "episode/body", list(bodies))

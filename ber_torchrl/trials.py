@@ -36,16 +36,20 @@ def run_trial(
     return trajectory
 
 
-def trial_stats(trajectory: TensorDictBase) -> dict[str, torch.Tensor]:
-    """Per-episode return, success (reached the goal) and length, over the batch."""
+def trial_stats(trajectory: TensorDictBase, env: EnvBase | None = None) -> dict[str, torch.Tensor]:
+    """Per-episode return, success (reached the goal) and length, over the batch, plus the
+    env's own figures of merit when it has ``episode_metrics`` (the snake's distance...)."""
     mask = trajectory[MASK_KEY]
     reward = trajectory["next", "reward"].squeeze(-1)
     terminated = trajectory["next", "terminated"].squeeze(-1)
-    return {
+    stats = {
         "return": (reward * mask).sum(-1),
         "success": (terminated & mask).any(-1).float(),
         "length": mask.sum(-1),
     }
+    if hasattr(env, "episode_metrics"):
+        stats.update(env.episode_metrics(trajectory, mask))
+    return stats
 
 
 def valid_transitions(trajectory: TensorDictBase) -> TensorDictBase:

@@ -163,6 +163,10 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
     def achieved_goal(self, state: torch.Tensor) -> torch.Tensor:
         return state[..., :2]
 
+    def with_episode_start(self, state: torch.Tensor, start: torch.Tensor) -> torch.Tensor:
+        """The start COM (x̄_0, ȳ_0) that fixes ΔL_0 of Eq. 13, set to ``start``'s COM."""
+        return torch.cat([state[..., :6], start[..., :2]], dim=-1)
+
     def goal_reached(self, achieved_goal: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
         return torch.linalg.vector_norm(goal - achieved_goal, dim=-1, keepdim=True) <= (
             self.success_radius
@@ -215,6 +219,25 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
         )
         return torch.stack([radius * torch.cos(alpha), radius * torch.sin(alpha)], dim=-1)
 
+    # -- the paper's figures of merit ----------------------------------------------
+
+    def episode_metrics(self, trajectory: TensorDictBase, mask: torch.Tensor) -> dict:
+        """Per episode (Sec. III-C, Table I): average distance, mean ΔL_t / ΔL_0 over its
+        steps; average deflection, mean Δθ_r (Eq. 14); average velocity, ΔL_0 / t_ep."""
+        nxt = trajectory["next", self.state_key]
+        goal = trajectory[self.goal_key]
+        distance = torch.linalg.vector_norm(goal - nxt[..., :2], dim=-1)
+        start_distance = torch.linalg.vector_norm(goal - nxt[..., 6:8], dim=-1)
+        ratio = distance / start_distance.clamp(min=self.success_radius)
+        bend = deflection(relative_target(nxt, goal)[..., 2])
+        steps = mask.sum(-1).clamp(min=1)
+        period = self.params.period
+        return {
+            "distance": (ratio * mask).sum(-1) / steps,
+            "deflection": (bend * mask).sum(-1) / steps,
+            "velocity": start_distance[..., 0] / (steps * period),
+        }
+
     # -- Rerun view ----------------------------------------------------------------
 
     def body_polyline(self, tensordict: TensorDictBase) -> torch.Tensor:
@@ -242,7 +265,11 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
         self.rng.manual_seed(int(seed) if seed is not None else 0)
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        # A partial reset ("_reset" set, as after a done inside a rollout) starts afresh; only
+        # a plain reset honours a given start, goal and history.
         given = tensordict if tensordict is not None else TensorDict(batch_size=self.batch_size)
+        if "_reset" in given.keys():
+            given = TensorDict(batch_size=self.batch_size)
         n, kw = self.batch_size.numel(), {"dtype": self.dtype, "device": self.device}
         state = torch.zeros(*self.batch_size, STATE_DIM, **kw)
         start = given.get(self.state_key, None)

@@ -94,6 +94,12 @@ class RunLogger:
             self.recording.set_time("epoch", sequence=epoch)
             self.recording.log(path, rr.LineStrips2D(strips))
 
+    def log_points(self, epoch: int, path: str, points: np.ndarray) -> None:
+        """Log 2-D points (targets) at ``epoch``."""
+        if self.recording is not None:
+            self.recording.set_time("epoch", sequence=epoch)
+            self.recording.log(path, rr.Points2D(points))
+
     def close(self, summary: dict[str, Any] | None = None) -> None:
         """Finish the recording and the bar; with a summary, write ``summary.json``."""
         if summary is not None:

@@ -92,6 +92,16 @@ def save_checkpoint(
     return path
 
 
+def save_snapshot(run_dir: Path, epoch: int, learner: Learner) -> Path:
+    """The networks (and targets) as they are before ``epoch``: ``snapshots/epochNNNNN.pt``."""
+    path = Path(run_dir) / "snapshots" / f"epoch{epoch:05d}.pt"
+    path.parent.mkdir(exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    torch.save({"epoch": epoch, "loss": learner.loss.state_dict()}, tmp)
+    os.replace(tmp, path)
+    return path
+
+
 def read_checkpoint(run_dir: Path, config: Config) -> dict[str, Any]:
     """Load and check a checkpoint without touching anything; raise CheckpointError."""
     path = Path(run_dir) / CHECKPOINT_NAME

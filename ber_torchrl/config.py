@@ -228,6 +228,8 @@ class Config:
     device: str = "cpu"
     threads: int = 1  # torch threads; small networks run fastest single-threaded
     checkpoint_every: int = 100  # epochs between checkpoints (also written at the end)
+    # networks saved before these epochs into snapshots/ (the Q-maps of the paper's Fig. 7)
+    snapshot_epochs: list[int] = field(default_factory=lambda: [0, 100, 500, 1000])
     resume: str | None = None  # a run directory to continue, or "auto" (see README)
     overwrite: bool = False  # allow starting afresh in a directory holding a run
     rerun: RerunConfig = field(default_factory=RerunConfig)

@@ -20,7 +20,13 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from ber_torchrl.checkpoint import LoopState, read_checkpoint, restore_checkpoint, save_checkpoint
+from ber_torchrl.checkpoint import (
+    LoopState,
+    read_checkpoint,
+    restore_checkpoint,
+    save_checkpoint,
+    save_snapshot,
+)
 from ber_torchrl.config import Config
 from ber_torchrl.learners import Learner, make_learner
 from ber_torchrl.logging import RunLogger
@@ -149,6 +155,8 @@ def train(
                 replay.set_epoch(epoch + 1)  # schedules count epochs from 1, as Algorithm 1
             if hasattr(env, "set_epoch"):
                 env.set_epoch(epoch + 1)  # the random-target curriculum
+            if epoch in config.snapshot_epochs:
+                save_snapshot(run_dir, epoch, learner)
             trajectory, figures = _collect(epoch, env, learner, replay)
             losses = _optimise(epoch, config, learner, replay)
             learner.end_epoch()

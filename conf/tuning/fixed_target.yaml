@@ -1,6 +1,7 @@
 # @package _global_
-# Learner settings for the soft snake (the paper leaves them open; see docs/results/snake).
+# The paper's budget and learner settings for the soft snake (the paper leaves them open; see docs/results/snake).
 # Applied after algo, so command-line overrides (algo.lr=...) still win. PPO keeps algo.ppo.
+epochs: 10000  # the paper's budget (Sec. III-C)
 algo:
   hidden_sizes: [256, 256]
   gamma: 0.99

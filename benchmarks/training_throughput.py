@@ -180,15 +180,23 @@ def sb3_episode_callback(episodes: int, on_episode: Callable[[int, dict], bool] 
     return EpisodeCallback()
 
 
-def linear_epsilon(episode: int) -> float:
-    """Ours: ε from 1 to 0.05 linearly over ``EPS_DECAY_EPISODES`` epochs (EGreedyModule)."""
-    return max(0.05, 1.0 - (1.0 - 0.05) * episode / EPS_DECAY_EPISODES)
+def linear_epsilon(episode: int, decay: int = EPS_DECAY_EPISODES) -> float:
+    """Ours: ε from 1 to 0.05 linearly over ``decay`` epochs (EGreedyModule)."""
+    return max(0.05, 1.0 - (1.0 - 0.05) * episode / decay)
 
 
-def make_sb3(base: str, env: gymnasium.Env, seed: int, callback=None, **kwargs):
+def make_sb3(
+    base: str,
+    env: gymnasium.Env,
+    seed: int,
+    callback=None,
+    eps_decay: int = EPS_DECAY_EPISODES,
+    **kwargs,
+):
     """SB3's DQN or DDPG at this project's hyperparameters.
 
-    DQN: ε follows ours per *episode* (``callback.count``), not SB3's per-step fraction.
+    DQN: ε follows ours per *episode* (``callback.count``, over ``eps_decay`` episodes),
+    not SB3's per-step fraction.
     """
     import stable_baselines3 as sb3
     from stable_baselines3.common.noise import NormalActionNoise
@@ -210,7 +218,7 @@ def make_sb3(base: str, env: gymnasium.Env, seed: int, callback=None, **kwargs):
     if base == "dqn":
         model = sb3.DQN("MultiInputPolicy", env, target_update_interval=1, **common, **kwargs)
         if callback is not None:
-            model.exploration_schedule = lambda _progress: linear_epsilon(callback.count)
+            model.exploration_schedule = lambda _progress: linear_epsilon(callback.count, eps_decay)
         return model
     noise = NormalActionNoise(np.zeros(3), 0.2 * np.ones(3))
     return sb3.DDPG("MultiInputPolicy", env, action_noise=noise, **common, **kwargs)

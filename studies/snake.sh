@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# The snake study (paper Sec. III-C, Figs. 6-9, Table I) at a reduced budget, resumable:
+# a finished run is skipped, a stopped one continues from its checkpoint (resume=auto).
+#
+#   EPOCHS=40 ENVS=16 SEEDS="0 1 2" TASKS="random_target fixed_target" bash studies/snake.sh [RUNS_DIR] [JOBS]
+#
+# Each epoch collects ENVS episodes side by side (the paper: 1) and then takes the tuned number
+# of updates (conf/tuning/); the paper's 10,000 epochs do not fit this machine.
+# Then: python -m ber_torchrl.evaluate RUNS_DIR --out docs/results/snake
+#       python -m ber_torchrl.report snake RUNS_DIR --out docs/results/snake
+set -euo pipefail
+cd "$(dirname "$0")/.."
+RUNS=${1:-runs/snake}
+JOBS=${2:-2}
+export EPOCHS=${EPOCHS:-40}
+export ENVS=${ENVS:-16}
+SEEDS=${SEEDS:-0 1 2}
+TASKS=${TASKS:-random_target fixed_target}
+
+for task in $TASKS; do for algo in ber ddpg her ppo; do for seed in $SEEDS; do
+  echo "$task $algo $seed"
+done; done; done | xargs -P "$JOBS" -L 1 bash -c '
+  python train.py task="$1" algo="$2" seed="$3" epochs="$EPOCHS" task.num_envs="$ENVS" \
+    task.compile_physics=true snapshot_epochs="[0,5,10,20]" checkpoint_every=5 \
+    resume=auto hydra.run.dir="$0/$1/$2/seed$3" > /dev/null 2>&1 && echo "done $1 $2 seed=$3"
+' "$RUNS"

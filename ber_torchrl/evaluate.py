@@ -1,0 +1,277 @@
+"""python -m ber_torchrl.evaluate <run or sweep dirs> --out DIR: the paper's Table I.
+
+The test protocol of Sec. III-C: N targets drawn once from the whole half ring (from
+``--seed``, the same for every controller), one batched greedy trial per trained controller,
+then per algorithm the average velocity ΔL_0 / t_ep, average distance (mean ΔL_t / ΔL_0),
+average deflection (mean Δθ_r) and success rate, averaged over targets and seeds (± std over
+seeds). Writes ``table1_<task>.md`` / ``.csv`` per training task, ``per_run.csv`` and
+``per_target.csv``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from omegaconf import OmegaConf
+from tensordict import TensorDict, TensorDictBase
+from torchrl.envs import EnvBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from ber_torchrl.checkpoint import CHECKPOINT_NAME
+from ber_torchrl.config import AlgoConfig, Config, ConfigError, SnakeTaskConfig, validate
+from ber_torchrl.envs.snake import TASKS
+from ber_torchrl.learners import Learner, make_learner
+from ber_torchrl.tasks import make_env
+from ber_torchrl.trials import run_trial, trial_stats
+
+#: Table I's rows: (label, per-episode statistic, scale).
+METRICS = (
+    ("average velocity (m/s)", "velocity", 1.0),
+    ("average distance (m/m)", "distance", 1.0),
+    ("average deflection (rad)", "deflection", 1.0),
+    ("success rate (%)", "success", 100.0),
+)
+#: The paper's column order; other algorithms follow alphabetically.
+ALGO_ORDER = ("ppo", "her", "ddpg", "ber")
+
+
+class RunError(ValueError):
+    """A directory that is not a finished snake run; the message says why."""
+
+
+@dataclass
+class Controller:
+    """A trained controller: its run directory, typed config and learner (weights loaded)."""
+
+    path: Path
+    config: Config
+    learner: Learner
+
+    @property
+    def algo(self) -> str:
+        return self.config.algo.name
+
+
+def load_config(run_dir: Path) -> Config:
+    """The typed Config of a run from its ``config.yaml`` (schemas merged under it, then
+    :func:`validate`; the saved file alone carries no types)."""
+    raw = OmegaConf.load(run_dir / "config.yaml")
+    task_name = OmegaConf.select(raw, "task.name")
+    if task_name not in TASKS:
+        raise RunError(f"{run_dir}: task {task_name!r} is not a snake task ({', '.join(TASKS)})")
+    schema = OmegaConf.structured(Config)
+    typed = {
+        "task": OmegaConf.structured(SnakeTaskConfig),
+        "algo": OmegaConf.structured(AlgoConfig),
+    }
+    try:
+        return validate(OmegaConf.merge(schema, typed, raw))
+    except ConfigError as error:
+        raise RunError(f"{run_dir}/config.yaml: {error}") from None
+
+
+def check_run_dir(path: Path) -> None:
+    """Raise RunError unless ``path`` holds a finished run (config, summary, checkpoint)."""
+    if not path.is_dir():
+        raise RunError(f"{path}: not a directory")
+    for name, why in (
+        ("config.yaml", "not a run directory"),
+        ("summary.json", "the run has not finished"),
+        (CHECKPOINT_NAME, "no trained networks"),
+    ):
+        if not (path / name).is_file():
+            raise RunError(f"{path}: no {name} ({why})")
+
+
+def find_run_dirs(paths: list[Path]) -> list[Path]:
+    """The run directories at or below each path (a run, or a sweep folder of runs)."""
+    found: list[Path] = []
+    for path in paths:
+        if not path.exists():
+            raise RunError(f"{path}: no such directory")
+        if (path / "config.yaml").is_file() or not path.is_dir():
+            found.append(path)
+            continue
+        runs = sorted(c.parent for c in path.rglob("config.yaml") if c.parent.name != ".hydra")
+        if not runs:
+            raise RunError(f"{path}: no run directories (config.yaml) at or below it")
+        found += runs
+    return found
+
+
+def load_controller(run_dir: Path, weights: Path | None = None) -> Controller:
+    """Rebuild a finished run's learner and load its networks (``checkpoint.pt``, or the
+    ``{"loss": ...}`` file ``weights``, e.g. a snapshot)."""
+    run_dir = Path(run_dir)
+    check_run_dir(run_dir)
+    config = load_config(run_dir)
+    env = make_env(config.task, 1, seed=config.seed, device=config.device, evaluation=True)
+    learner = make_learner(env, config.algo, config.task.action_space, config.epochs)
+    state = torch.load(weights or run_dir / CHECKPOINT_NAME, weights_only=False)
+    learner.loss.load_state_dict(state["loss"])
+    return Controller(run_dir, config, learner)
+
+
+def test_targets(count: int, seed: int) -> torch.Tensor:
+    """``count`` targets [count, 2] from the whole half ring, drawn from ``seed``."""
+    task = SnakeTaskConfig(name="random_target")
+    env = make_env(task, count, seed=seed, evaluation=True)
+    return env.reset()[env.goal_key]
+
+
+def greedy_trial(controller: Controller, targets: torch.Tensor) -> tuple[EnvBase, TensorDictBase]:
+    """One greedy episode per target, batched, from the paper's start (trials.run_trial);
+    returns the env and the ``[targets, T]`` trajectory."""
+    config = controller.config
+    env = make_env(config.task, len(targets), seed=0, device=config.device, evaluation=True)
+    start = TensorDict({env.goal_key: targets.to(env.device)}, batch_size=env.batch_size)
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        trajectory = run_trial(env, controller.learner.policy, start)
+    return env, trajectory
+
+
+def evaluate_controller(controller: Controller, targets: torch.Tensor) -> dict[str, np.ndarray]:
+    """Per-target return, success, length, distance, deflection and velocity."""
+    env, trajectory = greedy_trial(controller, targets)
+    stats = trial_stats(trajectory, env)
+    return {key: value.float().cpu().numpy() for key, value in stats.items()}
+
+
+def _ordered(algos) -> list[str]:
+    known = [a for a in ALGO_ORDER if a in algos]
+    return known + sorted(a for a in algos if a not in ALGO_ORDER)
+
+
+def table_one(results: list[tuple[Controller, dict[str, np.ndarray]]]) -> dict[str, dict]:
+    """Per training task and algorithm, each Table I metric as (mean, std) over seeds of the
+    per-run mean over targets, and ``"seeds"``: {task: {algo: {key: (mean, std)}}}."""
+    tables: dict[str, dict] = {}
+    for controller, stats in results:
+        column = tables.setdefault(controller.config.task.name, {}).setdefault(controller.algo, {})
+        for _, key, scale in METRICS:
+            column.setdefault(key, []).append(scale * float(stats[key].mean()))
+    for task, columns in tables.items():
+        tables[task] = {
+            algo: {
+                "seeds": len(columns[algo]["success"]),
+                **{k: (np.mean(v), np.std(v)) for k, v in columns[algo].items()},
+            }
+            for algo in _ordered(columns)
+        }
+    return dict(sorted(tables.items()))
+
+
+def table_rows(columns: dict, numeric: bool) -> list[dict]:
+    """Table I as rows (one per metric, one column per algorithm): 'mean ± std' strings, or
+    with ``numeric`` a ``<algo>_mean`` and ``<algo>_std`` column each."""
+    rows = []
+    for label, key, _ in METRICS:
+        row: dict = {"metric": label}
+        for algo, column in columns.items():
+            mean, std = column[key]
+            if numeric:
+                row[f"{algo}_mean"], row[f"{algo}_std"] = f"{mean:.6g}", f"{std:.6g}"
+            else:
+                row[algo] = f"{mean:.4f} ± {std:.4f}"
+        rows.append(row)
+    seeds = {algo: column["seeds"] for algo, column in columns.items()}
+    if numeric:
+        seeds = {
+            f"{a}_{s}": n if s == "mean" else "" for a, n in seeds.items() for s in ("mean", "std")
+        }
+    rows.append({"metric": "seeds", **seeds})
+    return rows
+
+
+def write_csv(path: Path, rows: list[dict]) -> Path:
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    return path
+
+
+def write_markdown(path: Path, rows: list[dict], preamble: str = "") -> Path:
+    header = list(rows[0])
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(row[key]) for key in header) + " |" for row in rows]
+    path.write_text(preamble + "\n".join(lines) + "\n")
+    return path
+
+
+def evaluate_runs(paths: list[Path], out: Path, targets: int = 50, seed: int = 0) -> list[Path]:
+    """Run the test protocol on every run at or below ``paths``; write the tables into ``out``."""
+    run_dirs = find_run_dirs(paths)
+    for run_dir in run_dirs:  # every error before any work
+        check_run_dir(run_dir)
+        load_config(run_dir)
+    goals = test_targets(targets, seed)
+    results = []
+    for run_dir in run_dirs:
+        controller = load_controller(run_dir)
+        results.append((controller, evaluate_controller(controller, goals)))
+
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for task, columns in table_one(results).items():
+        preamble = (
+            f"Table I (training task {task}): {targets} test targets from the whole half ring "
+            f"(seed {seed}), one greedy trial each; mean ± std over seeds.\n\n"
+        )
+        md = write_markdown(out / f"table1_{task}.md", table_rows(columns, False), preamble)
+        written += [md, write_csv(out / f"table1_{task}.csv", table_rows(columns, True))]
+    per_run, per_target = [], []
+    for controller, stats in results:
+        config = controller.config
+        ident = {
+            "run": str(controller.path),
+            "task": config.task.name,
+            "algo": controller.algo,
+            "seed": config.seed,
+            "epochs": config.epochs,
+            "max_steps": config.task.max_steps,
+        }
+        per_run.append(
+            {**ident, "targets": targets, **{k: f"{v.mean():.6g}" for k, v in stats.items()}}
+        )
+        for index, goal in enumerate(goals.tolist()):
+            per_target.append(
+                {
+                    **ident,
+                    "target": index,
+                    "x": f"{goal[0]:.4f}",
+                    "y": f"{goal[1]:.4f}",
+                    **{k: f"{v[index]:.6g}" for k, v in stats.items()},
+                }
+            )
+    written.append(write_csv(out / "per_run.csv", per_run))
+    written.append(write_csv(out / "per_target.csv", per_target))
+    return written
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m ber_torchrl.evaluate", description=__doc__)
+    parser.add_argument("runs", nargs="+", type=Path, help="run or sweep directories")
+    parser.add_argument("--out", type=Path, default=Path("evaluation"), help="output directory")
+    parser.add_argument("--targets", type=int, default=50, help="test targets (default 50)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the test targets")
+    args = parser.parse_args(argv)
+    if args.targets < 1:
+        parser.error(f"--targets must be >= 1, got {args.targets}")
+    try:
+        written = evaluate_runs(args.runs, args.out, args.targets, args.seed)
+    except RunError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    print("\n".join(str(path) for path in written))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -47,10 +47,12 @@ class RunError(ValueError):
 
 @dataclass
 class Controller:
-    """A trained controller: its run directory, typed config and learner (weights loaded)."""
+    """A trained controller: its run directory, typed config, a one-env copy of its env (for
+    keys and parameters) and learner (weights loaded)."""
 
     path: Path
     config: Config
+    env: EnvBase
     learner: Learner
 
     @property
@@ -105,20 +107,25 @@ def find_run_dirs(paths: list[Path]) -> list[Path]:
     return found
 
 
-def load_controller(run_dir: Path, weights: Path | None = None) -> Controller:
-    """Rebuild a finished run's learner and load its networks (``checkpoint.pt``, or the
-    ``{"loss": ...}`` file ``weights``, e.g. a snapshot)."""
+def load_controller(run_dir: Path) -> Controller:
+    """Rebuild a finished run's learner and load its final networks (``checkpoint.pt``)."""
     run_dir = Path(run_dir)
     check_run_dir(run_dir)
     config = load_config(run_dir)
     env = make_env(config.task, 1, seed=config.seed, device=config.device, evaluation=True)
     learner = make_learner(env, config.algo, config.task.action_space, config.epochs)
-    state = torch.load(weights or run_dir / CHECKPOINT_NAME, weights_only=False)
-    learner.loss.load_state_dict(state["loss"])
-    return Controller(run_dir, config, learner)
+    controller = Controller(run_dir, config, env, learner)
+    load_weights(controller, run_dir / CHECKPOINT_NAME)
+    return controller
 
 
-def test_targets(count: int, seed: int) -> torch.Tensor:
+def load_weights(controller: Controller, path: Path) -> None:
+    """Load the networks of a checkpoint or snapshot (its ``"loss"`` state) into ``controller``."""
+    state = torch.load(path, weights_only=False)
+    controller.learner.loss.load_state_dict(state["loss"])
+
+
+def draw_test_targets(count: int, seed: int) -> torch.Tensor:
     """``count`` targets [count, 2] from the whole half ring, drawn from ``seed``."""
     task = SnakeTaskConfig(name="random_target")
     env = make_env(task, count, seed=seed, evaluation=True)
@@ -211,7 +218,7 @@ def evaluate_runs(paths: list[Path], out: Path, targets: int = 50, seed: int = 0
     for run_dir in run_dirs:  # every error before any work
         check_run_dir(run_dir)
         load_config(run_dir)
-    goals = test_targets(targets, seed)
+    goals = draw_test_targets(targets, seed)
     results = []
     for run_dir in run_dirs:
         controller = load_controller(run_dir)

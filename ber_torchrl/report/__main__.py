@@ -1,4 +1,4 @@
-"""python -m ber_torchrl.report bitflip <run dirs> [--out DIR]: figures and tables."""
+"""python -m ber_torchrl.report bitflip|snake <run dirs> [--out DIR]: figures and tables."""
 
 from __future__ import annotations
 
@@ -6,9 +6,11 @@ import argparse
 import sys
 from pathlib import Path
 
+from ber_torchrl.evaluate import RunError
 from ber_torchrl.report.bitflip import report_bitflip
+from ber_torchrl.report.snake import report_snake
 
-REPORTS = {"bitflip": report_bitflip}
+REPORTS = {"bitflip": report_bitflip, "snake": report_snake}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -19,7 +21,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         written = REPORTS[args.study](args.runs, args.out)
-    except FileNotFoundError as error:
+    except (FileNotFoundError, RunError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     print("\n".join(str(path) for path in written))

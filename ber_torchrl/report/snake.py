@@ -1,0 +1,350 @@
+"""The snake study (paper Sec. III-C): Figs. 6-9 and the final training figures.
+
+- ``fig6_fixed_target.png`` / ``fig8_random_target.png``: return, success rate, average
+  distance and average deflection against epoch (50-epoch moving average, mean ± std over
+  seeds), one line per algorithm;
+- ``fig7_<task>_seed<s>.png``: the maximum Q-value over COM positions around the target at
+  each snapshot epoch and at the end, BER against DDPG with the same seed;
+- ``fig9_<task>.png``: the COM paths of each algorithm's median controller to three targets,
+  with x and y against time;
+- ``snake_training.md`` / ``.csv``: the final training figures per (task, algo);
+- ``report.rrd``: every PNG as an ``rr.Image`` under ``figures/<name>``.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import rerun as rr  # noqa: E402
+import torch  # noqa: E402
+from omegaconf import OmegaConf  # noqa: E402
+from tensordict import TensorDict  # noqa: E402
+from torchrl.objectives import DDPGLoss  # noqa: E402
+
+from ber_torchrl.envs.snake import FIXED_TARGET, STATE_DIM, TASKS  # noqa: E402
+from ber_torchrl.evaluate import (  # noqa: E402
+    Controller,
+    greedy_trial,
+    load_controller,
+    load_weights,
+    write_csv,
+    write_markdown,
+)
+from ber_torchrl.report.runs import Run, find_runs, group_runs, moving_average  # noqa: E402
+from ber_torchrl.trials import MASK_KEY  # noqa: E402
+
+WINDOW = 50  # the paper's moving window
+CURVES = (  # (metrics.csv column, panel title), Figs. 6 and 8 (A)-(D)
+    ("return", "return"),
+    ("success", "success rate"),
+    ("distance", "average distance (m/m)"),
+    ("deflection", "average deflection (rad)"),
+)
+FIGURE_OF_TASK = {"fixed_target": 6, "random_target": 8}
+#: Fig. 9's targets (m).
+PATH_TARGETS = ((-0.8, 0.1), (0.0, 0.5), (0.8, 0.1))
+#: Fig. 7: the target the Q-map is drawn around, and the half-width of the COM grid (m).
+QMAP_TARGET = FIXED_TARGET
+QMAP_HALF_WIDTH = 1.0
+
+
+def _note(message: str) -> None:
+    print(f"note: {message}", file=sys.stderr)
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+# -- Figs. 6 and 8: learning curves ---------------------------------------------------
+
+
+def _curve(runs: list[Run], column: str) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and std over seeds of the moving-averaged column (truncated to the shortest)."""
+    length = min(len(run.metrics[column]) for run in runs)
+    curves = np.stack([moving_average(run.metrics[column][:length], WINDOW) for run in runs])
+    return curves.mean(0), curves.std(0)
+
+
+def plot_curves(task: str, groups: dict[tuple, list[Run]], out: Path) -> Path:
+    fig, axes = plt.subplots(1, len(CURVES), figsize=(4 * len(CURVES), 3.4))
+    for (run_task, algo), runs in groups.items():
+        if run_task != task:
+            continue
+        for ax, (column, title) in zip(axes, CURVES, strict=True):
+            mean, std = _curve(runs, column)
+            epochs = np.arange(len(mean))
+            ax.plot(epochs, mean, label=f"{algo} ({len(runs)} seeds)")
+            ax.fill_between(epochs, mean - std, mean + std, alpha=0.25)
+            ax.set_title(title)
+            ax.set_xlabel("epoch")
+    axes[0].legend(fontsize=8)
+    number = FIGURE_OF_TASK[task]
+    fig.suptitle(f"Fig. {number}, {task}: {WINDOW}-epoch moving average, mean ± std over seeds")
+    return _save(fig, out / f"fig{number}_{task}.png")
+
+
+# -- the final training figures -------------------------------------------------------
+
+
+def training_rows(groups: dict[tuple, list[Run]]) -> list[dict]:
+    """Per (task, algo): the last window's mean of each curve and the greedy test figures of
+    ``summary.json``, mean over seeds."""
+    rows = []
+    for (task, algo), runs in groups.items():
+        row = {
+            "task": task,
+            "algo": algo,
+            "seeds": len(runs),
+            "epochs": int(min(len(run.metrics["epoch"]) for run in runs)),
+        }
+        for column, _ in CURVES:
+            row[f"final_{column}_mean50"] = np.mean(
+                [run.metrics[column][-WINDOW:].mean() for run in runs]
+            )
+        for key in ("eval_success", "eval_return", "eval_velocity"):
+            row[key] = np.mean([run.summary.get(key, np.nan) for run in runs])
+        reached = [run.summary.get("epochs_to_90") for run in runs]
+        row["reached_90"] = f"{sum(r is not None for r in reached)}/{len(runs)}"
+        row["wall_s_mean"] = np.mean([run.summary["wall_s"] for run in runs])
+        rows.append({k: f"{v:.4g}" if isinstance(v, float) else v for k, v in row.items()})
+    return rows
+
+
+# -- Fig. 7: maximum Q-value maps -------------------------------------------------------
+
+
+def q_critics(controller: Controller) -> list | None:
+    """The (network, parameters) of each Q(s, a) critic (two for TD3/SAC), or None for a
+    learner without one (PPO's critic is a state value)."""
+    loss = controller.learner.loss
+    if isinstance(loss, DDPGLoss):
+        return [(loss.value_network, loss.value_network_params)]
+    if hasattr(loss, "qvalue_network"):
+        params = loss.qvalue_network_params
+        return [(loss.qvalue_network, params[i]) for i in range(params.shape[0])]
+    return None
+
+
+def candidate_actions(action_grid: int) -> torch.Tensor:
+    """The actions Fig. 7 maximises over: an ``action_grid`` × ``action_grid`` grid of the
+    biases (b_{a,1}, b_{a,2}) / b_m over [−1, 1]², each with both wave directions c = ±1."""
+    biases = torch.linspace(-1.0, 1.0, action_grid)
+    b1, b2, c = torch.meshgrid(biases, biases, torch.tensor([-1.0, 1.0]), indexing="ij")
+    return torch.stack([b1, b2, c], dim=-1).reshape(-1, 3)
+
+
+@torch.no_grad()
+def q_max_map(
+    controller: Controller, xs: np.ndarray, ys: np.ndarray, action_grid: int, chunk: int = 64
+) -> np.ndarray:
+    """max_a Q(s ⊙ g, a) [len(ys), len(xs)] for the COM at each grid point, heading 0, at rest,
+    zero history, target ``QMAP_TARGET``. The max runs over :func:`candidate_actions` and the
+    actor's own action at that state; twin critics (TD3, SAC) give their minimum."""
+    env, critics = controller.env, q_critics(controller)
+    grid_x, grid_y = np.meshgrid(xs, ys)
+    com = torch.tensor(np.stack([grid_x.ravel(), grid_y.ravel()], -1), dtype=torch.float32)
+    state = torch.zeros(len(com), STATE_DIM)
+    state[:, :2], state[:, 6:8] = com, com
+    positions = TensorDict(
+        {
+            env.state_key: state,
+            env.history_key: torch.zeros(len(com), 4),
+            env.goal_key: torch.tensor(QMAP_TARGET).expand(len(com), 2),
+        },
+        batch_size=[len(com)],
+    )
+    actor_action = controller.learner.policy(positions.clone())["action"]
+    grid_actions = candidate_actions(action_grid)
+    best = []
+    for start in range(0, len(com), chunk):
+        part = positions[start : start + chunk]
+        actions = torch.cat(
+            [grid_actions.expand(len(part), -1, -1), actor_action[start : start + chunk, None]], 1
+        )
+        batch = part.unsqueeze(1).expand(len(part), actions.shape[1]).clone()
+        batch["action"] = actions
+        values = []
+        for network, params in critics:
+            with params.to_module(network):
+                values.append(network(batch.clone())["state_action_value"].squeeze(-1))
+        best.append(torch.stack(values).min(0).values.max(-1).values)
+    return torch.cat(best).reshape(grid_y.shape).numpy()
+
+
+def _weights(run_dir: Path, epochs: int) -> list[tuple[str, Path]]:
+    """The snapshots (epoch order) and the final checkpoint, labelled for the columns."""
+    snapshots = sorted((run_dir / "snapshots").glob("epoch*.pt"))
+    labelled = [(f"epoch {int(path.stem[5:])}", path) for path in snapshots]
+    return labelled + [(f"epoch {epochs} (final)", run_dir / "checkpoint.pt")]
+
+
+def plot_q_maps(
+    task: str, seed: int, runs: dict[str, Run], out: Path, grid: int, action_grid: int
+) -> Path | None:
+    """Fig. 7: one row per algorithm (BER, DDPG), one column per snapshot epoch and the end;
+    None (with a note) when a run's critic is not a Q(s, a)."""
+    half = QMAP_HALF_WIDTH
+    xs = np.linspace(QMAP_TARGET[0] - half, QMAP_TARGET[0] + half, grid)
+    ys = np.linspace(QMAP_TARGET[1] - half, QMAP_TARGET[1] + half, grid)
+    rows = {}
+    for algo, run in runs.items():
+        controller = load_controller(run.path)
+        if q_critics(controller) is None:
+            _note(f"Fig. 7 ({task}): {algo}'s critic is not a Q(s, a); skipped")
+            return None
+        columns = []
+        for label, path in _weights(run.path, int(run.config.epochs)):
+            load_weights(controller, path)
+            columns.append((label, q_max_map(controller, xs, ys, action_grid)))
+        rows[algo] = columns
+    width = max(len(columns) for columns in rows.values())
+    fig, axes = plt.subplots(len(rows), width, figsize=(3.2 * width, 3 * len(rows)), squeeze=False)
+    for ax in axes.ravel():
+        ax.set_visible(False)
+    extent = (xs[0], xs[-1], ys[0], ys[-1])
+    for row, (algo, columns) in enumerate(rows.items()):
+        for col, (label, values) in enumerate(columns):
+            ax = axes[row, col]
+            ax.set_visible(True)
+            image = ax.imshow(values, origin="lower", extent=extent, cmap="viridis")
+            fig.colorbar(image, ax=ax, fraction=0.046)
+            ax.plot(0.0, 0.0, "wo", markersize=4)  # the start
+            ax.plot(*QMAP_TARGET, "r*", markersize=9)
+            ax.set_title(f"{algo}: {label}", fontsize=9)
+            ax.set_xlabel("x (m)")
+            ax.set_ylabel("y (m)")
+    fig.suptitle(
+        f"Fig. 7, {task}, seed {seed}: max over actions of Q at COM positions "
+        f"(heading 0, zero history, target {QMAP_TARGET})"
+    )
+    return _save(fig, out / f"fig7_{task}_seed{seed}.png")
+
+
+def q_map_figures(groups, out: Path, grid: int, action_grid: int) -> list[Path]:
+    """Fig. 7 per task, for the smallest seed that BER and DDPG share; notes what is skipped."""
+    written = []
+    for task in sorted({task for task, _ in groups}):
+        by_algo = {}
+        for algo in ("ber", "ddpg"):
+            runs = groups.get((task, algo), [])
+            usable = [run for run in runs if (run.path / "snapshots").is_dir()]
+            if len(usable) < len(runs):
+                _note(f"Fig. 7 ({task}): {len(runs) - len(usable)} {algo} run(s) without snapshots")
+            by_algo[algo] = {int(run.config.seed): run for run in usable}
+        for algo in sorted({algo for t, algo in groups if t == task} - {"ber", "ddpg"}):
+            _note(f"Fig. 7 ({task}): {algo} is not drawn (only BER against DDPG)")
+        shared = sorted(set(by_algo["ber"]) & set(by_algo["ddpg"]))
+        if not shared:
+            _note(f"Fig. 7 ({task}): no seed with both a BER and a DDPG run with snapshots")
+            continue
+        seed = shared[0]
+        pair = {algo: by_algo[algo][seed] for algo in ("ber", "ddpg")}
+        path = plot_q_maps(task, seed, pair, out, grid, action_grid)
+        written += [path] if path else []
+    return written
+
+
+# -- Fig. 9: COM paths of the median controllers ----------------------------------------------
+
+
+def median_run(runs: list[Run]) -> Run:
+    """The median seed by greedy test success, then test return (the lower median)."""
+    ranked = sorted(
+        runs,
+        key=lambda run: (run.summary.get("eval_success", 0), run.summary.get("eval_return", 0)),
+    )
+    return ranked[(len(ranked) - 1) // 2]
+
+
+def com_paths(controller: Controller, targets: torch.Tensor) -> list[np.ndarray]:
+    """Per target, the COM [steps + 1, 2] of a greedy trial from the start to its end."""
+    env, trajectory = greedy_trial(controller, targets)
+    paths = []
+    for row in range(len(targets)):
+        episode = trajectory[row][trajectory[row][MASK_KEY]]
+        path = torch.cat(
+            [episode[env.achieved_goal_key][:1], episode["next", env.achieved_goal_key]]
+        )
+        paths.append(path.cpu().numpy())
+    return paths
+
+
+def plot_paths(task: str, groups, out: Path) -> Path:
+    """Fig. 9: top row COM paths in the plane, then x(t) and y(t), one column per target."""
+    targets = torch.tensor(PATH_TARGETS)
+    fig, axes = plt.subplots(3, len(PATH_TARGETS), figsize=(4 * len(PATH_TARGETS), 9))
+    for (run_task, algo), runs in groups.items():
+        if run_task != task:
+            continue
+        run = median_run(runs)
+        controller = load_controller(run.path)
+        period = controller.env.params.period
+        for col, path in enumerate(com_paths(controller, targets)):
+            time = np.arange(len(path)) * period
+            label = f"{algo} (seed {run.config.seed})"
+            axes[0, col].plot(path[:, 0], path[:, 1], label=label)
+            axes[1, col].plot(time, path[:, 0], label=label)
+            axes[2, col].plot(time, path[:, 1], label=label)
+    for col, (x, y) in enumerate(PATH_TARGETS):
+        axes[0, col].plot(0.0, 0.0, "ko", markersize=4)
+        axes[0, col].plot(x, y, "r*", markersize=10)
+        axes[0, col].set_aspect("equal", adjustable="datalim")
+        axes[0, col].set_title(f"target ({x}, {y}) m")
+        axes[0, col].set_xlabel("x (m)")
+        axes[0, col].set_ylabel("y (m)")
+        for row, (value, name) in ((1, (x, "x (m)")), (2, (y, "y (m)"))):
+            axes[row, col].axhline(value, color="r", linestyle=":", linewidth=1)
+            axes[row, col].set_xlabel("time (s)")
+            axes[row, col].set_ylabel(name)
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle(f"Fig. 9, {task}: COM of the median controller per algorithm")
+    return _save(fig, out / f"fig9_{task}.png")
+
+
+# -- Rerun ------------------------------------------------------------------------------------
+
+
+def log_images(pngs: list[Path], path: Path) -> Path:
+    """Every PNG as an ``rr.Image`` at ``figures/<name>`` of a recording saved to ``path``."""
+    recording = rr.RecordingStream("ber_torchrl_report", recording_id=f"snake-{path.parent.name}")
+    recording.save(str(path))
+    for png in pngs:
+        pixels = (plt.imread(png)[..., :3] * 255).astype(np.uint8)
+        recording.log(f"figures/{png.stem}", rr.Image(pixels), static=True)
+    recording.flush()
+    recording.disconnect()
+    return path
+
+
+def report_snake(paths: list[Path], out: Path, grid: int = 31, action_grid: int = 9) -> list[Path]:
+    """Figs. 6-9 (PNG, and in ``report.rrd``) and the training table of the snake runs found
+    at or below ``paths``; ``grid`` × ``grid`` COM positions and ``action_grid``² × 2 actions
+    per Q-map."""
+    runs = find_runs(paths)
+    snake = [run for run in runs if OmegaConf.select(run.config, "task.name") in TASKS]
+    if len(snake) < len(runs):
+        _note(f"{len(runs) - len(snake)} run(s) of other tasks left out")
+    if not snake:
+        raise FileNotFoundError(f"no finished snake runs under {', '.join(map(str, paths))}")
+    groups = group_runs(snake, ("task.name", "algo.name"))
+    out.mkdir(parents=True, exist_ok=True)
+    tasks = sorted({task for task, _ in groups})
+    pngs = [plot_curves(task, groups, out) for task in tasks]
+    pngs += q_map_figures(groups, out, grid, action_grid)
+    pngs += [plot_paths(task, groups, out) for task in tasks]
+    rows = training_rows(groups)
+    tables = [
+        write_markdown(out / "snake_training.md", rows),
+        write_csv(out / "snake_training.csv", rows),
+    ]
+    return [*pngs, *tables, log_images(pngs, out / "report.rrd")]

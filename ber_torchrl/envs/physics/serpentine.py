@@ -12,8 +12,8 @@ Discretisation (used throughout):
 * the body is a chain of N rigid segments of length h = L/N; segment j carries mass ρh at its
   midpoint s_j = (j + 1/2)h and has tangent angle θ(s_j), so the chain is exactly
   inextensible and its node polyline is the drawn body (:func:`body_polyline`);
-* I_0 is the cumulative midpoint rule h(Σ_{i<j} f_i + f_j/2) minus its mean over j, exact
-  for a curvature that is constant over each segment;
+* I_0 is the cumulative midpoint rule h(Σ_{i<j} f_i + f_j/2) minus its mean over j (one
+  N × N matrix), exact for a curvature that is constant over each segment;
 * body integrals ∫·ds are sums over the segments times h;
 * κ̇ and κ̈ come from the field's own ``rates`` (:class:`CurvatureField`, analytic for the
   pneumatic robot) or from forward-mode autodiff of a plain callable, so the shape-change
@@ -122,10 +122,22 @@ class SerpentineTrajectory:
 def mean_zero_antiderivative(f: torch.Tensor, h: float) -> torch.Tensor:
     """I_0[f](s) = ∫_0^s f ds' − (1/L)∫_0^L ∫_0^s f ds' ds, along the last dim (Eq. 4's I_0).
 
-    Cumulative midpoint rule at the segment midpoints: h(Σ_{i<j} f_i + f_j/2).
+    Cumulative midpoint rule at the segment midpoints, h(Σ_{i<j} f_i + f_j/2), minus its mean,
+    applied as one N × N matrix (a matmul is much faster than cumsum on short rows).
     """
-    cumulative = h * (torch.cumsum(f, dim=-1) - 0.5 * f)
-    return cumulative - cumulative.mean(dim=-1, keepdim=True)
+    return f @ _antiderivative_matrix(f.shape[-1], h, f.dtype, f.device)
+
+
+@functools.lru_cache(maxsize=16)
+def _antiderivative_matrix(
+    n: int, h: float, dtype: torch.dtype, device: torch.device
+) -> torch.Tensor:
+    """Mᵀ with (I_0 f)_j = Σ_i M_ji f_i: h·(lower triangle, 1/2 on the diagonal), mean-free."""
+    lower = torch.tril(torch.ones(n, n, dtype=torch.float64)) - 0.5 * torch.eye(
+        n, dtype=torch.float64
+    )
+    operator = h * (lower - lower.mean(dim=0, keepdim=True))
+    return operator.T.contiguous().to(dtype=dtype, device=device)
 
 
 def tangent_angle(theta_bar: torch.Tensor, kappa: torch.Tensor, h: float) -> torch.Tensor:
@@ -213,20 +225,24 @@ class _ShapeTerms:
 
 
 def _shape_terms(
-    kappa: torch.Tensor, kappa_t: torch.Tensor, kappa_tt: torch.Tensor, body: BodyParams
+    kappa: torch.Tensor,
+    kappa_t: torch.Tensor,
+    kappa_tt: torch.Tensor,
+    body: BodyParams,
+    antiderivative: torch.Tensor,
 ) -> _ShapeTerms:
     """Shape r = X − X̄ in the body frame (rotated by −θ̄) and its rates, from Eqs. 4-5.
 
     With φ = I_0[κ]: r = I_0[t̂], ṙ = I_0[φ̇ n̂], r̈ = I_0[φ̈ n̂ − φ̇² t̂], t̂ = (cos φ, sin φ),
-    n̂ = (−sin φ, cos φ).
+    n̂ = (−sin φ, cos φ). ``antiderivative`` is I_0's matrix (built outside compiled code).
     """
     h, rho = body.segment_length, body.density
-    phi, phi_t, phi_tt = mean_zero_antiderivative(torch.stack([kappa, kappa_t, kappa_tt]), h)
+    phi, phi_t, phi_tt = torch.stack([kappa, kappa_t, kappa_tt]) @ antiderivative
     cos, sin = torch.cos(phi), torch.sin(phi)
     phi_t2 = phi_t * phi_t
     integrands = [cos, sin, -phi_t * sin, phi_t * cos]
     integrands += [-phi_tt * sin - phi_t2 * cos, phi_tt * cos - phi_t2 * sin]
-    rx, ry, drx, dry, ddrx, ddry = mean_zero_antiderivative(torch.stack(integrands), h)
+    rx, ry, drx, dry, ddrx, ddry = torch.stack(integrands) @ antiderivative
 
     inertia = rho * h * (rx * rx + ry * ry).sum(-1)
     inertia_rate = 2 * rho * h * (rx * drx + ry * dry).sum(-1)
@@ -409,7 +425,9 @@ def simulate(
     kappa, kappa_t, kappa_tt = (
         k.expand(-1, batch_size, -1) for k in _with_time_derivatives(curvature, s, stage_times)
     )
-    terms = (_compiled(_shape_terms) if compile else _shape_terms)(kappa, kappa_t, kappa_tt, body)
+    antiderivative = _antiderivative_matrix(body.n_segments, body.segment_length, dtype, s.device)
+    terms_fn = _compiled(_shape_terms) if compile else _shape_terms
+    terms = terms_fn(kappa, kappa_t, kappa_tt, body, antiderivative)
 
     step_fn = _compiled(_rk4_step) if compile else _rk4_step
     saved, local_velocity = [state], []
@@ -432,7 +450,8 @@ def simulate(
         raise FloatingPointError("the simulated state is no longer finite; reduce dt")
     # One batched Jacobian over all steps (at each step's first stage) keeps the check cheap.
     starts = slice(0, 2 * n_steps, 2)
-    jacobians = _friction_jacobian(
+    jacobian_fn = _compiled(_friction_jacobian) if compile else _friction_jacobian
+    jacobians = jacobian_fn(
         torch.cat(local_velocity),
         terms.coeff[starts].flatten(0, 1),
         terms.load_scale[starts].flatten(0, 1),

@@ -1,0 +1,186 @@
+"""The paper's test protocol (Table I) on tiny trained snake runs."""
+
+import csv
+
+import numpy as np
+import pytest
+import torch
+from omegaconf import OmegaConf
+from tensordict import TensorDict
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from ber_torchrl.envs.snake import RING_RADII
+from ber_torchrl.evaluate import (
+    METRICS,
+    RunError,
+    draw_test_targets,
+    evaluate_controller,
+    evaluate_runs,
+    greedy_trial,
+    load_config,
+    load_controller,
+    main,
+)
+from ber_torchrl.learners import make_learner
+from ber_torchrl.tasks import make_env
+from ber_torchrl.training import train
+from ber_torchrl.trials import run_trial, trial_stats
+
+TINY = (
+    "epochs=2",
+    "task.max_steps=4",
+    "eval_episodes=1",
+    "rerun.enabled=false",
+    "snapshot_epochs=[0,1]",
+    "algo.warmup_epochs=0",  # updates in both epochs, so the snapshots differ
+    "algo.updates_per_epoch=2",
+    "algo.batch_size=8",
+    "algo.hidden_sizes=[16]",
+)
+TARGETS = 4
+
+
+def train_run(directory, config_factory, *overrides):
+    """A finished tiny run in ``directory``, with the config.yaml train.py would write."""
+    config = config_factory(*TINY, *overrides)
+    directory.mkdir(parents=True)
+    (directory / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.structured(config)))
+    train(config, directory, directory.name)
+    return directory
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory, config_factory):
+    root = tmp_path_factory.mktemp("sweep")
+    return {
+        (algo, seed): train_run(
+            root / f"{algo}{seed}",
+            config_factory,
+            "task=fixed_target",
+            f"algo={algo}",
+            f"seed={seed}",
+        )
+        for algo, seed in (("ber", 0), ("ddpg", 0), ("ddpg", 1), ("ppo", 0))
+    }
+
+
+@pytest.fixture(scope="module")
+def evaluation(runs, tmp_path_factory):
+    out = tmp_path_factory.mktemp("evaluation")
+    evaluate_runs([next(iter(runs.values())).parent], out, targets=TARGETS, seed=3)
+    return out
+
+
+def _rows(path):
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
+def test_saved_config_rebuilds_the_typed_config(runs, config_factory):
+    config = load_config(runs["ber", 0])
+    assert config == config_factory(*TINY, "task=fixed_target", "algo=ber", "seed=0")
+
+
+def test_test_targets_are_drawn_once_from_the_whole_half_ring():
+    targets = draw_test_targets(200, seed=5)
+    radius = torch.linalg.vector_norm(targets, dim=-1)
+    assert torch.equal(targets, draw_test_targets(200, seed=5))
+    assert ((radius >= RING_RADII[0] - 1e-6) & (radius <= RING_RADII[1] + 1e-6)).all()
+    assert (targets[:, 1] >= 0).all() and (targets[:, 0] < -0.5).any()  # both quarters
+    assert not torch.equal(targets, draw_test_targets(200, seed=6))
+
+
+def test_every_controller_sees_the_same_targets(runs, evaluation):
+    rows = _rows(evaluation / "per_target.csv")
+    by_run = {}
+    for row in rows:
+        by_run.setdefault(row["run"], []).append((row["x"], row["y"]))
+    assert len(by_run) == len(runs)
+    assert len({tuple(targets) for targets in by_run.values()}) == 1
+    expected = draw_test_targets(TARGETS, seed=3)
+    assert np.allclose(np.array(next(iter(by_run.values())), dtype=float), expected, atol=1e-4)
+
+
+def test_the_trial_runs_to_the_given_targets(runs):
+    targets = draw_test_targets(TARGETS, seed=3)
+    env, trajectory = greedy_trial(load_controller(runs["ddpg", 0]), targets)
+    assert torch.equal(trajectory[env.goal_key][:, 0], targets)
+
+
+def test_table_has_one_column_per_algorithm_and_the_four_metrics(evaluation):
+    rows = _rows(evaluation / "table1_fixed_target.csv")
+    assert [row["metric"] for row in rows] == [label for label, _, _ in METRICS] + ["seeds"]
+    assert list(rows[0]) == ["metric"] + [
+        f"{a}_{s}" for a in ("ppo", "ddpg", "ber") for s in ("mean", "std")
+    ]
+    assert rows[-1]["ddpg_mean"] == "2" and rows[-1]["ber_mean"] == "1"
+    markdown = (evaluation / "table1_fixed_target.md").read_text()
+    assert "| metric | ppo | ddpg | ber |" in markdown and "success rate (%)" in markdown
+
+
+def test_table_averages_the_seeds(evaluation):
+    per_run = [row for row in _rows(evaluation / "per_run.csv") if row["algo"] == "ddpg"]
+    distance = [float(row["distance"]) for row in per_run]
+    table = {row["metric"]: row for row in _rows(evaluation / "table1_fixed_target.csv")}
+    row = table["average distance (m/m)"]
+    assert float(row["ddpg_mean"]) == pytest.approx(np.mean(distance), rel=1e-4)
+    assert float(row["ddpg_std"]) == pytest.approx(np.std(distance), rel=1e-3, abs=1e-6)
+
+
+def test_figures_equal_a_direct_greedy_trial(runs, evaluation):
+    """Built here from the run's parts, not through evaluate.py's loading."""
+    run = runs["ber", 0]
+    config = load_config(run)
+    env = make_env(config.task, TARGETS, seed=0, evaluation=True)
+    learner = make_learner(env, config.algo, config.task.action_space, config.epochs)
+    learner.loss.load_state_dict(torch.load(run / "checkpoint.pt", weights_only=False)["loss"])
+    start = TensorDict({env.goal_key: draw_test_targets(TARGETS, seed=3)}, batch_size=[TARGETS])
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        stats = trial_stats(run_trial(env, learner.policy, start), env)
+    row = next(row for row in _rows(evaluation / "per_run.csv") if row["run"] == str(run))
+    for key in ("success", "distance", "deflection", "velocity", "return"):
+        assert float(row[key]) == pytest.approx(stats[key].float().mean().item(), rel=1e-4)
+    table = {row["metric"]: row for row in _rows(evaluation / "table1_fixed_target.csv")}
+    success = float(table["success rate (%)"]["ber_mean"])
+    assert success == pytest.approx(100 * stats["success"].mean().item())
+
+
+def test_success_counts_a_reached_target(runs):
+    """A target within ε of the start is reached at the first step; a far one is not."""
+    targets = torch.tensor([[0.0, 0.01], [0.9, 0.1]])
+    stats = evaluate_controller(load_controller(runs["ddpg", 0]), targets)
+    assert stats["success"].tolist() == [1.0, 0.0] and stats["length"][0] == 1
+
+
+def test_main_writes_the_tables(runs, tmp_path, capsys):
+    assert main([str(runs["ppo", 0]), "--out", str(tmp_path), "--targets", "2"]) == 0
+    assert (tmp_path / "table1_fixed_target.md").is_file()
+    assert str(tmp_path / "per_run.csv") in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda d: None, "no run directories"),
+        (lambda d: (d / "config.yaml").write_text("task: {name: fixed_target}\n"), "not finished"),
+        (lambda d: d.rmdir(), "no such directory"),
+    ],
+)
+def test_a_dir_that_is_not_a_finished_run_is_refused(tmp_path, capsys, make, message):
+    directory = tmp_path / "not_a_run"
+    directory.mkdir()
+    make(directory)
+    assert main([str(directory), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and message in err and err.count("\n") == 1
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_run_of_another_task_is_refused(runs, tmp_path):
+    directory = tmp_path / "bitflip"
+    directory.mkdir()
+    for name in ("summary.json", "checkpoint.pt"):
+        (directory / name).write_bytes((runs["ber", 0] / name).read_bytes())
+    (directory / "config.yaml").write_text("task: {name: bitflip}\nalgo: {name: dqn}\n")
+    with pytest.raises(RunError, match="not a snake task"):
+        evaluate_runs([directory], tmp_path / "out")

@@ -1,0 +1,112 @@
+"""The snake report: Figs. 6-9, the training table and report.rrd from tiny runs."""
+
+import csv
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import torch
+
+from ber_torchrl.evaluate import load_controller, load_weights
+from ber_torchrl.logging.recording import recorded_entities
+from ber_torchrl.report.__main__ import main
+from ber_torchrl.report.snake import (
+    candidate_actions,
+    com_paths,
+    median_run,
+    q_critics,
+    q_max_map,
+    report_snake,
+)
+from tests.test_evaluate import train_run
+
+FIGURES = ("fig6_fixed_target", "fig7_fixed_target_seed0", "fig9_fixed_target")
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory, config_factory):
+    root = tmp_path_factory.mktemp("sweep")
+    return {
+        algo: train_run(root / algo, config_factory, "task=fixed_target", f"algo={algo}")
+        for algo in ("ber", "ddpg", "ppo")
+    }
+
+
+@pytest.fixture(scope="module")
+def report(runs, tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    written = report_snake([runs["ber"].parent], out, grid=4, action_grid=2)
+    return out, written
+
+
+def test_figures_are_written(report):
+    out, written = report
+    for name in FIGURES:
+        assert (out / f"{name}.png").stat().st_size > 0 and out / f"{name}.png" in written
+
+
+def test_recording_holds_the_figures_as_images(report):
+    out, _ = report
+    assert {f"/figures/{name}" for name in FIGURES} <= recorded_entities(out / "report.rrd")
+
+
+def test_training_table_has_a_row_per_task_and_algo(report):
+    out, _ = report
+    with (out / "snake_training.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert sorted((row["task"], row["algo"]) for row in rows) == [
+        ("fixed_target", a) for a in ("ber", "ddpg", "ppo")
+    ]
+    assert {"final_success_mean50", "final_distance_mean50", "eval_success"} <= set(rows[0])
+    assert "| fixed_target | ber |" in (out / "snake_training.md").read_text()
+
+
+def test_q_map_takes_the_max_over_candidates_and_the_actor(runs):
+    controller = load_controller(runs["ddpg"])
+    xs, ys = np.array([-0.5, 0.5]), np.array([0.0])
+    q_max = q_max_map(controller, xs, ys, action_grid=2)
+    assert q_max.shape == (1, 2)
+    network, params = q_critics(controller)[0]
+    env = controller.env
+    state = torch.zeros(1, 8)
+    state[0, 0] = state[0, 6] = 0.5
+    td = env.reset().update({env.state_key: state, env.goal_key: torch.tensor([[0.0, 0.5]])})
+    td = td.expand(len(candidate_actions(2))).clone()
+    with torch.no_grad(), params.to_module(network):
+        td["action"] = candidate_actions(2)
+        grid_best = network(td)["state_action_value"].max()
+        actor = controller.learner.policy(td[:1].clone())
+        actor_q = network(actor)["state_action_value"].squeeze()
+    assert q_max[0, 1] == pytest.approx(max(grid_best, actor_q).item(), rel=1e-5)
+
+
+def test_q_maps_follow_the_snapshots(runs):
+    controller = load_controller(runs["ber"])
+    xs = ys = np.linspace(-0.5, 0.5, 3)
+    final = q_max_map(controller, xs, ys, action_grid=2)
+    load_weights(controller, runs["ber"] / "snapshots" / "epoch00000.pt")
+    assert not np.allclose(q_max_map(controller, xs, ys, action_grid=2), final)
+
+
+def test_ppo_has_no_q_map(runs, report):
+    assert q_critics(load_controller(runs["ppo"])) is None
+
+
+def test_com_paths_start_at_the_origin_and_end_with_the_trial(runs):
+    controller = load_controller(runs["ddpg"])
+    paths = com_paths(controller, torch.tensor([[0.0, 0.01], [0.8, 0.1]]))
+    assert [len(path) for path in paths] == [2, controller.config.task.max_steps + 1]
+    assert np.allclose(paths[1][0], 0.0)
+
+
+def test_median_controller_by_success_then_return():
+    def run(name, success, ret):
+        return SimpleNamespace(name=name, summary={"eval_success": success, "eval_return": ret})
+
+    seeds = [run("a", 1.0, -5.0), run("b", 0.0, 9.0), run("c", 1.0, -9.0)]
+    assert median_run(seeds).name == "c"
+
+
+def test_report_command_refuses_a_dir_without_runs(tmp_path, capsys):
+    assert main(["snake", str(tmp_path), "--out", str(tmp_path / "out")]) == 2
+    assert capsys.readouterr().err.startswith("error: no finished runs")

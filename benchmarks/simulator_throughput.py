@@ -49,7 +49,9 @@ def _load_oracle():
     return module
 
 
-def physics_rate(batch: int, seconds: float, params: PneumaticParams, compile: bool) -> float:
+def physics_rate(
+    batch: int, seconds: float, params: PneumaticParams, compile: bool
+) -> tuple[float, float]:
     """Periods per second of :func:`simulate_period` on ``batch`` robots, random actions."""
     g = torch.Generator().manual_seed(0)
     pose, velocity = torch.zeros(batch, 3), torch.zeros(batch, 3)
@@ -66,7 +68,7 @@ def physics_rate(batch: int, seconds: float, params: PneumaticParams, compile: b
     return _rate(one_period, batch, seconds)
 
 
-def env_rate(batch: int, seconds: float) -> float:
+def env_rate(batch: int, seconds: float) -> tuple[float, float]:
     """Periods per second of ``SoftSnakeEnv.step`` (physics plus TensorDict bookkeeping)."""
     env = SoftSnakeEnv(batch_size=batch, max_steps=10**9)
     td = env.reset()
@@ -80,7 +82,7 @@ def env_rate(batch: int, seconds: float) -> float:
     return _rate(one_step, batch, seconds)
 
 
-def oracle_rate(seconds: float, params: PneumaticParams) -> float:
+def oracle_rate(seconds: float, params: PneumaticParams) -> tuple[float, float]:
     oracle = _load_oracle()
     rng = np.random.default_rng(0)
 
@@ -91,13 +93,15 @@ def oracle_rate(seconds: float, params: PneumaticParams) -> float:
     return _rate(one_period, 1, seconds)
 
 
-def _rate(fn, batch: int, seconds: float) -> float:
-    fn()  # warm-up
-    done, start = 0, time.perf_counter()
+def _rate(fn, batch: int, seconds: float) -> tuple[float, float]:
+    """(periods per wall-second, periods per CPU-second of this process)."""
+    fn()  # warm-up (and compile)
+    done, start, cpu = 0, time.perf_counter(), time.process_time()
     while time.perf_counter() - start < seconds:
         fn()
         done += 1
-    return done * batch / (time.perf_counter() - start)
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+    return done * batch / wall, done * batch / cpu
 
 
 def machine() -> str:
@@ -135,14 +139,18 @@ def main() -> None:
         "| compiled, 2 threads | best / oracle |",
         "|---|---|---|---|---|---|",
     ]
+
+    def cell(rate: tuple[float, float]) -> str:
+        return f"{rate[0]:,.0f} ({rate[1]:,.0f})"
+
     for batch in BATCHES:
         cells = [rates[t, batch, c] for c in (False, True) for t in (1, 2)]
-        row = " | ".join(f"{x:,.0f}" for x in cells)
-        rows.append(f"| {batch} | {row} | {max(cells) / oracle:,.0f}x |")
+        best = max(wall for wall, _ in cells)
+        rows.append(f"| {batch} | {' | '.join(map(cell, cells))} | {best / oracle[0]:,.0f}x |")
     one, two = rates[1, "env", False], rates[2, "env", False]
     rows.append(
-        f"| 64, `SoftSnakeEnv.step` (eager) | {one:,.0f} | {two:,.0f} | – | – "
-        f"| {max(one, two) / oracle:,.0f}x |"
+        f"| 64, `SoftSnakeEnv.step` (eager) | {cell(one)} | {cell(two)} | – | – "
+        f"| {max(one[0], two[0]) / oracle[0]:,.0f}x |"
     )
     text = "\n".join(
         [
@@ -156,7 +164,8 @@ def main() -> None:
             f"Float32, RK4 at dt = {DEFAULT_DT} s ({round(params.period / DEFAULT_DT)} steps per "
             f"period), N = {params.body.n_segments} segments, random actions, stability check "
             f"included. Oracle (float64 `solve_ivp`, DOP853, rtol 1e-10, one robot): "
-            f"{oracle:.2f} periods/s.",
+            f"{oracle[0]:.2f} periods/s. Cells: periods per wall-second (per CPU-second of the "
+            "benchmark process in brackets — the two differ when the machine is shared).",
             "",
             *rows,
             "",

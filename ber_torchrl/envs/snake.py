@@ -11,7 +11,7 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from ber_torchrl.envs.physics.pneumatic import PeriodCurvature, PneumaticParams, simulate_period
-from ber_torchrl.envs.physics.serpentine import body_polyline
+from ber_torchrl.envs.physics.serpentine import _require_positive, body_polyline
 from ber_torchrl.envs.reversible import ReversibleEnv
 
 #: Converged RK4 step for the default robot (docs/results/snake/README.md, convergence study).
@@ -69,7 +69,9 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
     wrong shape raise ``ValueError``.
 
     Reward Eq. 13-14 with w_1 = −0.15, w_2 = −1, R_g = 50, ε = 0.03 m, evaluated after the
-    step; ``terminated`` when ΔL ≤ ε, ``truncated`` after ``max_steps`` periods.
+    step, ΔL_0 = |g − start| from the state's start entries (floored at ε) so that
+    :meth:`compute_reward` needs nothing but (s, a, s', g); ``terminated`` when ΔL ≤ ε,
+    ``truncated`` after ``max_steps`` periods.
 
     Tasks: ``fixed_target`` (0, 0.5) m; ``random_target`` on the half ring, area-uniform
     over the sectors α ∈ [0, ψ] ∪ (π/2 − ψ, π/2 + ψ] ∪ (π − ψ, π] with ψ = π i²/(4n²) for
@@ -107,8 +109,7 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
         for name, value in (("max_steps", max_steps), ("total_epochs", total_epochs)):
             if value < 1:
                 raise ValueError(f"{name} must be >= 1, got {value}")
-        if not (dt > 0 and success_radius > 0):
-            raise ValueError(f"dt and success_radius must be positive, got {dt}, {success_radius}")
+        _require_positive(dt=dt, success_radius=success_radius)
         batch_size = torch.Size([batch_size] if isinstance(batch_size, int) else batch_size)
         super().__init__(device=device, batch_size=batch_size)
         self.task = task

@@ -191,3 +191,17 @@ def test_float64_on_request():
     env = SoftSnakeEnv(batch_size=2, dtype=torch.float64)
     check_env_specs(env)
     assert _step(env, env.reset(), [0.2, 0.1, 1.0])["next", "state"].dtype == torch.float64
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"dt": 0.0}, "dt"),
+        ({"success_radius": -1.0}, "success_radius"),
+        ({"max_steps": 0}, "max_steps"),
+        ({"task": "maze"}, "task"),
+    ],
+)
+def test_bad_env_parameter_raises_naming_it(kwargs, name):
+    with pytest.raises(ValueError, match=name):
+        SoftSnakeEnv(**kwargs)

@@ -183,6 +183,13 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
         reward = self.w_1 * distance / start_distance + self.w_2 * heading_error
         return reward + self.success_reward * (distance <= self.success_radius).to(reward.dtype)
 
+    def relabel_start(self, state: torch.Tensor, start: torch.Tensor) -> torch.Tensor:
+        """``state`` with its start entries (the origin of ΔL_0) replaced by the goal-space
+        point ``start`` [..., 2]. A reversed trajectory starts where the real one ended, so
+        its back-stepped states need start = achieved goal of the real final state; without
+        this their ΔL_0 = |s_0 − s_0| would hit the ε floor."""
+        return torch.cat([state[..., :6], start.expand_as(state[..., 6:])], dim=-1)
+
     def goal_conditioner(self) -> TensorDictModule:
         return TensorDictModule(
             snake_policy_input,

@@ -8,7 +8,7 @@ from tensordict import TensorDict
 from torchrl.envs.utils import check_env_specs
 
 from ber_torchrl.envs.reversible import check_reversible
-from ber_torchrl.envs.snake import SoftSnakeEnv, deflection, wrap_angle
+from ber_torchrl.envs.snake import SoftSnakeEnv, deflection, relative_target, wrap_angle
 
 
 def _step(env, td, action):
@@ -205,3 +205,15 @@ def test_float64_on_request():
 def test_bad_env_parameter_raises_naming_it(kwargs, name):
     with pytest.raises(ValueError, match=name):
         SoftSnakeEnv(**kwargs)
+
+
+def test_relabel_start_sets_the_origin_of_delta_l0():
+    env = SoftSnakeEnv()
+    state = torch.tensor([0.1, 0.2, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0])
+    relabelled = env.relabel_start(state, torch.tensor([0.4, 0.6]))
+    torch.testing.assert_close(relabelled[:6], state[:6])
+    goal = torch.tensor([0.0, 0.6])
+    reward = env.compute_reward(state, torch.zeros(3), relabelled, goal)
+    distance = math.hypot(0.1, 0.4)
+    heading = 2 * deflection(relative_target(relabelled, goal)[2:]) / math.pi
+    assert reward.item() == pytest.approx(-0.15 * distance / 0.4 - heading.item(), rel=1e-5)

@@ -87,7 +87,8 @@ def run_sb3_her(n_bits: int, seed: int, episodes: int, eps_decay: int) -> dict:
     )
     start = time.perf_counter()
     model.learn(total_timesteps=10**9, callback=callback)
-    return reached or {"episodes": None, "ran": callback.count}
+    final = sum(window) / len(window) if window else 0.0
+    return {**reached, "final": final} if reached else {"episodes": None, "final": final}
 
 
 def compose_config(overrides: list[str]):
@@ -122,12 +123,13 @@ def run_ours(
         backward += not math.isnan(float(row.get("backward_success") or "nan"))
         if int(row["epoch"]) >= WINDOW - 1 and float(row["success_mean50"]) >= TARGET:
             return {
+                "final": float(rows[-1]["success_mean50"]),
                 "episodes": int(row["epoch"]) + 1,
                 "all_episodes": int(row["epoch"]) + 1 + backward,
                 "wall_s": float(row["wall_s"]),
                 "env_steps": int(row["env_steps"]),
             }
-    return {"episodes": None, "ran": len(rows)}
+    return {"episodes": None, "final": float(rows[-1]["success_mean50"])}
 
 
 def summarise(method: str, n_bits: int, results: list[dict], budget: int) -> list[object]:
@@ -153,6 +155,7 @@ def summarise(method: str, n_bits: int, results: list[dict], budget: int) -> lis
         cell("all_episodes", ".0f"),
         cell("env_steps", ".0f"),
         cell("wall_s", ".1f"),
+        " / ".join(f"{r['final']:.2f}" for r in results),
     ]
 
 
@@ -195,6 +198,7 @@ def main() -> None:
         "all episodes (incl. backward)",
         "env steps",
         "wall-s to 90 %",
+        "final success (50-ep. mean)",
     ]
     rows = [summarise(m, n, r, args.episodes) for (m, n), r in results.items()]
     print(markdown_table(header, rows))

@@ -81,9 +81,10 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
     a compile of ~10-20 s at the first step); ``dt`` is the RK4 step of the simulator.
 
     Reset: COM at the origin, θ̄ = 0, at rest, in the static shape of zero-bias pressures at
-    t_r = 0, zero history. Entries ``state`` (a pose [*B, 3], pose and velocity [*B, 6] or a
-    full state; the start is set to its COM), ``desired_goal`` and ``action_history`` of the
-    input tensordict replace these (BER's backward trials).
+    t_r = 0, zero history. In a plain reset (no ``"_reset"`` mask) the input's ``state`` (a
+    position [*B, 2], pose [*B, 3], pose and velocity [*B, 6] or full state; missing entries
+    are 0, the start is set to its COM), ``desired_goal`` and ``action_history`` replace
+    these (BER's backward trials); a partial reset after a done starts afresh.
     """
 
     def __init__(
@@ -182,13 +183,6 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
         heading_error = 2 * deflection(delta_theta) / math.pi
         reward = self.w_1 * distance / start_distance + self.w_2 * heading_error
         return reward + self.success_reward * (distance <= self.success_radius).to(reward.dtype)
-
-    def relabel_start(self, state: torch.Tensor, start: torch.Tensor) -> torch.Tensor:
-        """``state`` with its start entries (the origin of ΔL_0) replaced by the goal-space
-        point ``start`` [..., 2]. A reversed trajectory starts where the real one ended, so
-        its back-stepped states need start = achieved goal of the real final state; without
-        this their ΔL_0 = |s_0 − s_0| would hit the ε floor."""
-        return torch.cat([state[..., :6], start.expand_as(state[..., 6:])], dim=-1)
 
     def goal_conditioner(self) -> TensorDictModule:
         return TensorDictModule(

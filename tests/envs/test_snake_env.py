@@ -207,13 +207,14 @@ def test_bad_env_parameter_raises_naming_it(kwargs, name):
         SoftSnakeEnv(**kwargs)
 
 
-def test_relabel_start_sets_the_origin_of_delta_l0():
+def test_episode_start_sets_the_origin_of_delta_l0():
     env = SoftSnakeEnv()
     state = torch.tensor([0.1, 0.2, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0])
-    relabelled = env.relabel_start(state, torch.tensor([0.4, 0.6]))
-    torch.testing.assert_close(relabelled[:6], state[:6])
+    end = torch.tensor([0.4, 0.6, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    moved = env.with_episode_start(state, end)
+    torch.testing.assert_close(moved[:6], state[:6])
     goal = torch.tensor([0.0, 0.6])
-    reward = env.compute_reward(state, torch.zeros(3), relabelled, goal)
+    reward = env.compute_reward(state, torch.zeros(3), moved, goal)
     distance = math.hypot(0.1, 0.4)
-    heading = 2 * deflection(relative_target(relabelled, goal)[2:]) / math.pi
+    heading = 2 * deflection(relative_target(moved, goal)[2:]) / math.pi
     assert reward.item() == pytest.approx(-0.15 * distance / 0.4 - heading.item(), rel=1e-5)

@@ -1,7 +1,8 @@
 """Train one run: python train.py algo=<algo> task=<task> seed=<seed> epochs=<epochs>.
 
 Hydra composes ``conf/`` into a typed config (``ber_torchrl/config.py``); outputs go to the
-Hydra run directory: config.yaml, metrics.csv, summary.json, run.rrd and checkpoint.pt.
+Hydra run directory: config.yaml (the typed config), metrics.csv, summary.json, run.rrd and
+checkpoint.pt.
 ``resume=<run dir>`` continues a stopped run there; ``resume=auto`` continues the run in the
 job's own directory if it has a checkpoint and skips it if it finished (resumed sweeps).
 """
@@ -72,7 +73,6 @@ def main(cfg: DictConfig) -> dict:
         elif config.overwrite:
             for stale in [*(run_dir / n for n in RUN_FILES), *run_dir.glob("run*.rrd")]:
                 stale.unlink(missing_ok=True)
-        (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
         return train(config, run_dir, run_name, resume=plan == "resume")
     except CheckpointError as error:
         print(f"error: {error}", file=sys.stderr)

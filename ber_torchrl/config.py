@@ -9,6 +9,7 @@ raise :class:`ConfigError` whose message names the offending key.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
@@ -259,6 +260,27 @@ def validate(cfg: DictConfig) -> Config:
         f"task={config.task.name}; use one of {allowed}",
     )
     return config
+
+
+TASK_SCHEMAS = {
+    "bitflip": BitFlipTaskConfig,
+    "fixed_target": SnakeTaskConfig,
+    "random_target": SnakeTaskConfig,
+}
+
+
+def load_run_config(run_dir: str | Path) -> Config:
+    """The typed config of a run, from its ``config.yaml`` (which carries no types: the
+    schemas are merged under it, then :func:`validate` checks it)."""
+    raw = OmegaConf.load(Path(run_dir) / "config.yaml")
+    task_name = OmegaConf.select(raw, "task.name")
+    if task_name not in TASK_SCHEMAS:
+        raise ConfigError(f"{run_dir}/config.yaml: task.name {task_name!r} is unknown")
+    typed = {
+        "task": OmegaConf.structured(TASK_SCHEMAS[task_name]),
+        "algo": OmegaConf.structured(AlgoConfig),
+    }
+    return validate(OmegaConf.merge(OmegaConf.structured(Config), typed, raw))
 
 
 def register_configs() -> None:

@@ -11,7 +11,6 @@ seeds). Writes ``table1_<task>.md`` / ``.csv`` per training task, ``per_run.csv`
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,9 +23,10 @@ from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from ber_torchrl.checkpoint import CHECKPOINT_NAME
-from ber_torchrl.config import AlgoConfig, Config, ConfigError, SnakeTaskConfig, validate
+from ber_torchrl.config import Config, ConfigError, SnakeTaskConfig, load_run_config
 from ber_torchrl.envs.snake import TASKS
 from ber_torchrl.learners import Learner, make_learner
+from ber_torchrl.report.runs import write_csv, write_markdown
 from ber_torchrl.tasks import make_env
 from ber_torchrl.trials import run_trial, trial_stats
 
@@ -61,19 +61,12 @@ class Controller:
 
 
 def load_config(run_dir: Path) -> Config:
-    """The typed Config of a run from its ``config.yaml`` (schemas merged under it, then
-    :func:`validate`; the saved file alone carries no types)."""
-    raw = OmegaConf.load(run_dir / "config.yaml")
-    task_name = OmegaConf.select(raw, "task.name")
+    """The typed Config of a snake run (see :func:`ber_torchrl.config.load_run_config`)."""
+    task_name = OmegaConf.select(OmegaConf.load(run_dir / "config.yaml"), "task.name")
     if task_name not in TASKS:
         raise RunError(f"{run_dir}: task {task_name!r} is not a snake task ({', '.join(TASKS)})")
-    schema = OmegaConf.structured(Config)
-    typed = {
-        "task": OmegaConf.structured(SnakeTaskConfig),
-        "algo": OmegaConf.structured(AlgoConfig),
-    }
     try:
-        return validate(OmegaConf.merge(schema, typed, raw))
+        return load_run_config(run_dir)
     except ConfigError as error:
         raise RunError(f"{run_dir}/config.yaml: {error}") from None
 
@@ -194,22 +187,6 @@ def table_rows(columns: dict, numeric: bool) -> list[dict]:
         }
     rows.append({"metric": "seeds", **seeds})
     return rows
-
-
-def write_csv(path: Path, rows: list[dict]) -> Path:
-    with path.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    return path
-
-
-def write_markdown(path: Path, rows: list[dict], preamble: str = "") -> Path:
-    header = list(rows[0])
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(str(row[key]) for key in header) + " |" for row in rows]
-    path.write_text(preamble + "\n".join(lines) + "\n")
-    return path
 
 
 def evaluate_runs(paths: list[Path], out: Path, targets: int = 50, seed: int = 0) -> list[Path]:

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from omegaconf import OmegaConf
 from tensordict import TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
@@ -144,6 +145,8 @@ def train(
     loop = LoopState()
     if resume:
         loop = restore_checkpoint(read_checkpoint(run_dir, config), learner, replay, env)
+    Path(run_dir).mkdir(parents=True, exist_ok=True)
+    (Path(run_dir) / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.structured(config)))
     logger = RunLogger(
         run_dir, config.epochs, run_name, rerun_enabled=config.rerun.enabled, start_epoch=loop.epoch
     )

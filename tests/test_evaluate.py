@@ -5,7 +5,6 @@ import csv
 import numpy as np
 import pytest
 import torch
-from omegaconf import OmegaConf
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
@@ -41,10 +40,8 @@ TARGETS = 4
 
 
 def train_run(directory, config_factory, *overrides):
-    """A finished tiny run in ``directory``, with the config.yaml train.py would write."""
+    """A finished tiny run in ``directory``."""
     config = config_factory(*TINY, *overrides)
-    directory.mkdir(parents=True)
-    (directory / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.structured(config)))
     train(config, directory, directory.name)
     return directory
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 
 import matplotlib
@@ -11,17 +10,17 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ber_torchrl.report.runs import epochs_to_reach, find_runs, group_runs, moving_average  # noqa: E402
+from ber_torchrl.report.runs import (  # noqa: E402
+    epochs_to_reach,
+    find_runs,
+    group_runs,
+    seed_curve,
+    write_csv,
+    write_markdown,
+)
 
 WINDOW = 50  # the paper's moving window
 LEVEL = 0.9
-
-
-def _curve(runs, column: str) -> tuple[np.ndarray, np.ndarray]:
-    """Mean and std over seeds of the moving-averaged column (truncated to the shortest)."""
-    length = min(len(run.metrics[column]) for run in runs)
-    curves = np.stack([moving_average(run.metrics[column][:length], WINDOW) for run in runs])
-    return curves.mean(0), curves.std(0)
 
 
 def _table_rows(groups) -> list[dict]:
@@ -48,19 +47,6 @@ def _table_rows(groups) -> list[dict]:
     return rows
 
 
-def _write_tables(rows: list[dict], out: Path) -> list[Path]:
-    csv_path, md_path = out / "bitflip_table.csv", out / "bitflip_table.md"
-    with csv_path.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    header = list(rows[0])
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(str(row[key]) for key in header) + " |" for row in rows]
-    md_path.write_text("\n".join(lines) + "\n")
-    return [csv_path, md_path]
-
-
 def _plot(groups, out: Path) -> Path:
     sizes = sorted({n for n, _ in groups})
     fig, axes = plt.subplots(2, len(sizes), figsize=(4 * len(sizes), 6), squeeze=False)
@@ -71,7 +57,7 @@ def _plot(groups, out: Path) -> Path:
             for row, (column, label) in enumerate(
                 (("return", "return"), ("success", "success rate"))
             ):
-                mean, std = _curve(runs, column)
+                mean, std = seed_curve(runs, column, WINDOW)
                 ax = axes[row, col]
                 ax.plot(mean, label=f"{algo} ({len(runs)} seeds)")
                 ax.fill_between(np.arange(len(mean)), mean - std, mean + std, alpha=0.25)
@@ -91,4 +77,9 @@ def report_bitflip(paths: list[Path], out: Path) -> list[Path]:
     """Curves (PNG) and a table (markdown, CSV) of bit-flip runs grouped by n and algo."""
     groups = group_runs(find_runs(paths), ("task.n_bits", "algo.name"))
     out.mkdir(parents=True, exist_ok=True)
-    return [_plot(groups, out), *_write_tables(_table_rows(groups), out)]
+    rows = _table_rows(groups)
+    return [
+        _plot(groups, out),
+        write_csv(out / "bitflip_table.csv", rows),
+        write_markdown(out / "bitflip_table.md", rows),
+    ]

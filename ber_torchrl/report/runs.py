@@ -64,3 +64,26 @@ def epochs_to_reach(values: np.ndarray, level: float, window: int) -> int | None
     averaged = moving_average(values, window)
     hits = np.nonzero(averaged[window - 1 :] >= level)[0]
     return int(hits[0]) + window - 1 if len(hits) else None
+
+
+def seed_curve(runs: list[Run], column: str, window: int) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and std over seeds of the moving-averaged column (truncated to the shortest)."""
+    length = min(len(run.metrics[column]) for run in runs)
+    curves = np.stack([moving_average(run.metrics[column][:length], window) for run in runs])
+    return curves.mean(0), curves.std(0)
+
+
+def write_csv(path: Path, rows: list[dict]) -> Path:
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    return path
+
+
+def write_markdown(path: Path, rows: list[dict], preamble: str = "") -> Path:
+    header = list(rows[0])
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(row[key]) for key in header) + " |" for row in rows]
+    path.write_text(preamble + "\n".join(lines) + "\n")
+    return path

@@ -33,10 +33,15 @@ from ber_torchrl.evaluate import (  # noqa: E402
     greedy_trial,
     load_controller,
     load_weights,
+)
+from ber_torchrl.report.runs import (  # noqa: E402
+    Run,
+    find_runs,
+    group_runs,
+    seed_curve,
     write_csv,
     write_markdown,
 )
-from ber_torchrl.report.runs import Run, find_runs, group_runs, moving_average  # noqa: E402
 from ber_torchrl.trials import MASK_KEY  # noqa: E402
 
 WINDOW = 50  # the paper's moving window
@@ -68,20 +73,13 @@ def _save(fig, path: Path) -> Path:
 # -- Figs. 6 and 8: learning curves ---------------------------------------------------
 
 
-def _curve(runs: list[Run], column: str) -> tuple[np.ndarray, np.ndarray]:
-    """Mean and std over seeds of the moving-averaged column (truncated to the shortest)."""
-    length = min(len(run.metrics[column]) for run in runs)
-    curves = np.stack([moving_average(run.metrics[column][:length], WINDOW) for run in runs])
-    return curves.mean(0), curves.std(0)
-
-
 def plot_curves(task: str, groups: dict[tuple, list[Run]], out: Path) -> Path:
     fig, axes = plt.subplots(1, len(CURVES), figsize=(4 * len(CURVES), 3.4))
     for (run_task, algo), runs in groups.items():
         if run_task != task:
             continue
         for ax, (column, title) in zip(axes, CURVES, strict=True):
-            mean, std = _curve(runs, column)
+            mean, std = seed_curve(runs, column, WINDOW)
             epochs = np.arange(len(mean))
             ax.plot(epochs, mean, label=f"{algo} ({len(runs)} seeds)")
             ax.fill_between(epochs, mean - std, mean + std, alpha=0.25)

@@ -2,5 +2,6 @@
 
 from ber_torchrl.envs.bitflip import BitFlipEnv
 from ber_torchrl.envs.reversible import ReversibleEnv, check_reversible
+from ber_torchrl.envs.snake import SoftSnakeEnv, snake_policy_input
 
-__all__ = ["BitFlipEnv", "ReversibleEnv", "check_reversible"]
+__all__ = ["BitFlipEnv", "ReversibleEnv", "SoftSnakeEnv", "check_reversible", "snake_policy_input"]

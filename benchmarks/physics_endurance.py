@@ -3,7 +3,8 @@
     python benchmarks/physics_endurance.py [--periods 100000] [--batch 256] [--seed 0]
 
 Prints a markdown table: periods simulated, non-finite states, the largest COM speed and
-angular speed (spin, |dθ̄/dt|) seen, and the wall time. (The test suite runs the same check at 640 periods.)
+angular speed (spin, |dθ̄/dt|) seen, and the wall time. The test suite runs the same check
+at 640 periods.
 """
 
 from __future__ import annotations
@@ -43,7 +44,8 @@ def main() -> None:
         max_spin = max(max_spin, state[:, 5].abs().max().item())
     wall = time.perf_counter() - start
     print(
-        "| periods | batch | non-finite states | max COM speed (m/s) | max spin (rad/s) | wall (s) |"
+        "| periods | batch | non-finite states | max COM speed (m/s) | max spin (rad/s) "
+        "| wall (s) |"
     )
     print("|---|---|---|---|---|---|")
     print(

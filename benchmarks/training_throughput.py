@@ -57,6 +57,7 @@ from ber_torchrl.trials import run_trial, trial_stats
 N_BITS = 8
 UPDATES_PER_EPOCH = 16
 EPS_DECAY_EPISODES = 300
+COMPILE = False  # --compile: ours runs the loss forward through torch.compile
 
 
 # -- machine and versions ---------------------------------------------------------------
@@ -108,6 +109,7 @@ class Phases:
 
 def algo_config(base: str) -> AlgoConfig:
     return AlgoConfig(
+        compile=COMPILE,
         name=base,
         base=base,
         replay="uniform",
@@ -426,7 +428,10 @@ def main() -> None:
     parser.add_argument("--update-steps", type=int, default=400, help="steps per update timing")
     parser.add_argument("--no-snake", action="store_true", help="skip the DDPG/snake case")
     parser.add_argument("--profile", action="store_true", help="add the phase table and cProfile")
+    parser.add_argument("--compile", action="store_true", help="ours with algo.compile=true")
     args = parser.parse_args()
+    global COMPILE
+    COMPILE = args.compile
     torch.set_num_threads(1)
     logging.getLogger("torchrl").setLevel(logging.WARNING)
 

@@ -176,6 +176,7 @@ class AlgoConfig:
     eps_decay_epochs: int = 300  # ... over this many epochs
     actor_lr: float = 1e-3  # DDPG/TD3/SAC: the actor's learning rate (``lr`` is the critics')
     noise_sigma: float = 0.2  # DDPG/TD3: std of the Gaussian action noise
+    compile: bool = False  # torch.compile the loss forward (pays off after ~10^4 updates)
     ppo: PPOConfig = field(default_factory=lambda: PPOConfig())
     her: HERConfig = field(default_factory=HERConfig)
     ber: BERConfig = field(default_factory=BERConfig)

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import torch
 from tensordict import TensorDictBase
@@ -25,22 +26,31 @@ class Learner:
     optimizer: torch.optim.Optimizer
     exploration: TensorDictModuleBase | None = None  # annealed once per epoch
     advantage: TensorDictModuleBase | None = None  # on-policy learners: GAE on new trials
+    compile: bool = False  # run the loss forward through torch.compile (compiles at step 1)
+    _loss_terms: Callable | None = field(default=None, init=False, repr=False)
 
     @property
     def loss_keys(self) -> list[str]:
         """The loss terms ``update`` returns, known before the first update."""
         return [key for key in self.loss.out_keys if key.startswith("loss")]
 
+    def _terms(self, batch: TensorDictBase) -> tuple[torch.Tensor, ...]:
+        losses = self.loss(batch)
+        return tuple(losses[key] for key in self.loss_keys)
+
     def update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
         """One optimisation step on a minibatch; returns the detached loss terms."""
-        losses = self.loss(batch)
-        total = sum(losses[key] for key in self.loss_keys)
+        if self._loss_terms is None:
+            # TensorDict dispatch dominates a small network's loss forward; compiling it
+            # (backward and optimiser stay eager) removes most of that overhead.
+            self._loss_terms = torch.compile(self._terms) if self.compile else self._terms
+        terms = self._loss_terms(batch)
         self.optimizer.zero_grad(set_to_none=True)
-        total.backward()
+        sum(terms).backward()
         self.optimizer.step()
         if self.target_updater is not None:
             self.target_updater.step()
-        return {key: losses[key].detach() for key in self.loss_keys}
+        return {key: term.detach() for key, term in zip(self.loss_keys, terms, strict=True)}
 
     def end_epoch(self) -> None:
         if self.exploration is not None:

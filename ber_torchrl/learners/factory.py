@@ -20,4 +20,6 @@ _FACTORIES = {
 
 
 def make_learner(env: EnvBase, algo: AlgoConfig, action_space: str, epochs: int) -> Learner:
-    return _FACTORIES[algo.resolved_base(action_space)](env, algo, epochs)
+    learner = _FACTORIES[algo.resolved_base(action_space)](env, algo, epochs)
+    learner.compile = algo.compile
+    return learner

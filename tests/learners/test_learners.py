@@ -77,3 +77,11 @@ def test_ppo_takes_a_finite_step_on_its_on_policy_batch():
     losses = learner.update(batch)
     assert set(losses) == {"loss_objective", "loss_critic", "loss_entropy"}
     assert all(torch.isfinite(value) for value in losses.values())
+
+
+def test_compiled_loss_takes_the_same_step_as_eager():
+    _, eager, batch = _learner_and_batch("dqn", "discrete")
+    _, compiled, _ = _learner_and_batch("dqn", "discrete")
+    compiled.compile = True
+    expected, got = eager.update(batch.clone()), compiled.update(batch.clone())
+    torch.testing.assert_close(got["loss"], expected["loss"])

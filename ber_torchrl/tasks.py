@@ -30,6 +30,7 @@ def make_env(
         return SoftSnakeEnv(
             batch_size=batch_size,
             task=task.name,
+            target=tuple(task.target),
             dt=task.dt,
             max_steps=task.max_steps,
             total_epochs=epochs,

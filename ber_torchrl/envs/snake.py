@@ -73,8 +73,8 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
     :meth:`compute_reward` needs nothing but (s, a, s', g); ``terminated`` when ΔL ≤ ε,
     ``truncated`` after ``max_steps`` periods.
 
-    Tasks: ``fixed_target`` (0, 0.5) m; ``random_target`` on the half ring, area-uniform
-    over the sectors α ∈ [0, ψ] ∪ (π/2 − ψ, π/2 + ψ] ∪ (π − ψ, π] with ψ = π i²/(4n²) for
+    Tasks: ``fixed_target`` at ``target`` (default (0, 0.5) m); ``random_target`` on the
+    half ring, area-uniform over the sectors α ∈ [0, ψ] ∪ (π/2 − ψ, π/2 + ψ] ∪ (π − ψ, π] with ψ = π i²/(4n²) for
     epoch i of n (:meth:`set_epoch`), or over the whole half ring when ``evaluation``.
 
     ``compile_physics`` runs the simulator through ``torch.compile`` (~3x faster steps after
@@ -91,6 +91,7 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
         self,
         batch_size: int | tuple[int, ...] = (),
         task: str = "fixed_target",
+        target: tuple[float, float] = FIXED_TARGET,
         params: PneumaticParams | None = None,
         dt: float = DEFAULT_DT,
         max_steps: int = 150,
@@ -114,6 +115,7 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
         batch_size = torch.Size([batch_size] if isinstance(batch_size, int) else batch_size)
         super().__init__(device=device, batch_size=batch_size)
         self.task = task
+        self.target = tuple(target)
         self.params = params or PneumaticParams()
         self.dt = dt
         self.max_steps = max_steps
@@ -209,7 +211,7 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
     def _draw_goal(self, n: int) -> torch.Tensor:
         kw = {"dtype": self.dtype, "device": self.device}
         if self.task == "fixed_target":
-            return torch.tensor(FIXED_TARGET, **kw).expand(n, 2).clone()
+            return torch.tensor(self.target, **kw).expand(n, 2).clone()
         u_radius, u_angle = torch.rand(2, n, generator=self.rng, **kw)
         r_min, r_max = RING_RADII
         radius = torch.sqrt(r_min**2 + u_radius * (r_max**2 - r_min**2))

@@ -74,8 +74,9 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
     ``truncated`` after ``max_steps`` periods.
 
     Tasks: ``fixed_target`` at ``target`` (default (0, 0.5) m); ``random_target`` on the
-    half ring, area-uniform over the sectors α ∈ [0, ψ] ∪ (π/2 − ψ, π/2 + ψ] ∪ (π − ψ, π] with ψ = π i²/(4n²) for
-    epoch i of n (:meth:`set_epoch`), or over the whole half ring when ``evaluation``.
+    half ring, area-uniform over the sectors α ∈ [0, ψ] ∪ (π/2 − ψ, π/2 + ψ] ∪ (π − ψ, π]
+    with ψ = π i²/(4n²) for epoch i of n (:meth:`set_epoch`), or over the whole half ring
+    when ``evaluation``.
 
     ``compile_physics`` runs the simulator through ``torch.compile`` (~3x faster steps after
     a compile of ~10-20 s at the first step); ``dt`` is the RK4 step of the simulator.

@@ -100,8 +100,10 @@ def make_td3(env: EnvBase, algo: AlgoConfig, epochs: int) -> Learner:
     return _learner(loss, actor, explore, algo)
 
 
-def make_sac(env: EnvBase, algo: AlgoConfig, epochs: int) -> Learner:
-    """SAC (Haarnoja et al. 2018): a tanh-Gaussian actor; exploration is its own sampling."""
+def tanh_gaussian_actor(
+    env: EnvBase, algo: AlgoConfig, return_log_prob: bool = False
+) -> ProbabilisticActor:
+    """A stochastic actor on s ⊙ g: a Gaussian squashed into the action bounds (SAC, PPO)."""
     obs_dim, act_dim = obs_action_dims(env)
     spec = env.full_action_spec_unbatched["action"]
     net = TensorDictModule(
@@ -109,12 +111,19 @@ def make_sac(env: EnvBase, algo: AlgoConfig, epochs: int) -> Learner:
         [env.observation_key],
         ["loc", "scale"],
     )
-    actor = ProbabilisticActor(
+    return ProbabilisticActor(
         TensorDictSequential(env.goal_conditioner(), net),
         in_keys=["loc", "scale"],
         spec=spec,
         distribution_class=TanhNormal,
         distribution_kwargs={"low": spec.space.low, "high": spec.space.high},
+        return_log_prob=return_log_prob,
     )
+
+
+def make_sac(env: EnvBase, algo: AlgoConfig, epochs: int) -> Learner:
+    """SAC (Haarnoja et al. 2018): a tanh-Gaussian actor; exploration is its own sampling."""
+    actor = tanh_gaussian_actor(env, algo)
+    spec = env.full_action_spec_unbatched["action"]
     loss = SACLoss(actor, _critic(env, algo), num_qvalue_nets=2, action_spec=spec)
     return _learner(loss, actor, actor, algo)

@@ -8,33 +8,21 @@ trial enters the on-policy batch (``ber_torchrl.replay.on_policy``).
 from __future__ import annotations
 
 import torch
-from tensordict.nn import NormalParamExtractor, TensorDictModule, TensorDictSequential
+from tensordict.nn import TensorDictSequential
 from torchrl.envs import EnvBase
-from torchrl.modules import ProbabilisticActor, TanhNormal, ValueOperator
+from torchrl.modules import ValueOperator
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
 from ber_torchrl.config import AlgoConfig
-from ber_torchrl.learners.actor_critic import make_mlp, obs_action_dims
+from ber_torchrl.learners.actor_critic import make_mlp, obs_action_dims, tanh_gaussian_actor
 from ber_torchrl.learners.base import Learner
 
 
 def make_ppo(env: EnvBase, algo: AlgoConfig, epochs: int) -> Learner:
-    obs_dim, act_dim = obs_action_dims(env)
-    spec = env.full_action_spec_unbatched["action"]
-    net = TensorDictModule(
-        torch.nn.Sequential(make_mlp(obs_dim, 2 * act_dim, algo), NormalParamExtractor()),
-        [env.observation_key],
-        ["loc", "scale"],
-    )
-    actor = ProbabilisticActor(
-        TensorDictSequential(env.goal_conditioner(), net),
-        in_keys=["loc", "scale"],
-        spec=spec,
-        distribution_class=TanhNormal,
-        distribution_kwargs={"low": spec.space.low, "high": spec.space.high},
-        return_log_prob=True,  # the behaviour policy's log-prob, for the PPO ratio
-    )
+    obs_dim, _ = obs_action_dims(env)
+    # return_log_prob: the behaviour policy's log-prob, for the PPO ratio
+    actor = tanh_gaussian_actor(env, algo, return_log_prob=True)
     critic = TensorDictSequential(
         env.goal_conditioner(),
         ValueOperator(make_mlp(obs_dim, 1, algo), in_keys=[env.observation_key]),

@@ -21,6 +21,7 @@ from ber_torchrl.report.runs import (  # noqa: E402
 
 WINDOW = 50  # the paper's moving window
 LEVEL = 0.9
+COLORS = {"dqn": "tab:orange", "her": "tab:green", "ber": "tab:blue", "ber_her": "tab:purple"}
 
 
 def _table_rows(groups) -> list[dict]:
@@ -59,8 +60,10 @@ def _plot(groups, out: Path) -> Path:
             ):
                 mean, std = seed_curve(runs, column, WINDOW)
                 ax = axes[row, col]
-                ax.plot(mean, label=f"{algo} ({len(runs)} seeds)")
-                ax.fill_between(np.arange(len(mean)), mean - std, mean + std, alpha=0.25)
+                color = COLORS.get(algo)
+                ax.plot(mean, label=f"{algo} ({len(runs)} seeds)", color=color)
+                x = np.arange(len(mean))
+                ax.fill_between(x, mean - std, mean + std, alpha=0.25, color=color)
                 ax.set_ylabel(label)
                 ax.set_xlabel("epoch")
         axes[0, col].set_title(f"n = {n_bits}")
@@ -82,4 +85,22 @@ def report_bitflip(paths: list[Path], out: Path) -> list[Path]:
         _plot(groups, out),
         write_csv(out / "bitflip_table.csv", rows),
         write_markdown(out / "bitflip_table.md", rows),
+        write_csv(out / "bitflip_runs.csv", _run_rows(groups)),
+    ]
+
+
+def _run_rows(groups) -> list[dict]:
+    """One row per run: the figures behind the table, seed by seed."""
+    return [
+        {
+            "n_bits": n_bits,
+            "algo": algo,
+            "seed": run.config.seed,
+            "epochs_to_90": epochs_to_reach(run.metrics["success"], LEVEL, WINDOW),
+            "env_steps": run.summary["env_steps"],
+            "eval_success": run.summary.get("eval_success"),
+            "wall_s": round(run.summary["wall_s"]),
+        }
+        for (n_bits, algo), runs in groups.items()
+        for run in sorted(runs, key=lambda run: run.config.seed)
     ]

@@ -48,7 +48,12 @@ def group_runs(runs: list[Run], keys: tuple[str, ...]) -> dict[tuple, list[Run]]
     groups: dict[tuple, list[Run]] = defaultdict(list)
     for run in runs:
         groups[tuple(OmegaConf.select(run.config, key) for key in keys)].append(run)
-    return dict(sorted(groups.items(), key=lambda item: tuple(map(str, item[0]))))
+    return dict(sorted(groups.items(), key=lambda item: tuple(map(_sort_key, item[0]))))
+
+
+def _sort_key(value) -> tuple:
+    """Numbers before strings, numbers by value (12 after 4)."""
+    return (0, value, "") if isinstance(value, int | float) else (1, 0, str(value))
 
 
 def moving_average(values: np.ndarray, window: int) -> np.ndarray:

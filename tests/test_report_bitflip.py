@@ -1,0 +1,48 @@
+"""The bit-flip report: moving windows, epochs to 90 %, and the files it writes."""
+
+import csv
+
+import numpy as np
+import pytest
+
+from ber_torchrl.report.__main__ import main
+from ber_torchrl.report.runs import epochs_to_reach, moving_average
+from ber_torchrl.training import train
+
+
+def test_moving_average_is_the_trailing_mean():
+    np.testing.assert_allclose(moving_average(np.array([0, 2, 4, 6.0]), 2), [0, 1, 3, 5])
+
+
+def test_epochs_to_reach_needs_a_full_window():
+    success = np.array([1, 1, 0, 1, 1, 1.0])
+    assert epochs_to_reach(success, 0.9, 3) == 5 and epochs_to_reach(success, 1.1, 3) is None
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory, config_factory):
+    root = tmp_path_factory.mktemp("bitflip_runs")
+    for algo in ("dqn", "ber"):
+        for seed in (0, 1):
+            overrides = (f"algo={algo}", f"seed={seed}", "task.n_bits=3", "epochs=4")
+            config = config_factory(*overrides, "eval_episodes=2", "rerun.enabled=false")
+            train(config, root / f"{algo}{seed}")
+    return root
+
+
+def test_report_writes_curves_and_a_row_per_setting(runs, tmp_path):
+    assert main(["bitflip", str(runs), "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "bitflip_curves.png").stat().st_size > 0
+    with (tmp_path / "bitflip_table.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [(r["n_bits"], r["algo"], r["seeds"]) for r in rows] == [
+        ("3", "ber", "2"),
+        ("3", "dqn", "2"),
+    ]
+    with (tmp_path / "bitflip_runs.csv").open() as f:
+        assert len(list(csv.DictReader(f))) == 4
+
+
+def test_report_of_a_folder_without_runs_is_a_one_line_error(tmp_path, capsys):
+    assert main(["bitflip", str(tmp_path), "--out", str(tmp_path / "out")]) == 2
+    assert capsys.readouterr().err.startswith("error: no finished runs")

@@ -160,3 +160,19 @@ def test_non_finite_loss_stops_the_run_naming_epoch_and_quantity(
     monkeypatch.setattr(Learner, "update", lambda self, batch: {"loss": torch.tensor(math.inf)})
     with pytest.raises(NumericsError, match="epoch 1: non-finite loss"):
         train(config_factory(*RUN[:1], "rerun.enabled=false"), tmp_path)
+
+
+def test_sigterm_stops_at_an_epoch_boundary_with_a_checkpoint(tmp_path, config_factory):
+    import signal
+
+    run_dir = tmp_path / "stopped"
+    process = _train_cli(run_dir, "algo=ber", *RUN, "checkpoint_every=1000", wait=False)
+    metrics = run_dir / "metrics.csv"
+    while not (metrics.is_file() and len(metrics.read_text().splitlines()) > 5):
+        assert process.poll() is None, "the run ended before it could be stopped"
+        time.sleep(0.05)
+    process.send_signal(signal.SIGTERM)
+    assert process.wait(timeout=120) == 0
+    state = read_checkpoint(run_dir, config_factory("algo=ber", *RUN))
+    assert state["loop"]["epoch"] == len(_metrics(run_dir)) < 40
+    assert not (run_dir / "summary.json").exists()

@@ -2,7 +2,8 @@
 # The snake study (paper Sec. III-C, Figs. 6-9, Table I) at a reduced budget, resumable:
 # a finished run is skipped, a stopped one continues from its checkpoint (resume=auto).
 #
-#   EPOCHS=40 ENVS=16 SEEDS="0 1 2" TASKS="random_target fixed_target" bash studies/snake.sh [RUNS_DIR] [JOBS]
+#   EPOCHS=40 ENVS=16 SEEDS="0 1 2" TASKS="random_target fixed_target" ALGOS="ber ddpg her ppo" \
+#     bash studies/snake.sh [RUNS_DIR] [JOBS]
 #
 # Each epoch collects ENVS episodes side by side (the paper: 1) and then takes the tuned number
 # of updates (conf/tuning/); the paper's 10,000 epochs do not fit this machine.
@@ -16,8 +17,9 @@ export EPOCHS=${EPOCHS:-40}
 export ENVS=${ENVS:-16}
 SEEDS=${SEEDS:-0 1 2}
 TASKS=${TASKS:-random_target fixed_target}
+ALGOS=${ALGOS:-ber ddpg her ppo}
 
-for task in $TASKS; do for algo in ber ddpg her ppo; do for seed in $SEEDS; do
+for task in $TASKS; do for algo in $ALGOS; do for seed in $SEEDS; do
   echo "$task $algo $seed"
 done; done; done | xargs -P "$JOBS" -L 1 bash -c '
   python train.py task="$1" algo="$2" seed="$3" epochs="$EPOCHS" task.num_envs="$ENVS" \

@@ -1,12 +1,12 @@
-"""DDPG learns to reach a near fixed target within a small budget (seed 0).
+"""DDPG and DDPG+BER learn to reach a near fixed target within a small budget (seed 0).
 
 The paper's target (0, 0.5) m takes thousands of episodes; this one, 6 cm ahead, takes a
-few hundred, so the test fits the suite. (BER under the same budget is reported in
-docs/results/snake/: its early half-share of back-stepped transitions turns the policy
-backwards, so there is no BER twin of this test.)
+few hundred, so the tests fit the suite.
 """
 
 import csv
+
+import pytest
 
 from ber_torchrl.training import train
 
@@ -22,8 +22,9 @@ BUDGET = [
 ]
 
 
-def test_ddpg_improves_success_on_a_near_fixed_target(tmp_path, config_factory):
-    summary = train(config_factory("algo=ddpg", *BUDGET), tmp_path, "ddpg")
+@pytest.mark.parametrize("algo", ["ddpg", "ber"])
+def test_success_on_a_near_fixed_target_improves(tmp_path, config_factory, algo):
+    summary = train(config_factory(f"algo={algo}", *BUDGET), tmp_path, algo)
     with (tmp_path / "metrics.csv").open() as f:
         success = [float(row["success"]) for row in csv.DictReader(f)]
     first, last = sum(success[:10]) / 10, sum(success[-10:]) / 10

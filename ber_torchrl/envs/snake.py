@@ -158,8 +158,13 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
     # -- the reversible-env contract -----------------------------------------
 
     def back_step_action(self, state, action, next_state) -> torch.Tensor:
-        """f(a) = (b_{a,1}, b_{a,2}, −c): the same biases with the wave reversed."""
-        return torch.cat([action[..., :2], -wave_direction(action).unsqueeze(-1)], dim=-1)
+        """f(a) = (b_{a,1}, b_{a,2}, −c): the same biases with the wave reversed.
+
+        The wave entry is mirrored (a_2 → −a_2, and 0 → −1 since c(0) = +1) rather than set
+        to ∓1, so that R_b's actions cover the actor's continuous range like R_f's do.
+        """
+        mirrored = torch.where(action[..., 2] == 0, -1.0, -action[..., 2]).to(action.dtype)
+        return torch.cat([action[..., :2], mirrored.unsqueeze(-1)], dim=-1)
 
     def history_entry(self, action: torch.Tensor) -> torch.Tensor:
         """The normalised biases (b_{a,1}, b_{a,2}) / b_m, clipped like the step clips them."""

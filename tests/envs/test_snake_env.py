@@ -8,7 +8,13 @@ from tensordict import TensorDict
 from torchrl.envs.utils import check_env_specs
 
 from ber_torchrl.envs.reversible import check_reversible
-from ber_torchrl.envs.snake import SoftSnakeEnv, deflection, relative_target, wrap_angle
+from ber_torchrl.envs.snake import (
+    SoftSnakeEnv,
+    deflection,
+    relative_target,
+    wave_direction,
+    wrap_angle,
+)
 
 
 def _step(env, td, action):
@@ -141,12 +147,18 @@ def test_bad_action_raises_naming_the_key(action):
         env.step(td)
 
 
-def test_back_step_action_reverses_the_wave_with_tie_to_plus_one():
+def test_back_step_action_keeps_the_biases_and_reverses_the_wave():
     env = SoftSnakeEnv()
     action = torch.tensor([[0.3, -0.2, 0.7], [0.1, 0.1, -0.4], [0.0, 0.5, 0.0]])
     back = env.back_step_action(None, action, None)
     torch.testing.assert_close(back[:, :2], action[:, :2])
-    torch.testing.assert_close(back[:, 2], torch.tensor([-1.0, 1.0, -1.0]))
+    assert (wave_direction(back) == -wave_direction(action)).all()
+
+
+def test_back_step_action_mirrors_the_continuous_wave_entry():
+    env = SoftSnakeEnv()
+    action = torch.tensor([[0.3, -0.2, 0.7], [0.1, 0.1, -0.4]])
+    torch.testing.assert_close(env.back_step_action(None, action, None)[:, 2], -action[:, 2])
 
 
 def test_curriculum_sectors_expand_with_the_epoch():

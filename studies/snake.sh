@@ -3,7 +3,7 @@
 # a finished run is skipped, a stopped one continues from its checkpoint (resume=auto).
 #
 #   EPOCHS=40 ENVS=16 SEEDS="0 1 2" TASKS="random_target fixed_target" ALGOS="ber ddpg her ppo" \
-#     bash studies/snake.sh [RUNS_DIR] [JOBS]
+#     SNAPSHOTS="[0,5,10,20]" CHECKPOINT_EVERY=5 bash studies/snake.sh [RUNS_DIR] [JOBS]
 #
 # Each epoch collects ENVS episodes side by side (the paper: 1) and then takes the tuned number
 # of updates (conf/tuning/); the paper's 10,000 epochs do not fit this machine.
@@ -18,11 +18,13 @@ export ENVS=${ENVS:-16}
 SEEDS=${SEEDS:-0 1 2}
 TASKS=${TASKS:-random_target fixed_target}
 ALGOS=${ALGOS:-ber ddpg her ppo}
+export SNAPSHOTS=${SNAPSHOTS:-[0,5,10,20]}  # network snapshots for Fig. 7 (and the last epoch)
+export CHECKPOINT_EVERY=${CHECKPOINT_EVERY:-5}  # epochs between checkpoints (they hold the replays)
 
 for task in $TASKS; do for algo in $ALGOS; do for seed in $SEEDS; do
   echo "$task $algo $seed"
 done; done; done | xargs -P "$JOBS" -L 1 bash -c '
   python train.py task="$1" algo="$2" seed="$3" epochs="$EPOCHS" task.num_envs="$ENVS" \
-    task.compile_physics=true snapshot_epochs="[0,5,10,20]" checkpoint_every=5 \
+    task.compile_physics=true snapshot_epochs="$SNAPSHOTS" checkpoint_every="$CHECKPOINT_EVERY" \
     resume=auto hydra.run.dir="$0/$1/$2/seed$3" > /dev/null 2>&1 && echo "done $1 $2 seed=$3"
 ' "$RUNS"

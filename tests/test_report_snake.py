@@ -15,6 +15,7 @@ from ber_torchrl.report.snake import (
     com_paths,
     median_run,
     q_critics,
+    q_map_rows,
     q_max_map,
     report_snake,
 )
@@ -86,6 +87,21 @@ def test_q_maps_follow_the_snapshots(runs):
     final = q_max_map(controller, xs, ys, action_grid=2)
     load_weights(controller, runs["ber"] / "snapshots" / "epoch00000.pt")
     assert not np.allclose(q_max_map(controller, xs, ys, action_grid=2), final)
+
+
+def test_q_map_numbers_give_each_panels_peak():
+    xs, ys = np.array([-1.0, 0.0, 1.0]), np.array([0.5, 1.5])
+    values = np.array([[1.0, 2.0, 3.0], [0.0, 7.0, 0.0]])
+    (row,) = q_map_rows({"ber": [("epoch 0", values)]}, xs, ys)
+    assert row["max_q"] == 7.0 and row["max_q_at_target"] == 2.0
+    assert row["max_q_distance_to_target_m"] == pytest.approx(1.0)
+
+
+def test_q_map_numbers_are_written_beside_the_figure(report):
+    out, _ = report
+    with (out / "fig7_fixed_target_seed0.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert {row["algo"] for row in rows} == {"ber", "ddpg"}
 
 
 def test_ppo_has_no_q_map(runs, report):

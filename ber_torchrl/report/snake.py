@@ -4,7 +4,8 @@
   distance and average deflection against epoch (50-epoch moving average, mean ± std over
   seeds), one line per algorithm;
 - ``fig7_<task>_seed<s>.png``: the maximum Q-value over COM positions around the target at
-  each snapshot epoch and at the end, BER against DDPG with the same seed;
+  each snapshot epoch and at the end, BER against DDPG with the same seed, and in numbers
+  (``.csv``: each panel's peak, its distance from the target, the value at the target);
 - ``fig9_<task>.png``: the COM paths of each algorithm's median controller to three targets,
   with x and y against time;
 - ``snake_training.md`` / ``.csv``: the final training figures per (task, algo);
@@ -225,7 +226,29 @@ def plot_q_maps(
         f"Fig. 7, {task}, seed {seed}: max over actions of Q at COM positions "
         f"(heading 0, zero history, target {QMAP_TARGET})"
     )
+    write_csv(out / f"fig7_{task}_seed{seed}.csv", q_map_rows(rows, xs, ys))
     return _save(fig, out / f"fig7_{task}_seed{seed}.png")
+
+
+def q_map_rows(rows: dict[str, list], xs: np.ndarray, ys: np.ndarray) -> list[dict]:
+    """Fig. 7 in numbers: per panel the largest max-Q, where it lies (distance from the
+    target) and the max-Q at the grid point nearest the target."""
+    near = (np.abs(ys - QMAP_TARGET[1]).argmin(), np.abs(xs - QMAP_TARGET[0]).argmin())
+    table = []
+    for algo, columns in rows.items():
+        for label, values in columns:
+            peak = np.unravel_index(values.argmax(), values.shape)
+            offset = np.hypot(xs[peak[1]] - QMAP_TARGET[0], ys[peak[0]] - QMAP_TARGET[1])
+            table.append(
+                {
+                    "algo": algo,
+                    "weights": label,
+                    "max_q": float(values.max()),
+                    "max_q_distance_to_target_m": float(offset),
+                    "max_q_at_target": float(values[near]),
+                }
+            )
+    return table
 
 
 def q_map_figures(groups, out: Path, grid: int, action_grid: int) -> list[Path]:

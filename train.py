@@ -19,10 +19,20 @@ from omegaconf import DictConfig, OmegaConf
 
 from ber_torchrl.config import Config, ConfigError, register_configs, validate
 
+
+def _run_dir(resume: str | None, default: str) -> str:
+    """hydra.run.dir: the run named by resume=<dir>, else ``default``. A resume=<dir> without
+    a checkpoint is refused here, before Hydra creates the directory, so it leaves nothing."""
+    if resume in (None, "auto"):
+        return default
+    if not (Path(resume) / "checkpoint.pt").is_file():
+        print(f"error: resume: {resume} holds no checkpoint.pt to resume from", file=sys.stderr)
+        sys.exit(2)
+    return resume
+
+
 register_configs()
-OmegaConf.register_new_resolver(
-    "run_dir", lambda resume, default: default if resume in (None, "auto") else resume
-)
+OmegaConf.register_new_resolver("run_dir", _run_dir)
 RUN_FILES = ("metrics.csv", "summary.json", "checkpoint.pt")
 
 

@@ -138,6 +138,21 @@ def test_missing_checkpoint_names_the_directory(tmp_path, config_factory):
         read_checkpoint(tmp_path, config_factory())
 
 
+def test_resume_of_a_missing_run_is_refused_without_creating_it(tmp_path):
+    missing = tmp_path / "no_such_run"
+    result = subprocess.run(
+        [sys.executable, "train.py", f"resume={missing}"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 2 and not missing.exists()
+    assert (
+        result.stderr.strip() == f"error: resume: {missing} holds no checkpoint.pt to resume from"
+    )
+
+
 def test_non_finite_observation_stops_the_run_naming_epoch_and_quantity(
     tmp_path, config_factory, monkeypatch
 ):

@@ -290,6 +290,6 @@ def register_configs() -> None:
     """Register the schemas that ``conf/`` builds on."""
     cs = ConfigStore.instance()
     cs.store(name="config_schema", node=Config)
-    cs.store(group="algo", name="algo_schema", node=AlgoConfig)
-    cs.store(group="task", name="bitflip_schema", node=BitFlipTaskConfig)
-    cs.store(group="task", name="snake_schema", node=SnakeTaskConfig)
+    cs.store(group="schema", name="algo", node=AlgoConfig)
+    cs.store(group="schema", name="bitflip", node=BitFlipTaskConfig)
+    cs.store(group="schema", name="snake", node=SnakeTaskConfig)

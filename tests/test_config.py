@@ -68,3 +68,10 @@ def test_unknown_algo_lists_the_choices():
     result = _train("algo=nope")
     assert result.returncode != 0
     assert "Available options in 'algo'" in result.stderr and "dqn" in result.stderr
+
+
+@pytest.mark.parametrize("group", ["algo", "task"])
+def test_choices_list_no_schemas(group):
+    result = _train(f"{group}=nope")
+    choices = result.stderr.split(f"Available options in '{group}':")[1].split("Config search")[0]
+    assert choices.split() and not [name for name in choices.split() if "schema" in name]

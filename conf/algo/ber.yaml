@@ -1,7 +1,7 @@
 # BER (paper Algorithm 1) on the task's off-policy learner (algo.base: auto = DQN on discrete
 # tasks, DDPG on continuous ones). schedule.name=paper: the paper's P_{t,b} for the task.
 defaults:
-  - algo_schema
+  - /schema/algo@_here_
   - _self_
 
 name: ber

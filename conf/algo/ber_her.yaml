@@ -1,6 +1,6 @@
 # BER whose forward replay R_f is a HER buffer: relabelled forward and back-stepped transitions.
 defaults:
-  - algo_schema
+  - /schema/algo@_here_
   - _self_
 
 name: ber_her

@@ -1,6 +1,6 @@
 # DDPG (Lillicrap et al. 2016) with uniform replay.
 defaults:
-  - algo_schema
+  - /schema/algo@_here_
   - _self_
 
 name: ddpg

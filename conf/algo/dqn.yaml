@@ -1,6 +1,6 @@
 # DQN (Mnih et al. 2015) with uniform replay: the paper's bit-flip baseline.
 defaults:
-  - algo_schema
+  - /schema/algo@_here_
   - _self_
 
 name: dqn

@@ -1,6 +1,6 @@
 # HER (Andrychowicz et al. 2017) on the task's off-policy learner, via TorchRL's HERReplayBuffer.
 defaults:
-  - algo_schema
+  - /schema/algo@_here_
   - _self_
 
 name: her

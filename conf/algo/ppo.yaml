@@ -1,7 +1,7 @@
 # PPO (Schulman et al. 2017): the paper's on-policy baseline, ClipPPOLoss with GAE.
 # Each epoch's trials form the batch; algo.ppo.passes passes of minibatch steps are taken on it.
 defaults:
-  - algo_schema
+  - /schema/algo@_here_
   - _self_
 
 name: ppo

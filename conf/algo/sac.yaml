@@ -1,6 +1,6 @@
 # SAC (Haarnoja et al. 2018) with uniform replay.
 defaults:
-  - algo_schema
+  - /schema/algo@_here_
   - _self_
 
 name: sac

@@ -1,6 +1,6 @@
 # The n-bit flipping game, paper Sec. II-C.
 defaults:
-  - bitflip_schema
+  - /schema/bitflip@_here_
   - _self_
 
 n_bits: 8

@@ -1,6 +1,6 @@
 # The soft snake robot to the fixed target (0, 0.5) m, paper Sec. III-C-2.
 defaults:
-  - snake_schema
+  - /schema/snake@_here_
   - _self_
 
 name: fixed_target

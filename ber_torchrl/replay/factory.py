@@ -34,17 +34,19 @@ def make_p_backward_schedule(config: ScheduleConfig, task_name: str) -> Schedule
     return make_schedule(name, **{k: v for k, v in fields[name].items() if v is not None})
 
 
-def _forward_replay(env: ReversibleEnv, algo: AlgoConfig, her: bool) -> ReplayBuffer:
+def _forward_replay(
+    env: ReversibleEnv, algo: AlgoConfig, her: bool, batch_size: int | None
+) -> ReplayBuffer:
     if her:
         return make_her_replay(
             env,
             algo.buffer_size,
             her_ratio=algo.her.ratio,
             strategy=algo.her.strategy,
-            batch_size=algo.batch_size,
+            batch_size=batch_size,
         )
     return TensorDictReplayBuffer(
-        storage=LazyTensorStorage(algo.buffer_size), batch_size=algo.batch_size
+        storage=LazyTensorStorage(algo.buffer_size), batch_size=batch_size
     )
 
 
@@ -68,9 +70,11 @@ def make_replay(
     if algo.replay == "on_policy":
         capacity = env.batch_size.numel() * env.max_steps
         return OnPolicyReplay(learner.advantage, capacity, algo.ppo.minibatch_size, algo.ppo.passes)
-    forward = _forward_replay(env, algo, her=algo.replay in ("her", "ber_her"))
+    her = algo.replay in ("her", "ber_her")
     if algo.replay in ("uniform", "her"):
-        return ForwardOnlyReplay(forward)
+        return ForwardOnlyReplay(_forward_replay(env, algo, her, algo.batch_size))
+    # BER's members get no batch size of their own: each sample asks them for its share.
+    forward = _forward_replay(env, algo, her, batch_size=None)
     check_reversible(env)
     schedule = make_p_backward_schedule(algo.ber.schedule, task_name)
     if not algo.ber.backward_trials:
@@ -79,7 +83,7 @@ def make_replay(
         trial_schedule = None if algo.ber.p_trial is None else Constant(algo.ber.p_trial)
     return BERReplayBuffer(
         forward,
-        make_backward_replay(env, algo.buffer_size, batch_size=algo.batch_size),
+        make_backward_replay(env, algo.buffer_size),
         schedule,
         trial_schedule=trial_schedule,
         generator=torch.Generator().manual_seed(seed),

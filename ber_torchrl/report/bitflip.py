@@ -18,8 +18,8 @@ from ber_torchrl.report.runs import (  # noqa: E402
     write_csv,
     write_markdown,
 )
+from ber_torchrl.training import WINDOW  # noqa: E402
 
-WINDOW = 50  # the paper's moving window
 LEVEL = 0.9
 COLORS = {"dqn": "tab:orange", "her": "tab:green", "ber": "tab:blue", "ber_her": "tab:purple"}
 

@@ -43,9 +43,9 @@ from ber_torchrl.report.runs import (  # noqa: E402
     write_csv,
     write_markdown,
 )
+from ber_torchrl.training import WINDOW  # noqa: E402
 from ber_torchrl.trials import MASK_KEY  # noqa: E402
 
-WINDOW = 50  # the paper's moving window
 CURVES = (  # (metrics.csv column, panel title), Figs. 6 and 8 (A)-(D)
     ("return", "return"),
     ("success", "success rate"),

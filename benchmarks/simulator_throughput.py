@@ -27,7 +27,9 @@ import torch
 import torchrl
 
 from ber_torchrl.envs.physics.pneumatic import PneumaticParams, simulate_period
-from ber_torchrl.envs.snake import DEFAULT_DT, SoftSnakeEnv
+from ber_torchrl.envs.snake import TASK_DEFAULTS, SoftSnakeEnv
+
+DEFAULT_DT = TASK_DEFAULTS.dt
 
 ROOT = Path(__file__).resolve().parents[1]
 BATCHES = (1, 4, 16, 64, 256)

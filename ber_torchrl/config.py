@@ -66,9 +66,97 @@ class BitFlipTaskConfig(TaskConfig):
             _require(self.max_steps >= 1, "task.max_steps", f"must be >= 1, got {self.max_steps}")
 
 
+#: The snake's tasks (paper Sec. III-C-2 and III-C-3).
+SNAKE_TASKS = ("fixed_target", "random_target")
+#: Six bending actuators of two sections each (four chambers: a left and a right per section).
+SNAKE_ACTUATORS, SNAKE_SECTIONS = 6, 12
+
+
+def per_actuator_wiring() -> list[list[int]]:
+    """One 90° phase step per actuator: actuator j (both its sections) has its left chambers on
+    path (j mod 4) + 1 and its right chambers on ((j + 2) mod 4) + 1; 1.5 waves on the body."""
+    per_section = SNAKE_SECTIONS // SNAKE_ACTUATORS
+    actuators = [k // per_section for k in range(SNAKE_SECTIONS)]
+    return [[j % 4 + 1, (j + 2) % 4 + 1] for j in actuators]
+
+
+def per_section_wiring() -> list[list[int]]:
+    """One 90° phase step per section: section k's left chamber on path (k mod 4) + 1, its
+    right chamber on ((k + 2) mod 4) + 1; three waves on the body (the first reading of Fig. 3B)."""
+    return [[k % 4 + 1, (k + 2) % 4 + 1] for k in range(SNAKE_SECTIONS)]
+
+
+@dataclass
+class RobotConfig:
+    """The pneumatic soft snake robot (paper Sec. III-C; ``../shared/paper/NOTES.md``).
+
+    ``wiring`` names a table of ``wirings``: (left path, right path) per section from the
+    tail, paths 1-4 of Eq. 9. ``per_actuator`` is the default because its measured speeds and
+    turning rates match Table I (docs/results/snake/steering.md); ``per_section`` is the earlier
+    reading. The paper gives only the friction ratios 1 : 1 : 1.5; μ_f = 0.2 is our choice
+    (the small Froude number makes the gait depend on the ratios, not the level).
+    """
+
+    wiring: str = "per_actuator"
+    wirings: dict[str, list[list[int]]] = field(
+        default_factory=lambda: {
+            "per_actuator": per_actuator_wiring(),
+            "per_section": per_section_wiring(),
+        }
+    )
+    p_m: float = 276.0  # amplitude of the path pressures (kPa), Eq. 9
+    b_m: float = 276.0  # largest bias (kPa), Eq. 10
+    k_b: float = 0.058  # bending per pressure difference (1/(kPa·m)), Eq. 6
+    period: float = 1.0  # actuation period T (s)
+    length: float = 0.5  # body length L (m)
+    density: float = 1.08  # linear density ρ (kg/m)
+    mu_f: float = 0.2  # forward Coulomb coefficient, Eq. 7
+    mu_b: float = 0.2  # backward
+    mu_t: float = 0.3  # transverse
+    v_reg: float = 5e-3  # friction regularisation speed (m/s)
+    segments_per_section: int = 4  # serpentine chain segments resolving each section
+
+    def __post_init__(self) -> None:
+        positive = ("p_m", "b_m", "k_b", "period", "length", "density", "mu_f", "mu_b", "mu_t")
+        for name in (*positive, "v_reg", "segments_per_section"):
+            value = getattr(self, name)
+            _require(value > 0, f"task.robot.{name}", f"must be > 0, got {value}")
+        _require(
+            self.wiring in self.wirings,
+            "task.robot.wiring",
+            f"must be one of {sorted(self.wirings)}, got {self.wiring!r}",
+        )
+        for name, table in self.wirings.items():
+            check_wiring(table, f"task.robot.wirings.{name}")
+
+    def wiring_table(self) -> tuple[tuple[int, int], ...]:
+        """The chosen wiring as (left path, right path) per section."""
+        return tuple((left, right) for left, right in self.wirings[self.wiring])
+
+
+def check_wiring(table: Any, key: str) -> None:
+    """A wiring table has one (left, right) pair of distinct paths in 1-4 per section."""
+    _require(
+        len(table) == SNAKE_SECTIONS,
+        key,
+        f"must have {SNAKE_SECTIONS} sections (rows), got {len(table)}",
+    )
+    for k, row in enumerate(table):
+        _require(len(row) == 2, key, f"section {k} must be [left, right], got {list(row)}")
+        left, right = row
+        _require(
+            {left, right} <= {1, 2, 3, 4} and left != right,
+            key,
+            f"section {k} must be two distinct paths in 1-4, got {list(row)}",
+        )
+
+
 @dataclass
 class SnakeTaskConfig(TaskConfig):
-    """The soft snake robot reaching a target (paper Sec. III); ``name`` is the task."""
+    """The soft snake robot reaching a target (paper Sec. III); ``name`` is the task.
+
+    The home of the task's defaults: ``SoftSnakeEnv`` takes its own from here.
+    """
 
     name: str = "fixed_target"  # fixed_target | random_target
     action_space: str = "continuous"
@@ -76,14 +164,30 @@ class SnakeTaskConfig(TaskConfig):
     max_steps: int = 150  # periods (1 s each) before truncation
     dt: float = 0.04  # the simulator's RK4 step (s), from the convergence study
     compile_physics: bool = False  # torch.compile the simulator (pays off on long runs)
+    w_1: float = -0.15  # weight of the distance ratio ΔL/ΔL_0, Eq. 13
+    w_2: float = -1.0  # weight of the heading error 2Δθ_r/π, Eq. 13
+    success_reward: float = 50.0  # R_g, Eq. 13
+    success_radius: float = 0.03  # ε (m): the goal is reached within it
+    robot: RobotConfig = field(default_factory=RobotConfig)
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        tasks = ("fixed_target", "random_target")
-        _require(self.name in tasks, "task.name", f"must be one of {tasks}, got {self.name!r}")
+        _require(
+            self.name in SNAKE_TASKS,
+            "task.name",
+            f"must be one of {SNAKE_TASKS}, got {self.name!r}",
+        )
         _require(self.max_steps >= 1, "task.max_steps", f"must be >= 1, got {self.max_steps}")
         _require(self.dt > 0, "task.dt", f"must be > 0, got {self.dt}")
         _require(len(self.target) == 2, "task.target", f"must be [x, y], got {self.target}")
+        _require(self.w_1 <= 0, "task.w_1", f"must be <= 0 (a cost), got {self.w_1}")
+        _require(self.w_2 <= 0, "task.w_2", f"must be <= 0 (a cost), got {self.w_2}")
+        _require(self.success_reward >= 0, "task.success_reward", "must be >= 0")
+        _require(
+            self.success_radius > 0,
+            "task.success_radius",
+            f"must be > 0, got {self.success_radius}",
+        )
 
 
 # -- algorithms ---------------------------------------------------------------------
@@ -265,11 +369,7 @@ def validate(cfg: DictConfig) -> Config:
     return config
 
 
-TASK_SCHEMAS = {
-    "bitflip": BitFlipTaskConfig,
-    "fixed_target": SnakeTaskConfig,
-    "random_target": SnakeTaskConfig,
-}
+TASK_SCHEMAS = {"bitflip": BitFlipTaskConfig, **dict.fromkeys(SNAKE_TASKS, SnakeTaskConfig)}
 
 
 def load_run_config(run_dir: str | Path) -> Config:

@@ -5,13 +5,16 @@ The test protocol of Sec. III-C: N targets drawn once from the whole half ring (
 then per algorithm the average velocity ΔL_0 / t_ep, average distance (mean ΔL_t / ΔL_0),
 average deflection (mean Δθ_r) and success rate, averaged over targets and seeds (± std over
 seeds). Writes ``table1_<task>.md`` / ``.csv`` per training task, ``per_run.csv`` and
-``per_target.csv``.
+``per_target.csv``. Beside the learners, each table has a ``planner`` column: the ceiling of
+the task, :class:`ber_torchrl.planner.GreedyPlanner` with the simulator as its model, on the
+same targets and robot (``--no-planner`` leaves it out).
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,9 +26,15 @@ from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from ber_torchrl.checkpoint import CHECKPOINT_NAME
-from ber_torchrl.config import Config, ConfigError, SnakeTaskConfig, load_run_config
-from ber_torchrl.envs.snake import TASKS
+from ber_torchrl.config import (
+    SNAKE_TASKS,
+    Config,
+    ConfigError,
+    SnakeTaskConfig,
+    load_run_config,
+)
 from ber_torchrl.learners import Learner, make_learner
+from ber_torchrl.planner import GreedyPlanner
 from ber_torchrl.report.runs import write_csv, write_markdown
 from ber_torchrl.tasks import make_env
 from ber_torchrl.trials import run_trial, trial_stats
@@ -37,8 +46,9 @@ METRICS = (
     ("average deflection (rad)", "deflection", 1.0),
     ("success rate (%)", "success", 100.0),
 )
-#: The paper's column order; other algorithms follow alphabetically.
+#: The paper's column order; other algorithms follow alphabetically, then the planner.
 ALGO_ORDER = ("ppo", "her", "ddpg", "ber")
+PLANNER = "planner"
 
 
 class RunError(ValueError):
@@ -63,8 +73,9 @@ class Controller:
 def load_config(run_dir: Path) -> Config:
     """The typed Config of a snake run (see :func:`ber_torchrl.config.load_run_config`)."""
     task_name = OmegaConf.select(OmegaConf.load(run_dir / "config.yaml"), "task.name")
-    if task_name not in TASKS:
-        raise RunError(f"{run_dir}: task {task_name!r} is not a snake task ({', '.join(TASKS)})")
+    if task_name not in SNAKE_TASKS:
+        tasks = ", ".join(SNAKE_TASKS)
+        raise RunError(f"{run_dir}: task {task_name!r} is not a snake task ({tasks})")
     try:
         return load_run_config(run_dir)
     except ConfigError as error:
@@ -125,27 +136,52 @@ def draw_test_targets(count: int, seed: int) -> torch.Tensor:
     return env.reset()[env.goal_key]
 
 
-def greedy_trial(controller: Controller, targets: torch.Tensor) -> tuple[EnvBase, TensorDictBase]:
+@dataclass
+class PlannerColumn:
+    """The planner's entry in the tables: it acts on the robot and task of ``config``."""
+
+    config: Config
+    actions: int  # candidates searched per period
+    seconds_per_episode: float
+    path: Path = Path(PLANNER)
+    algo: str = PLANNER
+
+
+def greedy_trial(config: Config, policy, targets: torch.Tensor) -> tuple[EnvBase, TensorDictBase]:
     """One greedy episode per target, batched, from the paper's start (trials.run_trial);
-    returns the env and the ``[targets, T]`` trajectory."""
-    config = controller.config
+    ``policy`` builds from the env when it is a callable. Returns the env and the
+    ``[targets, T]`` trajectory."""
     env = make_env(config.task, len(targets), seed=0, device=config.device, evaluation=True)
     start = TensorDict({env.goal_key: targets.to(env.device)}, batch_size=env.batch_size)
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-        trajectory = run_trial(env, controller.learner.policy, start)
+        trajectory = run_trial(env, policy, start)
     return env, trajectory
 
 
-def evaluate_controller(controller: Controller, targets: torch.Tensor) -> dict[str, np.ndarray]:
-    """Per-target return, success, length, distance, deflection and velocity."""
-    env, trajectory = greedy_trial(controller, targets)
+def _per_target(env: EnvBase, trajectory: TensorDictBase) -> dict[str, np.ndarray]:
     stats = trial_stats(trajectory, env)
     return {key: value.float().cpu().numpy() for key, value in stats.items()}
 
 
+def evaluate_controller(controller: Controller, targets: torch.Tensor) -> dict[str, np.ndarray]:
+    """Per-target return, success, length, distance, deflection and velocity."""
+    return _per_target(*greedy_trial(controller.config, controller.learner.policy, targets))
+
+
+def evaluate_planner(config: Config, targets: torch.Tensor) -> tuple[PlannerColumn, dict]:
+    """The planner on ``config``'s robot and task: its column and per-target figures."""
+    env = make_env(config.task, len(targets), seed=0, device=config.device, evaluation=True)
+    planner = GreedyPlanner(env)
+    started = time.perf_counter()
+    env, trajectory = greedy_trial(config, planner, targets)
+    seconds = (time.perf_counter() - started) / len(targets)
+    return PlannerColumn(config, len(planner.candidates), seconds), _per_target(env, trajectory)
+
+
 def _ordered(algos) -> list[str]:
     known = [a for a in ALGO_ORDER if a in algos]
-    return known + sorted(a for a in algos if a not in ALGO_ORDER)
+    others = sorted(a for a in algos if a not in (*ALGO_ORDER, PLANNER))
+    return known + others + ([PLANNER] if PLANNER in algos else [])
 
 
 def table_one(results: list[tuple[Controller, dict[str, np.ndarray]]]) -> dict[str, dict]:
@@ -189,17 +225,37 @@ def table_rows(columns: dict, numeric: bool) -> list[dict]:
     return rows
 
 
-def evaluate_runs(paths: list[Path], out: Path, targets: int = 50, seed: int = 0) -> list[Path]:
-    """Run the test protocol on every run at or below ``paths``; write the tables into ``out``."""
+def _one_robot_per_task(configs: list[Config]) -> dict[str, Config]:
+    """The config that the planner of each training task acts under; the runs of a task must
+    share its robot and task settings (else their columns would not be comparable)."""
+    per_task: dict[str, Config] = {}
+    for config in configs:
+        first = per_task.setdefault(config.task.name, config)
+        if OmegaConf.structured(first.task) != OmegaConf.structured(config.task):
+            raise RunError(
+                f"runs of task {config.task.name} differ in their task settings (robot, "
+                "episode cap, reward): evaluate them in separate calls"
+            )
+    return per_task
+
+
+def evaluate_runs(
+    paths: list[Path], out: Path, targets: int = 50, seed: int = 0, planner: bool = True
+) -> list[Path]:
+    """Run the test protocol on every run at or below ``paths`` (and the planner, per training
+    task); write the tables into ``out``."""
     run_dirs = find_run_dirs(paths)
     for run_dir in run_dirs:  # every error before any work
         check_run_dir(run_dir)
-        load_config(run_dir)
+    configs = [load_config(run_dir) for run_dir in run_dirs]
+    per_task = _one_robot_per_task(configs)
     goals = draw_test_targets(targets, seed)
     results = []
     for run_dir in run_dirs:
         controller = load_controller(run_dir)
         results.append((controller, evaluate_controller(controller, goals)))
+    if planner:
+        results += [evaluate_planner(config, goals) for config in per_task.values()]
 
     out.mkdir(parents=True, exist_ok=True)
     written = []
@@ -208,17 +264,25 @@ def evaluate_runs(paths: list[Path], out: Path, targets: int = 50, seed: int = 0
             f"Table I (training task {task}): {targets} test targets from the whole half ring "
             f"(seed {seed}), one greedy trial each; mean ± std over seeds.\n\n"
         )
+        for column, _ in results:
+            if isinstance(column, PlannerColumn) and column.config.task.name == task:
+                preamble += (
+                    f"`{PLANNER}`: the ceiling, a greedy one-period search over {column.actions} "
+                    f"actions through the simulator ({column.seconds_per_episode:.2f} s per "
+                    "episode, batched over the targets).\n\n"
+                )
         md = write_markdown(out / f"table1_{task}.md", table_rows(columns, False), preamble)
         written += [md, write_csv(out / f"table1_{task}.csv", table_rows(columns, True))]
     per_run, per_target = [], []
     for controller, stats in results:
         config = controller.config
+        trained = not isinstance(controller, PlannerColumn)
         ident = {
             "run": str(controller.path),
             "task": config.task.name,
             "algo": controller.algo,
-            "seed": config.seed,
-            "epochs": config.epochs,
+            "seed": config.seed if trained else "",
+            "epochs": config.epochs if trained else "",
             "max_steps": config.task.max_steps,
         }
         per_run.append(
@@ -245,11 +309,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path("evaluation"), help="output directory")
     parser.add_argument("--targets", type=int, default=50, help="test targets (default 50)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the test targets")
+    parser.add_argument(
+        "--no-planner", action="store_true", help="leave out the planner (the task's ceiling)"
+    )
     args = parser.parse_args(argv)
     if args.targets < 1:
         parser.error(f"--targets must be >= 1, got {args.targets}")
     try:
-        written = evaluate_runs(args.runs, args.out, args.targets, args.seed)
+        written = evaluate_runs(
+            args.runs, args.out, args.targets, args.seed, planner=not args.no_planner
+        )
     except RunError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

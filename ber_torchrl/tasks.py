@@ -6,6 +6,7 @@ from torchrl.envs import EnvBase
 
 from ber_torchrl.config import BitFlipTaskConfig, SnakeTaskConfig, TaskConfig
 from ber_torchrl.envs import BitFlipEnv
+from ber_torchrl.envs.physics import PneumaticParams
 from ber_torchrl.envs.snake import SoftSnakeEnv
 
 
@@ -31,8 +32,13 @@ def make_env(
             batch_size=batch_size,
             task=task.name,
             target=tuple(task.target),
+            params=PneumaticParams.from_config(task.robot),
             dt=task.dt,
             max_steps=task.max_steps,
+            w_1=task.w_1,
+            w_2=task.w_2,
+            success_reward=task.success_reward,
+            success_radius=task.success_radius,
             total_epochs=epochs,
             evaluation=evaluation,
             seed=seed,

@@ -6,6 +6,7 @@ import sys
 import pytest
 
 from ber_torchrl.config import ConfigError
+from ber_torchrl.envs.physics import PneumaticParams
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 
@@ -45,6 +46,31 @@ def test_public_overrides_reach_the_config(config_factory):
 def test_bad_values_raise_an_error_naming_the_key(config_factory, override, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
         config_factory(override)
+
+
+@pytest.mark.parametrize(
+    "override, key",
+    [
+        ("task.robot.wiring=bogus", "task.robot.wiring"),
+        ("task.robot.wirings.per_actuator=[[1,5],[1,3]]", "task.robot.wirings.per_actuator"),
+        ("+task.robot.wirings.mine=" + str([[1, 1]] * 12).replace(" ", ""), "wirings.mine"),
+        ("+task.robot.wirings.mine=" + str([[1, 3]] * 11).replace(" ", ""), "wirings.mine"),
+        ("task.robot.k_b=0", "task.robot.k_b"),
+        ("task.robot.mu_t=-0.3", "task.robot.mu_t"),
+        ("task.robot.segments_per_section=0", "task.robot.segments_per_section"),
+        ("task.success_radius=0", "task.success_radius"),
+        ("task.w_1=0.15", "task.w_1"),
+    ],
+)
+def test_bad_robot_and_reward_values_raise_an_error_naming_the_key(config_factory, override, key):
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        config_factory("task=random_target", "algo=ddpg", override)
+
+
+def test_a_named_wiring_of_the_config_reaches_the_robot(config_factory):
+    config = config_factory("task=random_target", "algo=ddpg", "task.robot.wiring=per_section")
+    robot = PneumaticParams.from_config(config.task.robot)
+    assert robot.wiring[:4] == ((1, 3), (2, 4), (3, 1), (4, 2))
 
 
 def test_bad_value_on_the_command_line_is_one_line_without_traceback():

@@ -21,6 +21,7 @@ from ber_torchrl.evaluate import (
     main,
 )
 from ber_torchrl.learners import make_learner
+from ber_torchrl.planner import GreedyPlanner
 from ber_torchrl.tasks import make_env
 from ber_torchrl.training import train
 from ber_torchrl.trials import run_trial, trial_stats
@@ -92,7 +93,7 @@ def test_every_controller_sees_the_same_targets(runs, evaluation):
     by_run = {}
     for row in rows:
         by_run.setdefault(row["run"], []).append((row["x"], row["y"]))
-    assert len(by_run) == len(runs)
+    assert len(by_run) == len(runs) + 1  # and the planner
     assert len({tuple(targets) for targets in by_run.values()}) == 1
     expected = draw_test_targets(TARGETS, seed=3)
     assert np.allclose(np.array(next(iter(by_run.values())), dtype=float), expected, atol=1e-4)
@@ -100,7 +101,8 @@ def test_every_controller_sees_the_same_targets(runs, evaluation):
 
 def test_the_trial_runs_to_the_given_targets(runs):
     targets = draw_test_targets(TARGETS, seed=3)
-    env, trajectory = greedy_trial(load_controller(runs["ddpg", 0]), targets)
+    controller = load_controller(runs["ddpg", 0])
+    env, trajectory = greedy_trial(controller.config, controller.learner.policy, targets)
     assert torch.equal(trajectory[env.goal_key][:, 0], targets)
 
 
@@ -108,11 +110,43 @@ def test_table_has_one_column_per_algorithm_and_the_four_metrics(evaluation):
     rows = _rows(evaluation / "table1_fixed_target.csv")
     assert [row["metric"] for row in rows] == [label for label, _, _ in METRICS] + ["seeds"]
     assert list(rows[0]) == ["metric"] + [
-        f"{a}_{s}" for a in ("ppo", "ddpg", "ber") for s in ("mean", "std")
+        f"{a}_{s}" for a in ("ppo", "ddpg", "ber", "planner") for s in ("mean", "std")
     ]
     assert rows[-1]["ddpg_mean"] == "2" and rows[-1]["ber_mean"] == "1"
     markdown = (evaluation / "table1_fixed_target.md").read_text()
-    assert "| metric | ppo | ddpg | ber |" in markdown and "success rate (%)" in markdown
+    assert "| metric | ppo | ddpg | ber | planner |" in markdown and "success rate (%)" in markdown
+
+
+def test_planner_column_equals_a_direct_planner_trial(runs, evaluation):
+    config = load_config(runs["ber", 0])
+    env = make_env(config.task, TARGETS, seed=0, evaluation=True)
+    start = TensorDict({env.goal_key: draw_test_targets(TARGETS, seed=3)}, batch_size=[TARGETS])
+    with torch.no_grad():
+        stats = trial_stats(run_trial(env, GreedyPlanner(env), start), env)
+    row = next(row for row in _rows(evaluation / "per_run.csv") if row["algo"] == "planner")
+    assert row["seed"] == "" and row["epochs"] == ""
+    for key in ("success", "distance", "velocity", "return"):
+        assert float(row[key]) == pytest.approx(stats[key].float().mean().item(), rel=1e-4)
+
+
+def test_runs_on_different_robots_are_refused(runs, tmp_path, config_factory):
+    other = train_run(
+        tmp_path / "per_section",
+        config_factory,
+        "task=fixed_target",
+        "algo=ddpg",
+        "task.robot.wiring=per_section",
+    )
+    with pytest.raises(RunError, match="differ in their task settings"):
+        evaluate_runs([runs["ddpg", 0], other], tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+
+
+def test_no_planner_leaves_the_column_out(runs, tmp_path):
+    assert (
+        main([str(runs["ppo", 0]), "--out", str(tmp_path), "--targets", "2", "--no-planner"]) == 0
+    )
+    assert {row["algo"] for row in _rows(tmp_path / "per_run.csv")} == {"ppo"}
 
 
 def test_table_averages_the_seeds(evaluation):

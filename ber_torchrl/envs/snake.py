@@ -10,16 +10,15 @@ from tensordict.nn import TensorDictModule
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from ber_torchrl.config import SNAKE_TASKS, SnakeTaskConfig
 from ber_torchrl.envs.physics.pneumatic import PeriodCurvature, PneumaticParams, simulate_period
 from ber_torchrl.envs.physics.serpentine import _require_positive, body_polyline
 from ber_torchrl.envs.reversible import ReversibleEnv
 
-#: Converged RK4 step for the default robot (docs/results/snake/README.md, convergence study).
-DEFAULT_DT = 0.04
-FIXED_TARGET = (0.0, 0.5)
+#: The task's defaults (target, dt, reward weights); their home is ``SnakeTaskConfig``.
+TASK_DEFAULTS = SnakeTaskConfig()
 #: Half ring of the random targets (Sec. III-C-3): d ∈ [0.3, 1] m, α ∈ [0, π].
 RING_RADII = (0.3, 1.0)
-TASKS = ("fixed_target", "random_target")
 #: Raw state layout: COM pose, COM velocity, and the episode's start COM (for ΔL_0).
 STATE_DIM = 8
 
@@ -68,7 +67,7 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
     c = sign(a_2) with 0 → +1. Out-of-range entries are clipped to [−1, 1]; NaN/inf or a
     wrong shape raise ``ValueError``.
 
-    Reward Eq. 13-14 with w_1 = −0.15, w_2 = −1, R_g = 50, ε = 0.03 m, evaluated after the
+    Reward Eq. 13-14 (defaults w_1 = −0.15, w_2 = −1, R_g = 50, ε = 0.03 m), evaluated after the
     step, ΔL_0 = |g − start| from the state's start entries (floored at ε) so that
     :meth:`compute_reward` needs nothing but (s, a, s', g); ``terminated`` when ΔL ≤ ε,
     ``truncated`` after ``max_steps`` periods.
@@ -91,15 +90,15 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
     def __init__(
         self,
         batch_size: int | tuple[int, ...] = (),
-        task: str = "fixed_target",
-        target: tuple[float, float] = FIXED_TARGET,
+        task: str = TASK_DEFAULTS.name,
+        target: tuple[float, float] = tuple(TASK_DEFAULTS.target),
         params: PneumaticParams | None = None,
-        dt: float = DEFAULT_DT,
-        max_steps: int = 150,
-        w_1: float = -0.15,
-        w_2: float = -1.0,
-        success_reward: float = 50.0,
-        success_radius: float = 0.03,
+        dt: float = TASK_DEFAULTS.dt,
+        max_steps: int = TASK_DEFAULTS.max_steps,
+        w_1: float = TASK_DEFAULTS.w_1,
+        w_2: float = TASK_DEFAULTS.w_2,
+        success_reward: float = TASK_DEFAULTS.success_reward,
+        success_radius: float = TASK_DEFAULTS.success_radius,
         total_epochs: int = 10_000,
         evaluation: bool = False,
         seed: int | None = None,
@@ -107,8 +106,8 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
         compile_physics: bool = False,
         device: str | torch.device = "cpu",
     ) -> None:
-        if task not in TASKS:
-            raise ValueError(f"task must be one of {TASKS}, got {task!r}")
+        if task not in SNAKE_TASKS:
+            raise ValueError(f"task must be one of {SNAKE_TASKS}, got {task!r}")
         for name, value in (("max_steps", max_steps), ("total_epochs", total_epochs)):
             if value < 1:
                 raise ValueError(f"{name} must be >= 1, got {value}")

@@ -28,7 +28,8 @@ from omegaconf import OmegaConf  # noqa: E402
 from tensordict import TensorDict  # noqa: E402
 from torchrl.objectives import DDPGLoss  # noqa: E402
 
-from ber_torchrl.envs.snake import FIXED_TARGET, STATE_DIM, TASKS  # noqa: E402
+from ber_torchrl.config import SNAKE_TASKS  # noqa: E402
+from ber_torchrl.envs.snake import STATE_DIM, TASK_DEFAULTS  # noqa: E402
 from ber_torchrl.evaluate import (  # noqa: E402
     Controller,
     greedy_trial,
@@ -56,7 +57,7 @@ FIGURE_OF_TASK = {"fixed_target": 6, "random_target": 8}
 #: Fig. 9's targets (m).
 PATH_TARGETS = ((-0.8, 0.1), (0.0, 0.5), (0.8, 0.1))
 #: Fig. 7: the target the Q-map is drawn around, and the half-width of the COM grid (m).
-QMAP_TARGET = FIXED_TARGET
+QMAP_TARGET = tuple(TASK_DEFAULTS.target)
 QMAP_HALF_WIDTH = 1.0
 
 
@@ -289,7 +290,7 @@ def median_run(runs: list[Run]) -> Run:
 
 def com_paths(controller: Controller, targets: torch.Tensor) -> list[np.ndarray]:
     """Per target, the COM [steps + 1, 2] of a greedy trial from the start to its end."""
-    env, trajectory = greedy_trial(controller, targets)
+    env, trajectory = greedy_trial(controller.config, controller.learner.policy, targets)
     paths = []
     for row in range(len(targets)):
         episode = trajectory[row][trajectory[row][MASK_KEY]]
@@ -352,7 +353,7 @@ def report_snake(paths: list[Path], out: Path, grid: int = 31, action_grid: int 
     at or below ``paths``; ``grid`` × ``grid`` COM positions and ``action_grid``² × 2 actions
     per Q-map."""
     runs = find_runs(paths)
-    snake = [run for run in runs if OmegaConf.select(run.config, "task.name") in TASKS]
+    snake = [run for run in runs if OmegaConf.select(run.config, "task.name") in SNAKE_TASKS]
     if len(snake) < len(runs):
         _note(f"{len(runs) - len(snake)} run(s) of other tasks left out")
     if not snake:

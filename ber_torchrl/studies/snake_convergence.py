@@ -5,7 +5,7 @@ a fixed set of action sequences (straight c = ±1, steering biases, and random a
 with a seeded generator, one new action per period). Writes markdown tables to
 ``docs/results/snake/convergence.md``.
 
-    python -m ber_torchrl.studies.snake_convergence [--out docs/results/snake]
+    python -m ber_torchrl.studies.snake_convergence [--out docs/results/snake] [--wiring ...]
 """
 
 from __future__ import annotations
@@ -16,13 +16,15 @@ from pathlib import Path
 
 import torch
 
+from ber_torchrl.config import RobotConfig
 from ber_torchrl.envs.physics.pneumatic import PneumaticParams, simulate_period
 
 PERIODS = 5
 SEED = 0
 N_RANDOM = 12
 DT_GRID = (1 / 10, 1 / 20, 1 / 25, 1 / 40, 1 / 50, 1 / 80, 1 / 100, 1 / 200)
-TOLERANCE = 0.005
+TOLERANCE = 0.005  # relative change of D when dt is halved
+ABS_TOLERANCE = 1e-3  # m: 1/30 of the goal radius ε
 
 
 def action_sequences(n_random: int = N_RANDOM, seed: int = SEED) -> torch.Tensor:
@@ -56,20 +58,31 @@ def displacement(actions: torch.Tensor, dt: float, params: PneumaticParams) -> t
     return torch.linalg.vector_norm(pose[:, :2], dim=-1)
 
 
-def dt_table(actions: torch.Tensor, params: PneumaticParams) -> tuple[str, float]:
-    rows = ["| dt (s) | median D (m) | max rel. change when dt is halved |", "|---|---|---|"]
-    chosen = None
+def dt_table(
+    actions: torch.Tensor, params: PneumaticParams
+) -> tuple[str, float | None, float | None]:
+    """The dt table, the largest dt within TOLERANCE and the largest within ABS_TOLERANCE."""
+    rows = [
+        "| dt (s) | median D (m) | max rel. change when dt is halved | max abs. change (mm) |",
+        "|---|---|---|---|",
+    ]
+    chosen = chosen_abs = None
     for dt in DT_GRID:
         try:
             d, d_half = displacement(actions, dt, params), displacement(actions, dt / 2, params)
         except FloatingPointError as error:
-            rows.append(f"| {dt:.4f} | unstable | {error} |")
+            rows.append(f"| {dt:.4f} | unstable | {error} | |")
             continue
         change = float(((d - d_half).abs() / d_half).max())
-        rows.append(f"| {dt:.4f} | {float(d.median()):.5f} | {100 * change:.3f} % |")
+        absolute = 1e3 * float((d - d_half).abs().max())
+        rows.append(
+            f"| {dt:.4f} | {float(d.median()):.5f} | {100 * change:.3f} % | {absolute:.3f} |"
+        )
         if chosen is None and change < TOLERANCE:
             chosen = dt
-    return "\n".join(rows), chosen
+        if chosen_abs is None and absolute < 1e3 * ABS_TOLERANCE:
+            chosen_abs = dt
+    return "\n".join(rows), chosen, chosen_abs
 
 
 def sensitivity_table(actions: torch.Tensor, dt: float, name: str, values, base) -> str:
@@ -86,25 +99,28 @@ def sensitivity_table(actions: torch.Tensor, dt: float, name: str, values, base)
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("docs/results/snake"))
+    parser.add_argument("--wiring", choices=sorted(RobotConfig().wirings), default="per_actuator")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    params = PneumaticParams()
+    params = PneumaticParams.from_config(RobotConfig(wiring=args.wiring))
     actions = action_sequences()
-    table, chosen = dt_table(actions, params)
+    table, chosen, chosen_abs = dt_table(actions, params)
     fine = 1 / 200
     segments = sensitivity_table(actions, fine, "segments_per_section", (2, 4, 8, 16), params)
     v_reg = sensitivity_table(actions, fine, "v_reg", (0.01, 0.005, 0.0025, 0.00125), params)
     text = "\n\n".join(
         [
             "# Convergence of the snake simulator",
-            "Command: `python -m ber_torchrl.studies.snake_convergence`",
+            f"Command: `python -m ber_torchrl.studies.snake_convergence --wiring {args.wiring}`",
             f"D = COM displacement after {PERIODS} periods, {actions.shape[1]} action sequences "
-            f"(5 fixed, {N_RANDOM} random, seed {SEED}), float64, RK4, default robot "
+            f"(5 fixed, {N_RANDOM} random, seed {SEED}), float64, RK4, `{args.wiring}` robot "
             f"(N = {params.body.n_segments}, v_reg = {params.v_reg} m/s).",
             "## Step size",
             table,
-            f"Chosen dt: the largest with a change below {100 * TOLERANCE:.1f} %: "
-            f"**{chosen if chosen is None else round(chosen, 4)} s**.",
+            f"The largest dt with a relative change below {100 * TOLERANCE:.1f} %: "
+            f"**{chosen if chosen is None else round(chosen, 4)} s**; with an absolute change "
+            f"below {1e3 * ABS_TOLERANCE:.0f} mm (1/30 of the goal radius ε): "
+            f"**{chosen_abs if chosen_abs is None else round(chosen_abs, 4)} s**.",
             f"## Segments per section (dt = {fine} s)",
             segments,
             f"## Friction regularisation speed v_reg (dt = {fine} s)",

@@ -1,10 +1,11 @@
 """Steering of the snake (paper Fig. 3F): COM paths, speed and turning rate against the biases.
 
 Each setting holds one action (b_{a,1}, b_{a,2}, c) for ``--periods`` periods from the default
-start. Speed = COM distance over the last ``periods − 5`` periods / their duration (the
-first five settle the gait); turning rate = change of θ̄ over the same periods / duration.
+start. Speed = COM path length (period-to-period) over the last ``periods − 5`` periods / their
+duration (the first five settle the gait; a turning robot's chord would understate it);
+turning rate = change of θ̄ over the same periods / duration.
 
-    python -m ber_torchrl.studies.snake_steering [--periods 30]
+    python -m ber_torchrl.studies.snake_steering [--periods 30] [--wiring per_actuator]
 """
 
 from __future__ import annotations
@@ -19,6 +20,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import torch  # noqa: E402
 
+from ber_torchrl.config import RobotConfig  # noqa: E402
+from ber_torchrl.envs.physics import PneumaticParams  # noqa: E402
 from ber_torchrl.envs.snake import SoftSnakeEnv  # noqa: E402
 
 SETTLE = 5
@@ -26,9 +29,9 @@ LEVELS = (-1.0, -0.5, 0.0, 0.5, 1.0)
 SHOWN = ((0.0, 0.0, 1.0), (0.5, 0.0, 1.0), (1.0, 0.0, 1.0), (-1.0, 0.0, 1.0), (0.0, 1.0, 1.0))
 
 
-def run(actions: torch.Tensor, periods: int) -> torch.Tensor:
+def run(actions: torch.Tensor, periods: int, params: PneumaticParams) -> torch.Tensor:
     """States [periods + 1, B, 8] under constant normalised actions [B, 3]."""
-    env = SoftSnakeEnv(batch_size=actions.shape[0], max_steps=periods)
+    env = SoftSnakeEnv(batch_size=actions.shape[0], max_steps=periods, params=params)
     td = env.reset()
     states = [td["state"]]
     for _ in range(periods):
@@ -38,9 +41,11 @@ def run(actions: torch.Tensor, periods: int) -> torch.Tensor:
     return torch.stack(states)
 
 
-def heading_changes(batch: int = 256, periods: int = 10, seed: int = 0) -> torch.Tensor:
+def heading_changes(
+    params: PneumaticParams, batch: int = 256, periods: int = 10, seed: int = 0
+) -> torch.Tensor:
     """|Δθ̄| per period (rad) under uniform random actions, new each period."""
-    env = SoftSnakeEnv(batch_size=batch, max_steps=periods)
+    env = SoftSnakeEnv(batch_size=batch, max_steps=periods, params=params)
     g = torch.Generator().manual_seed(seed)
     td = env.reset()
     changes = []
@@ -56,13 +61,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--periods", type=int, default=30)
     parser.add_argument("--out", type=Path, default=Path("docs/results/snake"))
+    parser.add_argument("--wiring", choices=sorted(RobotConfig().wirings), default="per_actuator")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    params = PneumaticParams.from_config(RobotConfig(wiring=args.wiring))
     grid = torch.tensor(list(itertools.product(LEVELS, LEVELS, (1.0, -1.0))))
-    states = run(grid, args.periods)
-    b_m = SoftSnakeEnv().params.b_m
+    states = run(grid, args.periods, params)
+    b_m = params.b_m
     duration = args.periods - SETTLE
-    speed = torch.linalg.vector_norm(states[-1, :, :2] - states[SETTLE, :, :2], dim=-1) / duration
+    steps = torch.linalg.vector_norm(states[SETTLE + 1 :, :, :2] - states[SETTLE:-1, :, :2], dim=-1)
+    speed = steps.sum(0) / duration
     turn = (states[-1, :, 2] - states[SETTLE, :, 2]) / duration
 
     rows = [
@@ -92,13 +100,17 @@ def main() -> None:
     fig.savefig(args.out / "steering.png", dpi=120)
 
     straight = (grid[:, 0] == 0) & (grid[:, 1] == 0)
-    dtheta = heading_changes() * 57.2958
+    dtheta = heading_changes(params) * 57.2958
+    fastest = turn.abs().argmax()
     q50, q95 = torch.quantile(dtheta, torch.tensor([0.5, 0.95])).tolist()
     text = "\n".join(
         [
             "# Steering (Fig. 3F)",
             "",
-            f"Command: `python -m ber_torchrl.studies.snake_steering --periods {args.periods}`",
+            "Command: `python -m ber_torchrl.studies.snake_steering "
+            f"--periods {args.periods} --wiring {args.wiring}`",
+            "",
+            f"Robot: the `{args.wiring}` wiring (`ber_torchrl.config.RobotConfig`).",
             "",
             "Zero-bias (straight) speed: "
             + ", ".join(
@@ -112,7 +124,11 @@ def main() -> None:
             )
             + ". Figure: `steering.png`.",
             "",
-            "Changing the biases turns faster than holding them: under uniform random actions "
+            f"Fastest turn under a constant bias: {57.2958 * turn[fastest].abs():.2f} deg/s "
+            f"(b_a1 = {grid[fastest, 0] * b_m:.0f} kPa, b_a2 = {grid[fastest, 1] * b_m:.0f} kPa, "
+            f"c = {grid[fastest, 2]:+.0f}); fastest speed {1e3 * speed.max():.2f} mm/s.",
+            "",
+            "Under uniform random actions, new each period "
             "(256 robots × 10 periods, generator seed 0) |Δθ̄| per period has median "
             f"{q50:.2f} deg, 95th percentile {q95:.2f} deg, max {dtheta.max():.2f} deg.",
             "",

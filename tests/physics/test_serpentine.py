@@ -87,21 +87,36 @@ def test_matches_float64_oracle(oracle):
     )
     field = _pneumatic(*([case[i] for case in cases] for i in range(3)))
     start = torch.tensor(y0)
-    out = _run(field, dt=0.005, batch=2, pose=start[:, :3], velocity=start[:, 3:])
+    # The per-actuator robot turns fast: RK4 reaches 1e-7 m of DOP853 at dt = 1/400 s.
+    out = _run(field, dt=0.0025, batch=2, pose=start[:, :3], velocity=start[:, 3:])
     state = torch.cat([out.pose[-1], out.velocity[-1]], -1).numpy()
     np.testing.assert_allclose(state[:, :2], reference[:, :2], atol=1e-7)
     np.testing.assert_allclose(state[:, 2:], reference[:, 2:], atol=1e-5)
 
 
-def test_reversed_wave_retraces_straight_motion_backwards():
-    # μ_f = μ_b and zero biases: the c = −1 shapes are the c = +1 shapes played backwards.
-    forward = _run(_pneumatic([[0.0, 0.0]], [[0.0, 0.0]], [1.0]), save_every=10)
-    backward = _run(_pneumatic([[0.0, 0.0]], [[0.0, 0.0]], [-1.0]), save_every=10)
-    retrace = forward.pose.flip(0) - forward.pose[-1]
-    scale = forward.pose[-1, 0, 0].abs()
-    assert scale > 1e-3
-    # Inertia (Fr ≈ 0.05) is the only thing that breaks exact retracing.
-    torch.testing.assert_close(backward.pose[..., :2], retrace[..., :2], atol=0.1 * scale, rtol=0)
+def test_reversed_wave_retraces_the_path_when_friction_dominates_inertia():
+    # μ_f = μ_b and zero biases: the c = −1 shapes are the c = +1 shapes played backwards, and
+    # Coulomb friction is rate-independent, so without inertia the path is retraced (in the
+    # frame of the forward run's end). At μ_f = 0.2 the per-actuator body's inertia breaks this
+    # by ~90 % of the path; at 100x the friction (Fr/μ → 0) only ~1 % is left.
+    friction = FrictionParams(mu_f=20.0, mu_b=20.0, mu_t=30.0, v_reg=PARAMS.friction.v_reg)
+    runs = [
+        _run(
+            _pneumatic([[0.0, 0.0]], [[0.0, 0.0]], [c]), dt=0.0025, save_every=40, friction=friction
+        )
+        for c in (1.0, -1.0)
+    ]
+    forward, backward = (run.pose[:, 0] for run in runs)
+    end = forward[-1]
+    offset = forward.flip(0)[:, :2] - end[:2]
+    cos, sin = torch.cos(-end[2]), torch.sin(-end[2])
+    retrace = torch.stack(
+        [cos * offset[:, 0] - sin * offset[:, 1], sin * offset[:, 0] + cos * offset[:, 1]], -1
+    )
+    path = (forward[1:, :2] - forward[:-1, :2]).norm(dim=-1).sum()
+    assert path > 1e-2
+    torch.testing.assert_close(backward[:, :2], retrace, atol=0.03 * path, rtol=0)
+    torch.testing.assert_close(backward[:, 2], forward.flip(0)[:, 2] - end[2], atol=0.01, rtol=0)
 
 
 def test_mirrored_curvature_mirrors_the_path():
@@ -178,4 +193,4 @@ def test_non_positive_parameter_raises_naming_it(factory, name):
 
 def test_too_large_step_is_detected():
     with pytest.raises(FloatingPointError, match="too large for stability"):
-        _run(_pneumatic([[0.0, 0.0]], [[0.0, 0.0]], [1.0]), dt=0.1)
+        _run(_pneumatic([[0.0, 0.0]], [[0.0, 0.0]], [1.0]), dt=0.5)

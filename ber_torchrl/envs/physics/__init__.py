@@ -3,7 +3,6 @@
 from ber_torchrl.envs.physics.pneumatic import (
     PeriodCurvature,
     PneumaticParams,
-    default_wiring,
     path_biases,
     path_pressures,
     section_curvature,
@@ -32,7 +31,6 @@ __all__ = [
     "SerpentineTrajectory",
     "body_points",
     "body_polyline",
-    "default_wiring",
     "mean_zero_antiderivative",
     "path_biases",
     "path_pressures",

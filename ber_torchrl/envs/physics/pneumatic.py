@@ -2,8 +2,9 @@
 
 Four air paths carry sinusoidal pressures 90° apart (Eq. 9) plus biases set by the action
 (Eqs. 10-11). Six bending actuators of four chambers make twelve sections along the body;
-each section has a left and a right chamber, each on one air path (the wiring table), and
-bends with κ = K_b Δp, Δp = p_left − p_right (Eq. 6).
+each section has a left and a right chamber, each on one air path (the wiring table, named in
+``RobotConfig``: per actuator by default), and bends with κ = K_b Δp, Δp = p_left − p_right
+(Eq. 6).
 
 Spread of Δp over a section: a chamber holds one pressure, so Δp — and κ — is uniform over
 its section and jumps at section boundaries; each section is resolved by
@@ -17,6 +18,7 @@ from dataclasses import dataclass, field
 
 import torch
 
+from ber_torchrl.config import RobotConfig
 from ber_torchrl.envs.physics.serpentine import (
     BodyParams,
     FrictionParams,
@@ -25,39 +27,28 @@ from ber_torchrl.envs.physics.serpentine import (
     simulate,
 )
 
-
-def default_wiring(n_sections: int = 12) -> tuple[tuple[int, int], ...]:
-    """(left path, right path) per section, counted from the tail, paths numbered 1-4.
-
-    Section k: left on path (k mod 4) + 1, right on path ((k + 2) mod 4) + 1 — so
-    Δp_k = 2 p_m sin(c ωt + kπ/2) + bias: a 90° phase step per section, a wavelength of
-    four sections (two actuators), travelling head-to-tail for c = +1.
-    """
-    return tuple(((k % 4) + 1, ((k + 2) % 4) + 1) for k in range(n_sections))
+#: The paper's robot (values and named wiring tables: ``ber_torchrl.config.RobotConfig``).
+PAPER_ROBOT = RobotConfig()
 
 
 @dataclass(frozen=True)
 class PneumaticParams:
-    """The robot of Sec. III-C.
+    """The robot of Sec. III-C; its defaults are :data:`PAPER_ROBOT`'s (the per-actuator
+    wiring), :meth:`from_config` builds it from a run's ``task.robot``."""
 
-    ``mu_f`` is not given by the paper (only the ratios 1 : 1 : 1.5); we take μ_f = 0.2, a
-    low-friction skin on paper. The Froude number L/(gT²) ≈ 0.05 is small against it, so the
-    gait depends on the ratios much more than on this level.
-    """
-
-    p_m: float = 276.0
-    b_m: float = 276.0
-    k_b: float = 0.058
-    period: float = 1.0
-    segments_per_section: int = 4
-    wiring: tuple[tuple[int, int], ...] = field(default_factory=default_wiring)
-    length: float = 0.5
-    density: float = 1.08
+    p_m: float = PAPER_ROBOT.p_m
+    b_m: float = PAPER_ROBOT.b_m
+    k_b: float = PAPER_ROBOT.k_b
+    period: float = PAPER_ROBOT.period
+    segments_per_section: int = PAPER_ROBOT.segments_per_section
+    wiring: tuple[tuple[int, int], ...] = field(default_factory=PAPER_ROBOT.wiring_table)
+    length: float = PAPER_ROBOT.length
+    density: float = PAPER_ROBOT.density
     gravity: float = 9.81
-    mu_f: float = 0.2
-    mu_b: float = 0.2
-    mu_t: float = 0.3
-    v_reg: float = 5e-3
+    mu_f: float = PAPER_ROBOT.mu_f
+    mu_b: float = PAPER_ROBOT.mu_b
+    mu_t: float = PAPER_ROBOT.mu_t
+    v_reg: float = PAPER_ROBOT.v_reg
 
     def __post_init__(self) -> None:
         _require_positive(
@@ -73,6 +64,13 @@ class PneumaticParams:
                     f"wiring entries must be two distinct paths in 1-4, got {self.wiring}"
                 )
         _ = self.body, self.friction  # building them validates their parameters
+
+    @classmethod
+    def from_config(cls, robot: RobotConfig) -> PneumaticParams:
+        """The robot that a run's ``task.robot`` describes (its chosen wiring table)."""
+        names = ("p_m", "b_m", "k_b", "period", "segments_per_section", "length", "density")
+        values = {name: getattr(robot, name) for name in (*names, "mu_f", "mu_b", "mu_t")}
+        return cls(wiring=robot.wiring_table(), v_reg=robot.v_reg, **values)
 
     @property
     def body(self) -> BodyParams:

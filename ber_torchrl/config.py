@@ -8,6 +8,8 @@ raise :class:`ConfigError` whose message names the offending key.
 
 from __future__ import annotations
 
+import difflib
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,6 +21,14 @@ DISCRETE_BASES = ("dqn",)
 CONTINUOUS_BASES = ("ddpg", "td3", "sac", "ppo")
 REPLAYS = ("uniform", "her", "ber", "ber_her", "on_policy")
 SCHEDULE_NAMES = ("paper", "exponential", "step", "constant", "linear")
+HER_STRATEGIES = ("future", "final", "episode", "random")  # TorchRL's HERReplayBuffer
+#: The snake's actuation period T (s; PneumaticParams.period), which dt must divide.
+SNAKE_PERIOD = 1.0
+#: Largest RK4 step found stable for the default robot (docs/results/snake/convergence.md).
+SNAKE_MAX_DT = 0.05
+FIXED_TARGET = (0.0, 0.5)  # fixed_target's default target (m), paper Sec. III-C-2
+#: NumPy takes seeds below 2^32; the evaluation stream is seeded at seed + 1,000,003.
+MAX_SEED = 2**32 - 1_000_004
 
 
 class ConfigError(ValueError):
@@ -72,7 +82,7 @@ class SnakeTaskConfig(TaskConfig):
 
     name: str = "fixed_target"  # fixed_target | random_target
     action_space: str = "continuous"
-    target: list[float] = field(default_factory=lambda: [0.0, 0.5])  # fixed_target's (m)
+    target: list[float] = field(default_factory=lambda: list(FIXED_TARGET))  # fixed_target's
     max_steps: int = 150  # periods (1 s each) before truncation
     dt: float = 0.04  # the simulator's RK4 step (s), from the convergence study
     compile_physics: bool = False  # torch.compile the simulator (pays off on long runs)
@@ -83,7 +93,27 @@ class SnakeTaskConfig(TaskConfig):
         _require(self.name in tasks, "task.name", f"must be one of {tasks}, got {self.name!r}")
         _require(self.max_steps >= 1, "task.max_steps", f"must be >= 1, got {self.max_steps}")
         _require(self.dt > 0, "task.dt", f"must be > 0, got {self.dt}")
-        _require(len(self.target) == 2, "task.target", f"must be [x, y], got {self.target}")
+        steps = round(SNAKE_PERIOD / self.dt)
+        _require(
+            steps >= 1 and abs(steps * self.dt - SNAKE_PERIOD) < 1e-9,
+            "task.dt",
+            f"must divide the {SNAKE_PERIOD:g} s actuation period (e.g. 0.04), got {self.dt}",
+        )
+        _require(
+            self.dt <= SNAKE_MAX_DT,
+            "task.dt",
+            f"must be <= {SNAKE_MAX_DT} s, where RK4 stays stable, got {self.dt}",
+        )
+        _require(
+            len(self.target) == 2 and all(math.isfinite(v) for v in self.target),
+            "task.target",
+            f"must be finite [x, y] in metres, got {self.target}",
+        )
+        _require(
+            self.name == "fixed_target" or self.target == list(FIXED_TARGET),
+            "task.target",
+            "only task=fixed_target has a fixed target; random_target draws its own",
+        )
 
 
 # -- algorithms ---------------------------------------------------------------------
@@ -102,6 +132,9 @@ class ScheduleConfig:
     p_end: float = 0.0  # final probability (linear)
     rate: float = 0.002  # exponential decay per epoch
     horizon: int | None = None  # last epoch with P_{t,b} > 0 (None: the schedule's default)
+
+    def __post_init__(self) -> None:
+        _require(self.rate >= 0, "algo.ber.schedule.rate", f"must be >= 0, got {self.rate}")
 
 
 @dataclass
@@ -138,6 +171,11 @@ class HERConfig:
 
     def __post_init__(self) -> None:
         _probability(self.ratio, "algo.her.ratio")
+        _require(
+            self.strategy in HER_STRATEGIES,
+            "algo.her.strategy",
+            f"must be one of {HER_STRATEGIES}, got {self.strategy!r}",
+        )
 
 
 @dataclass
@@ -155,6 +193,9 @@ class PPOConfig:
         _require(self.lr > 0, "algo.ppo.lr", f"must be > 0, got {self.lr}")
         _require(self.minibatch_size >= 1, "algo.ppo.minibatch_size", "must be >= 1")
         _require(self.passes >= 1, "algo.ppo.passes", "must be >= 1")
+        _require(
+            self.clip_epsilon > 0, "algo.ppo.clip_epsilon", f"must be > 0, got {self.clip_epsilon}"
+        )
         _probability(self.gae_lambda, "algo.ppo.gae_lambda")
 
 
@@ -192,10 +233,20 @@ class AlgoConfig:
         _require(self.actor_lr > 0, "algo.actor_lr", f"must be > 0, got {self.actor_lr}")
         _require(self.noise_sigma >= 0, "algo.noise_sigma", "must be >= 0")
         _require(self.batch_size >= 1, "algo.batch_size", f"must be >= 1, got {self.batch_size}")
-        _require(self.buffer_size >= 1, "algo.buffer_size", "must be >= 1")
+        _require(
+            self.buffer_size >= self.batch_size,
+            "algo.buffer_size",
+            f"must hold a batch (>= algo.batch_size = {self.batch_size}), got {self.buffer_size}",
+        )
         _require(self.updates_per_epoch >= 0, "algo.updates_per_epoch", "must be >= 0")
         _require(0.0 < self.tau <= 1.0, "algo.tau", f"must be in (0, 1], got {self.tau}")
-        _require(all(h >= 1 for h in self.hidden_sizes), "algo.hidden_sizes", "must be >= 1")
+        _require(
+            len(self.hidden_sizes) >= 1 and all(h >= 1 for h in self.hidden_sizes),
+            "algo.hidden_sizes",
+            f"must be one or more layer widths >= 1, got {self.hidden_sizes}",
+        )
+        _require(self.warmup_epochs >= 0, "algo.warmup_epochs", "must be >= 0")
+        _require(self.eps_decay_epochs >= 1, "algo.eps_decay_epochs", "must be >= 1")
         _require(
             (self.base == "ppo") == (self.replay == "on_policy"),
             "algo.replay",
@@ -218,12 +269,16 @@ class RerunConfig:
     enabled: bool = True
     episode_every: int = 50  # log an episode's states every this many epochs
 
+    def __post_init__(self) -> None:
+        _require(
+            self.episode_every >= 1,
+            "rerun.episode_every",
+            f"must be >= 1, got {self.episode_every}",
+        )
+
 
 @dataclass
 class Config:
-    defaults: list[Any] = field(
-        default_factory=lambda: ["_self_", {"algo": "dqn"}, {"task": "bitflip"}]
-    )
     algo: Any = MISSING  # an AlgoConfig, from conf/algo/
     task: Any = MISSING  # a TaskConfig subclass, from conf/task/
     seed: int = 0
@@ -231,7 +286,9 @@ class Config:
     eval_episodes: int = 100  # greedy test episodes at the end of the run
     device: str = "cpu"
     threads: int = 1  # torch threads; small networks run fastest single-threaded
-    checkpoint_every: int = 100  # epochs between checkpoints (also written at the end)
+    checkpoint_every: int = 100  # epochs between checkpoints (also written at the end) ...
+    checkpoint_minutes: float = 5.0  # ... and minutes between them, whichever comes first
+    progress_seconds: float = 60.0  # seconds between progress lines when not at a terminal
     # networks saved before these epochs into snapshots/ (the Q-maps of the paper's Fig. 7)
     snapshot_epochs: list[int] = field(default_factory=lambda: [0, 100, 500, 1000])
     resume: str | None = None  # a run directory to continue, or "auto" (see README)
@@ -239,11 +296,54 @@ class Config:
     rerun: RerunConfig = field(default_factory=RerunConfig)
 
     def __post_init__(self) -> None:
-        _require(self.seed >= 0, "seed", f"must be >= 0, got {self.seed}")
+        _require(0 <= self.seed <= MAX_SEED, "seed", f"must be in [0, {MAX_SEED}], got {self.seed}")
         _require(self.epochs >= 1, "epochs", f"must be >= 1, got {self.epochs}")
         _require(self.eval_episodes >= 0, "eval_episodes", "must be >= 0")
         _require(self.threads >= 1, "threads", f"must be >= 1, got {self.threads}")
         _require(self.checkpoint_every >= 1, "checkpoint_every", "must be >= 1")
+        _require(self.checkpoint_minutes > 0, "checkpoint_minutes", "must be > 0")
+        _require(self.progress_seconds > 0, "progress_seconds", "must be > 0")
+        _require(
+            all(epoch >= 0 for epoch in self.snapshot_epochs),
+            "snapshot_epochs",
+            f"must be epochs >= 0, got {self.snapshot_epochs}",
+        )
+        _check_device(self.device)
+
+
+def _check_device(device: str) -> None:
+    """A device torch knows and this machine has (torch is imported only for a non-CPU one)."""
+    if device == "cpu":
+        return
+    import torch
+
+    try:
+        kind = torch.device(device).type
+    except RuntimeError:
+        raise ConfigError(
+            f"device: {device!r} is not a torch device (cpu, cuda, cuda:1, mps)"
+        ) from None
+    available = {"cuda": torch.cuda.is_available, "mps": torch.backends.mps.is_available}
+    _require(
+        kind in available and available[kind](),
+        "device",
+        f"{device!r} is not available on this machine (torch {torch.__version__})",
+    )
+
+
+def _unknown_keys(given: Any, schema: Any, prefix: str = "") -> list[str]:
+    """Dotted keys of ``given`` that ``schema`` lacks (a ``+key=`` override Hydra let in)."""
+    if not (isinstance(given, dict) and isinstance(schema, dict)):
+        return []
+    unknown = []
+    for key, value in given.items():
+        if key not in schema:
+            close = difflib.get_close_matches(str(key), list(map(str, schema)), n=1)
+            hint = f" (did you mean {prefix}{close[0]}?)" if close else ""
+            unknown.append(f"{prefix}{key}: not a config key{hint}")
+        else:
+            unknown += _unknown_keys(value, schema[key], f"{prefix}{key}.")
+    return unknown
 
 
 def validate(cfg: DictConfig) -> Config:
@@ -254,6 +354,11 @@ def validate(cfg: DictConfig) -> Config:
         raise
     except Exception as error:  # OmegaConf's own errors carry the full key
         raise ConfigError(str(error).splitlines()[0]) from None
+    unknown = _unknown_keys(
+        OmegaConf.to_container(cfg), OmegaConf.to_container(OmegaConf.structured(config))
+    )
+    if unknown:
+        raise ConfigError(unknown[0])
     base = config.algo.resolved_base(config.task.action_space)
     allowed = DISCRETE_BASES if config.task.action_space == "discrete" else CONTINUOUS_BASES
     _require(
@@ -273,12 +378,17 @@ TASK_SCHEMAS = {
 
 
 def load_run_config(run_dir: str | Path) -> Config:
-    """The typed config of a run, from its ``config.yaml`` (which carries no types: the
-    schemas are merged under it, then :func:`validate` checks it)."""
-    raw = OmegaConf.load(Path(run_dir) / "config.yaml")
+    """The typed config of a run, from its ``config.yaml``."""
+    return typed_config(OmegaConf.load(Path(run_dir) / "config.yaml"), f"{run_dir}/config.yaml")
+
+
+def typed_config(raw: DictConfig, origin: str) -> Config:
+    """A saved config (which carries no types: the schemas are merged under it, then
+    :func:`validate` checks it); ``origin`` names it in errors."""
+    raw.pop("defaults", None)  # written by runs before the schema lost its defaults list
     task_name = OmegaConf.select(raw, "task.name")
     if task_name not in TASK_SCHEMAS:
-        raise ConfigError(f"{run_dir}/config.yaml: task.name {task_name!r} is unknown")
+        raise ConfigError(f"{origin}: task.name {task_name!r} is unknown")
     typed = {
         "task": OmegaConf.structured(TASK_SCHEMAS[task_name]),
         "algo": OmegaConf.structured(AlgoConfig),

@@ -127,13 +127,18 @@ def _stop_requests() -> Iterator[list[int]]:
 
 
 def train(
-    config: Config, run_dir: Path, run_name: str = "run", resume: bool = False
+    config: Config,
+    run_dir: Path,
+    run_name: str = "run",
+    resume: bool = False,
+    bar: bool | None = None,
 ) -> dict[str, Any]:
     """Train as ``config`` says, writing metrics, recording and summary into ``run_dir``.
 
     With ``resume``, continue from ``run_dir``'s checkpoint (checked against ``config``
-    before anything is written). Returns the summary, or ``{"stopped_at_epoch": i}`` when
-    a stop was requested.
+    before anything is written). Progress shows as a bar at a terminal, else as a line every
+    ``config.progress_seconds`` (``bar=False``: lines always, as in a sweep). Returns the
+    summary, or ``{"stopped_at_epoch": i, "signal": number}`` when a stop was requested.
     """
     torch.set_num_threads(config.threads)
     seed_everything(config.seed)
@@ -148,10 +153,17 @@ def train(
     Path(run_dir).mkdir(parents=True, exist_ok=True)
     (Path(run_dir) / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.structured(config)))
     logger = RunLogger(
-        run_dir, config.epochs, run_name, rerun_enabled=config.rerun.enabled, start_epoch=loop.epoch
+        run_dir,
+        config.epochs,
+        run_name,
+        rerun_enabled=config.rerun.enabled,
+        show_progress=bar,
+        start_epoch=loop.epoch,
+        progress_seconds=config.progress_seconds,
     )
 
     started = time.perf_counter() - loop.wall_s
+    checkpointed = time.monotonic()
     with _stop_requests() as stop:
         for epoch in range(loop.epoch, config.epochs):
             if isinstance(replay, BERReplayBuffer):
@@ -184,15 +196,17 @@ def train(
             )
             if epoch % config.rerun.episode_every == 0 or epoch == config.epochs - 1:
                 log_episode(logger, epoch, trajectory, env)
-            if stop or loop.epoch % config.checkpoint_every == 0:
+            due = time.monotonic() - checkpointed >= 60 * config.checkpoint_minutes
+            if stop or due or loop.epoch % config.checkpoint_every == 0:
                 save_checkpoint(run_dir, config, loop, learner, replay, env)
+                checkpointed = time.monotonic()
             if stop:
                 logger.close()
-                return {"stopped_at_epoch": loop.epoch}
+                return {"stopped_at_epoch": loop.epoch, "signal": stop[0]}
 
     save_checkpoint(run_dir, config, loop, learner, replay, env)
     summary = {
-        "epochs": config.epochs,
+        "epochs": loop.epoch,
         "env_steps": loop.env_steps,
         "wall_s": loop.wall_s,
         "final_success_mean50": float(np.mean(loop.successes)),

@@ -10,6 +10,32 @@ defaults:
 
 hydra:
   output_subdir: null
+  callbacks:
+    check_first:  # every value checked before Hydra makes the run directory
+      _target_: ber_torchrl.launch.CheckFirst
+  help:
+    app_name: train.py
+    template: |-
+      python train.py [key=value ...]: train one run (python train.py -m ... for a sweep).
+
+      Back-stepping Experience Replay (BER) and its baselines on the bit-flip game and the
+      soft snake robot. Writes config.yaml, metrics.csv, summary.json, checkpoint.pt and
+      run.rrd into outputs/<task>/<algo>/seed<seed>_<time>/ (or hydra.run.dir=DIR).
+
+      Main keys (all of them: the dataclasses in ber_torchrl/config.py; README "Configs"):
+        algo=dqn|ddpg|td3|sac|ppo|her|ber|ber_her    the learner and its replay
+        task=bitflip|fixed_target|random_target      the bit flip, or the snake robot
+        seed=0   epochs=2000   task.n_bits=8   algo.base=auto|dqn|ddpg|td3|sac
+        checkpoint_every=100   checkpoint_minutes=5   progress_seconds=60
+        resume=<run dir>|auto   overwrite=true       continue a run, or start afresh over one
+
+      Examples:
+        python train.py algo=ber task=bitflip task.n_bits=12 seed=1
+        python train.py resume=outputs/bitflip/ber/seed1_<time>   # after Ctrl-C, continue
+
+      Ctrl-C (or SIGTERM) stops at the end of the epoch with a checkpoint (exit 130/143);
+      bad values stop before any work with one line naming the key (exit 2).
+      Hydra's own options: python train.py --hydra-help; the composed config: --cfg job.
   run:
     # resume=<run dir> continues in that directory; otherwise a new one per run
     dir: ${run_dir:${resume},'outputs/${task.name}/${algo.name}/seed${seed}_${now:%Y-%m-%d_%H-%M-%S}'}

@@ -1,5 +1,8 @@
 """One run's outputs in its directory: ``metrics.csv``, ``summary.json``, ``run.rrd``.
 
+A value that does not exist for an epoch (a loss during warm-up, the backward success of an
+epoch without a backward trial) is an empty cell in the CSV and no point in the recording.
+
 Rows are flushed as each epoch ends, so a run that dies keeps every finished epoch. A resumed
 run (``start_epoch > 0``) first drops the rows after its checkpoint, which it will run again,
 and records into ``run.resume<epoch>.rrd`` beside ``run.rrd`` under the same recording id, so
@@ -10,19 +13,22 @@ from __future__ import annotations
 
 import csv
 import json
-import sys
+import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import rerun as rr
-from tqdm import tqdm
+
+from ber_torchrl.logging.progress import Progress
 
 APPLICATION_ID = "ber_torchrl"
 
 
 class RunLogger:
-    """Writes per-epoch metrics to CSV and Rerun (``epoch`` timeline) and drives the bar."""
+    """Writes per-epoch metrics to CSV and Rerun (``epoch`` timeline) and shows progress
+    (``show_progress``: the bar, or plain lines every ``progress_seconds``; None: the bar at
+    a terminal)."""
 
     def __init__(
         self,
@@ -32,6 +38,7 @@ class RunLogger:
         rerun_enabled: bool = True,
         show_progress: bool | None = None,
         start_epoch: int = 0,
+        progress_seconds: float = 60.0,
     ) -> None:
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
@@ -45,11 +52,7 @@ class RunLogger:
             name = "run.rrd" if start_epoch == 0 else f"run.resume{start_epoch}.rrd"
             self.recording = rr.RecordingStream(APPLICATION_ID, recording_id=run_name)
             self.recording.save(str(self.run_dir / name))
-        # The bar is for people at a terminal; logs and pipes stay clean.
-        quiet = not sys.stdout.isatty() if show_progress is None else not show_progress
-        self.progress = tqdm(
-            total=epochs, initial=start_epoch, desc=run_name, unit="epoch", disable=quiet
-        )
+        self.progress = Progress(epochs, start_epoch, run_name, show_progress, progress_seconds)
 
     def _keep_rows_before(self, epoch: int) -> None:
         """Rewrite metrics.csv (atomically) with the rows of epochs before ``epoch``."""
@@ -72,15 +75,15 @@ class RunLogger:
             self._csv_file = self.metrics_path.open("w", newline="")
             self._csv_writer = csv.DictWriter(self._csv_file, fieldnames=list(row))
             self._csv_writer.writeheader()
-        self._csv_writer.writerow(row)
+        missing = {k for k, v in row.items() if isinstance(v, float) and math.isnan(v)}
+        self._csv_writer.writerow({k: "" if k in missing else v for k, v in row.items()})
         self._csv_file.flush()
         if self.recording is not None:
             self.recording.set_time("epoch", sequence=int(row["epoch"]))
             for key, value in row.items():
-                if key != "epoch":
+                if key != "epoch" and key not in missing:
                     self.recording.log(f"train/{key}", rr.Scalars(float(value)))
-        self.progress.set_postfix(success=f"{row.get('success_mean50', row['success']):.2f}")
-        self.progress.update(1)
+        self.progress.update(row.get("success_mean50", row["success"]))
 
     def log_tensor(self, epoch: int, path: str, value: np.ndarray) -> None:
         """Log an array (e.g. an episode's states, time × features) at ``epoch``."""

@@ -85,7 +85,9 @@ def _train(plan: launch.Launch, sweep: bool) -> dict:
             print(f"note: {why}: removed the earlier run's {', '.join(removed)} from {run_dir}")
         print(launch.start_line(config, run_dir, from_epoch), flush=True)
         run_name = f"{config.task.name}-{config.algo.name}-seed{config.seed}"
-        result = train(config, run_dir, run_name, resume=plan.plan == "resume", bar=not sweep)
+        result = train(
+            config, run_dir, run_name, resume=plan.plan == "resume", bar=False if sweep else None
+        )
     except CheckpointError as error:
         launch.fail(str(error))
     except NumericsError as error:

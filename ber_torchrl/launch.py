@@ -103,8 +103,10 @@ def _finished_epochs(run_dir: Path) -> int | None:
 
 def _check_writable(run_dir: Path) -> None:
     existing = next(p for p in (run_dir, *run_dir.parents) if p.exists())
-    if not os.access(existing, os.W_OK):
-        raise LaunchError(f"hydra.run.dir: {run_dir} cannot be written ({existing} is read-only)")
+    if not (existing.is_dir() and os.access(existing, os.W_OK)):
+        raise LaunchError(
+            f"hydra.run.dir: {run_dir} cannot be made ({existing} is not a writable directory)"
+        )
 
 
 def prepare(cfg: DictConfig, overrides: Sequence[str], run_dir: Path) -> Launch:

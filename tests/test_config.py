@@ -1,18 +1,22 @@
 """Config errors fail at start-up with a message naming the key, before any work."""
 
+import os
+import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
 from ber_torchrl.config import ConfigError
 
-ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[1]
+SNAKE = ("algo=ddpg", "task=fixed_target")
 
 
-def _train(*overrides: str) -> subprocess.CompletedProcess:
+def _train(*overrides: str, run_dir: Path | str = "/tmp/ber_torchrl_cfg_test"):
     return subprocess.run(
-        [sys.executable, "train.py", *overrides, "hydra.run.dir=/tmp/ber_torchrl_cfg_test"],
+        [sys.executable, "train.py", *overrides, f"hydra.run.dir={run_dir}"],
         cwd=ROOT,
         capture_output=True,
         text=True,
@@ -40,38 +44,78 @@ def test_public_overrides_reach_the_config(config_factory):
         ("algo.her.ratio=-0.1", "algo.her.ratio"),
         ("algo.ber.schedule.horizon=-5", "algo.ber.schedule.horizon"),
         ("algo.base=ddpg", "algo.base"),
+        # the catalogue of issue 15: values that crashed later or were silently accepted
+        ((*SNAKE, "task.dt=10"), "task.dt"),
+        ((*SNAKE, "task.dt=0.03"), "task.dt"),
+        ((*SNAKE, "task.dt=0.5"), "task.dt"),
+        ((*SNAKE, "task.target=[nan,0]"), "task.target"),
+        (("algo=ddpg", "task=random_target", "task.target=[1,1]"), "task.target"),
+        ("rerun.episode_every=0", "rerun.episode_every"),
+        ("rerun.episode_every=-5", "rerun.episode_every"),
+        (("algo=her", "algo.her.strategy=bogus"), "algo.her.strategy"),
+        (("algo=ber", "algo.ber.schedule.rate=-1"), "algo.ber.schedule.rate"),
+        ("device=bogus", "device"),
+        ("seed=99999999999", "seed"),
+        ("+epoch=5", "epoch: not a config key (did you mean epochs?)"),
+        ("+algo.foo=1", "algo.foo"),
+        ("algo.warmup_epochs=-1", "algo.warmup_epochs"),
+        ("algo.eps_decay_epochs=-10", "algo.eps_decay_epochs"),
+        ("snapshot_epochs=[-5]", "snapshot_epochs"),
+        ("algo.buffer_size=1", "algo.buffer_size"),
+        ("algo.hidden_sizes=[]", "algo.hidden_sizes"),
+        (("algo=ppo", "task=fixed_target", "algo.ppo.clip_epsilon=-1"), "algo.ppo.clip_epsilon"),
+        ("checkpoint_minutes=0", "checkpoint_minutes"),
+        ("progress_seconds=-1", "progress_seconds"),
     ],
 )
 def test_bad_values_raise_an_error_naming_the_key(config_factory, override, key):
-    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
-        config_factory(override)
+    overrides = (override,) if isinstance(override, str) else override
+    with pytest.raises(ConfigError, match="^" + re.escape(key)):
+        config_factory(*overrides)
 
 
-def test_bad_value_on_the_command_line_is_one_line_without_traceback():
-    result = _train("epochs=0")
-    assert result.returncode == 2
-    assert result.stderr.strip() == "error: epochs: must be >= 1, got 0"
+def test_a_device_this_machine_lacks_is_refused(config_factory):
+    import torch
+
+    if torch.cuda.is_available():
+        pytest.skip("this machine has CUDA")
+    with pytest.raises(ConfigError, match="^device: 'cuda' is not available"):
+        config_factory("device=cuda")
 
 
-def test_misspelt_key_fails_naming_the_key():
-    result = _train("task.nbits=4")
-    assert result.returncode != 0
-    assert "task.nbits" in result.stderr and "Traceback" not in result.stderr
+@pytest.mark.parametrize(
+    "overrides",
+    [("epochs=0",), ("+epoch=5",), (*SNAKE, "task.dt=0.03"), ("rerun.episode_every=0",)],
+)
+def test_bad_value_creates_no_directory(tmp_path, overrides):
+    run_dir = tmp_path / "run"
+    result = _train(*overrides, run_dir=run_dir)
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
+    assert not run_dir.exists()
 
 
-def test_wrong_type_fails_naming_the_key():
-    result = _train("algo.lr=fast")
-    assert result.returncode != 0 and "algo.lr" in result.stderr
+@pytest.mark.parametrize("blocker", ["read-only directory", "file"])
+def test_unwritable_output_directory_is_refused_before_any_work(tmp_path, blocker):
+    parent = tmp_path / "parent"
+    if blocker == "file":
+        parent.write_text("")
+    else:
+        if os.geteuid() == 0:
+            pytest.skip("root writes into read-only directories")
+        parent.mkdir(mode=0o500)
+    result = _train("epochs=1", run_dir=parent / "run")
+    assert result.returncode == 2 and result.stderr.startswith("error: hydra.run.dir:")
+    assert "is not a writable directory" in result.stderr
+
+def test_help_names_the_main_keys_and_examples_but_no_internal_groups():
+    result = subprocess.run(
+        [sys.executable, "train.py", "--help"], cwd=ROOT, capture_output=True, text=True
+    )
+    assert result.returncode == 0
+    assert "resume=<run dir>" in result.stdout and "Examples:" in result.stdout
+    assert "schema" not in result.stdout and "tuning" not in result.stdout
 
 
-def test_unknown_algo_lists_the_choices():
-    result = _train("algo=nope")
-    assert result.returncode != 0
-    assert "Available options in 'algo'" in result.stderr and "dqn" in result.stderr
-
-
-@pytest.mark.parametrize("group", ["algo", "task"])
-def test_choices_list_no_schemas(group):
-    result = _train(f"{group}=nope")
-    choices = result.stderr.split(f"Available options in '{group}':")[1].split("Config search")[0]
-    assert choices.split() and not [name for name in choices.split() if "schema" in name]
+def test_saved_config_has_no_defaults_list(tmp_path):
+    assert _train("epochs=1", "task.n_bits=2", "eval_episodes=0", run_dir=tmp_path).returncode == 0
+    assert not (tmp_path / "config.yaml").read_text().startswith("defaults")

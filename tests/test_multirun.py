@@ -10,7 +10,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.parametrize("launcher", ["joblib", "submitit_local"])
-def test_seed_sweep_writes_one_run_per_seed(tmp_path, launcher):
+def test_seed_sweep_writes_one_run_per_seed_and_reports_progress(tmp_path, launcher):
     result = subprocess.run(
         [
             sys.executable,
@@ -33,6 +33,11 @@ def test_seed_sweep_writes_one_run_per_seed(tmp_path, launcher):
     assert result.returncode == 0, result.stderr[-2000:]
     summaries = sorted(p.parent.name for p in tmp_path.glob("*/summary.json"))
     assert summaries == ["bitflip_dqn_seed0_0", "bitflip_dqn_seed1_1"]
+    # submitit's jobs write where Slurm's would, into their log files
+    logs = [p.read_text() for p in tmp_path.glob(".submitit/*/*_log.out")]
+    output = result.stdout if launcher == "joblib" else "".join(logs)
+    assert output.count(": epoch 3/3 (100 %)") == 2  # progress lines, not bars
+    assert output.count("done: 3 epochs") == 2
 
 
 def test_rerun_sweep_with_resume_auto_skips_its_finished_jobs(tmp_path):

@@ -1,7 +1,9 @@
 """Nothing lost, nothing silent: checkpoints, resume, determinism and guarded numerics."""
 
 import csv
+import json
 import math
+import signal
 import subprocess
 import sys
 import time
@@ -21,7 +23,7 @@ def _train_cli(run_dir, *overrides, wait=True):
     command = [sys.executable, "train.py", *overrides, f"hydra.run.dir={run_dir}"]
     if not wait:
         return subprocess.Popen(
-            command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+            command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
         )
     return subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=300)
 
@@ -45,7 +47,9 @@ def finished_run(tmp_path_factory):
 
 
 @pytest.mark.parametrize("algo", ["ber", "ber_her"])
-def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path, finished_run, algo):
+def test_killed_run_resumed_from_its_directory_alone_ends_as_the_uninterrupted_run(
+    tmp_path, finished_run, algo
+):
     reference = finished_run
     if algo != "ber":
         reference = tmp_path / "reference"
@@ -59,8 +63,9 @@ def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path, finished_run, 
     process.kill()
     process.wait()
     assert not (run_dir / "summary.json").exists()
-    result = _train_cli(run_dir, f"algo={algo}", *RUN, "resume=auto")
+    result = _train_cli(run_dir, f"resume={run_dir}")
     assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.startswith(f"train: {algo} on bitflip, seed 0, epochs ")
     resumed = _metrics(run_dir)
     assert [int(row["epoch"]) for row in resumed] == list(range(40))  # each epoch once
     assert resumed == _metrics(reference)
@@ -87,11 +92,59 @@ def test_resume_of_a_finished_run_does_nothing(finished_run):
     assert _snapshot(finished_run) == before
 
 
-def test_overwrite_starts_afresh(tmp_path):
+def test_overwrite_starts_afresh_without_the_old_runs_files(tmp_path):
     run_dir = tmp_path / "run"
-    assert _train_cli(run_dir, *RUN[:2], "epochs=3", "eval_episodes=0").returncode == 0
-    result = _train_cli(run_dir, *RUN[:2], "epochs=4", "eval_episodes=0", "overwrite=true")
-    assert result.returncode == 0 and len(_metrics(run_dir)) == 4
+    first = _train_cli(run_dir, *RUN[:1], "epochs=3", "eval_episodes=0", "snapshot_epochs=[2]")
+    assert first.returncode == 0 and (run_dir / "snapshots" / "epoch00002.pt").is_file()
+    (run_dir / "notes.txt").write_text("mine")
+    result = _train_cli(run_dir, *RUN[:1], "epochs=2", "eval_episodes=0", "overwrite=true")
+    assert result.returncode == 0 and len(_metrics(run_dir)) == 2
+    assert not (run_dir / "snapshots" / "epoch00002.pt").exists()
+    assert (run_dir / "notes.txt").read_text() == "mine"  # not a file the project writes
+
+
+def test_resume_refuses_an_override_that_changes_the_run(tmp_path, finished_run):
+    run_dir = _stopped_copy(tmp_path, finished_run)
+    before = _snapshot(run_dir)
+    result = _train_cli(run_dir, f"resume={run_dir}", "algo.lr=0.5")
+    assert result.returncode == 2 and result.stderr.startswith("error: algo.lr: the run in")
+    assert _snapshot(run_dir) == before
+
+
+def test_resume_with_more_epochs_extends_the_run_and_its_summary(tmp_path, finished_run):
+    run_dir = _stopped_copy(tmp_path, finished_run, keep_summary=True)
+    result = _train_cli(run_dir, f"resume={run_dir}", "epochs=45")
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert [int(row["epoch"]) for row in _metrics(run_dir)] == list(range(45))
+    assert json.loads((run_dir / "summary.json").read_text())["epochs"] == 45
+
+
+def test_resume_with_fewer_epochs_is_refused(tmp_path, finished_run):
+    run_dir = _stopped_copy(tmp_path, finished_run, keep_summary=True)
+    result = _train_cli(run_dir, f"resume={run_dir}", "epochs=20")
+    assert result.returncode == 2 and result.stderr.startswith("error: epochs: the run in")
+
+
+def test_resume_auto_over_a_run_without_checkpoint_says_it_starts_afresh(tmp_path):
+    run_dir = tmp_path / "early"
+    run_dir.mkdir()
+    (run_dir / "metrics.csv").write_text("epoch\n0\n")
+    (run_dir / "run.rrd").write_bytes(b"old")
+    result = _train_cli(run_dir, *RUN[:1], "epochs=2", "eval_episodes=0", "resume=auto")
+    assert result.returncode == 0
+    assert result.stdout.startswith("note: it had no checkpoint to resume: removed the earlier")
+    assert "metrics.csv" in result.stdout.splitlines()[0]
+
+
+def _stopped_copy(tmp_path, finished_run, keep_summary=False):
+    """A copy of the finished run; without its summary, a run stopped at its last epoch."""
+    run_dir = tmp_path / "copy"
+    run_dir.mkdir()
+    for name, data in _snapshot(finished_run).items():
+        (run_dir / name).write_bytes(data)
+    if not keep_summary:
+        (run_dir / "summary.json").unlink()
+    return run_dir
 
 
 @pytest.mark.parametrize(
@@ -102,14 +155,8 @@ def test_overwrite_starts_afresh(tmp_path):
         ("task.n_bits=4", "task.n_bits"),
     ],
 )
-def test_mismatched_checkpoint_is_refused_and_the_run_left_untouched(
-    tmp_path, finished_run, override, key
-):
-    run_dir = tmp_path / "copy"
-    run_dir.mkdir()
-    for name, data in _snapshot(finished_run).items():
-        (run_dir / name).write_bytes(data)
-    (run_dir / "summary.json").unlink()  # a stopped run
+def test_mismatched_run_is_refused_and_left_untouched(tmp_path, finished_run, override, key):
+    run_dir = _stopped_copy(tmp_path, finished_run)
     before = _snapshot(run_dir)
     result = _train_cli(run_dir, "algo=ber", *RUN, override, f"resume={run_dir}")
     assert result.returncode == 2 and key in result.stderr
@@ -177,17 +224,37 @@ def test_non_finite_loss_stops_the_run_naming_epoch_and_quantity(
         train(config_factory(*RUN[:1], "rerun.enabled=false"), tmp_path)
 
 
-def test_sigterm_stops_at_an_epoch_boundary_with_a_checkpoint(tmp_path, config_factory):
-    import signal
-
+@pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_a_stop_checkpoints_at_an_epoch_boundary_and_says_how_to_continue(
+    tmp_path, config_factory, sig, code
+):
     run_dir = tmp_path / "stopped"
     process = _train_cli(run_dir, "algo=ber", *RUN, "checkpoint_every=1000", wait=False)
     metrics = run_dir / "metrics.csv"
     while not (metrics.is_file() and len(metrics.read_text().splitlines()) > 5):
         assert process.poll() is None, "the run ended before it could be stopped"
         time.sleep(0.05)
-    process.send_signal(signal.SIGTERM)
-    assert process.wait(timeout=120) == 0
+    process.send_signal(sig)
+    out, err = process.communicate(timeout=120)
+    assert process.returncode == code, err[-2000:]
     state = read_checkpoint(run_dir, config_factory("algo=ber", *RUN))
-    assert state["loop"]["epoch"] == len(_metrics(run_dir)) < 40
+    epoch = state["loop"]["epoch"]
+    assert epoch == len(_metrics(run_dir)) < 40
     assert not (run_dir / "summary.json").exists()
+    assert out.splitlines()[-1] == (
+        f"stopped at epoch {epoch}, checkpoint written; continue with "
+        f"`python train.py resume={run_dir}`"
+    )
+    assert "Traceback" not in err
+
+
+def test_checkpoints_are_written_by_time_as_well_as_by_epoch(tmp_path, config_factory, monkeypatch):
+    import ber_torchrl.training as training
+
+    written = []
+    monkeypatch.setattr(training, "save_checkpoint", lambda *args: written.append(args[2].epoch))
+    config = config_factory(
+        *RUN[:1], "epochs=3", "eval_episodes=0", "rerun.enabled=false", "checkpoint_minutes=1e-9"
+    )
+    train(config, tmp_path)
+    assert written == [1, 2, 3, 3]  # every epoch (time is up each time), and at the end

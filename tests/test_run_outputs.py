@@ -2,6 +2,7 @@
 
 import csv
 import json
+import sys
 
 import pytest
 
@@ -52,7 +53,22 @@ def test_recording_holds_scalars_and_episode_states(run_dir):
     assert {"/train/return", "/train/success", "/train/loss", "/episode/states"} <= entities
 
 
-def test_progress_bar_is_quiet_when_stdout_is_not_a_terminal(run_dir, capsys, config_factory):
-    train(config_factory("epochs=2", "task.n_bits=2", "eval_episodes=0"), run_dir / "quiet", "q")
+def test_losses_are_empty_cells_during_warm_up(run_dir):
+    rows = _rows(run_dir / "metrics.csv")
+    assert rows[0]["loss"] == "" and float(rows[1]["loss"]) > 0
+
+
+def test_progress_off_a_terminal_is_plain_lines_on_stdout(tmp_path, capsys, config_factory):
+    config = config_factory("epochs=2", "task.n_bits=2", "eval_episodes=0", "progress_seconds=1e-9")
+    train(config, tmp_path, "q")
     captured = capsys.readouterr()
-    assert "epoch" not in captured.out and "epoch" not in captured.err
+    assert captured.out.splitlines()[-1].startswith("q: epoch 2/2 (100 %), ")
+    assert "ETA" in captured.out and "success" in captured.out and captured.err == ""
+
+
+def test_progress_at_a_terminal_is_a_bar_on_stderr(tmp_path, capsys, config_factory, monkeypatch):
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    config = config_factory("epochs=2", "task.n_bits=2", "eval_episodes=0", "progress_seconds=1e-9")
+    train(config, tmp_path, "q")
+    captured = capsys.readouterr()
+    assert "2/2" in captured.err and "epoch/s" in captured.err and captured.out == ""

@@ -107,6 +107,7 @@ def test_unwritable_output_directory_is_refused_before_any_work(tmp_path, blocke
     assert result.returncode == 2 and result.stderr.startswith("error: hydra.run.dir:")
     assert "is not a writable directory" in result.stderr
 
+
 def test_help_names_the_main_keys_and_examples_but_no_internal_groups():
     result = subprocess.run(
         [sys.executable, "train.py", "--help"], cwd=ROOT, capture_output=True, text=True

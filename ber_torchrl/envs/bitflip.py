@@ -21,7 +21,8 @@ class BitFlipEnv(ReversibleEnv, EnvBase):
 
     Keys: ``state`` (current bits), ``desired_goal``, ``achieved_goal`` (= ``state``),
     ``observation`` (s ⊙ g, see :func:`bitflip_policy_input`) and ``step_count``.
-    Action: the index of the bit to flip. Reward −[s_{t+1} ≠ g], so 0 on the step that
+    Action: the index of the bit to flip, an integer in [0, n) (anything else raises
+    ``ValueError``). Reward −[s_{t+1} ≠ g], so 0 on the step that
     reaches g; ``terminated`` when s = g, ``truncated`` after ``max_steps`` (default n).
 
     ``reset`` draws start and goal uniformly and independently; entries of the input
@@ -130,10 +131,26 @@ class BitFlipEnv(ReversibleEnv, EnvBase):
             device=self.device,
         )
 
+    def _checked_action(self, action: torch.Tensor) -> torch.Tensor:
+        if tuple(action.shape) != tuple(self.batch_size):
+            raise ValueError(
+                f"'action' must be bit indices of shape {tuple(self.batch_size)}, "
+                f"got shape {tuple(action.shape)}"
+            )
+        bad = (action < 0) | (action >= self.n_bits)
+        if action.is_floating_point():
+            bad |= action != action.floor()  # NaN is bad too: it equals nothing
+        if bad.any():
+            raise ValueError(
+                f"'action' must be integer bit indices in [0, {self.n_bits}), "
+                f"got {action[bad].flatten()[:4].tolist()}"
+            )
+        return action.long()
+
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         state = tensordict[self.state_key]
         goal = tensordict[self.goal_key]
-        action = tensordict["action"].long()
+        action = self._checked_action(tensordict["action"])
         flip = torch.nn.functional.one_hot(action, self.n_bits)
         next_state = state ^ flip
         step_count = tensordict["step_count"] + 1

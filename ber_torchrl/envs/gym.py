@@ -119,7 +119,7 @@ class BitFlipGymEnv(TorchRLGoalEnv):
         self.action_space = spaces.Discrete(n_bits)
 
     def _action(self, action: Any) -> torch.Tensor:
-        return torch.as_tensor(int(action))
+        return torch.as_tensor(np.asarray(action))  # the env refuses 2.5 rather than flip bit 2
 
     def _observation(self, td: TensorDictBase) -> np.ndarray:
         return td[self.torchrl_env.state_key].numpy().astype(np.int8)
@@ -146,9 +146,10 @@ class SoftSnakeGymEnv(TorchRLGoalEnv):
     ``achieved_goal`` = the COM (x̄, ȳ), ``desired_goal`` = the target, in metres.
     Keyword arguments go to :class:`SoftSnakeEnv` (``task``, ``max_steps``, ``dt``…).
 
-    The reward (Eq. 13-14) depends on the heading and the start COM as well as on the
-    achieved goal, so ``info["state"]`` carries the raw next state and
-    :meth:`compute_reward` reads it there (SB3's HER passes each transition's info).
+    Unlike the goal-env convention, ``compute_reward`` cannot work from the goals alone: the
+    reward (Eq. 13-14) depends on the heading and the start COM as well as on the achieved
+    goal. ``info["state"]`` carries the raw next state and :meth:`compute_reward` reads it
+    there (SB3's HER passes each transition's info); without it, it raises ``ValueError``.
     """
 
     def __init__(self, **kwargs: Any) -> None:

@@ -54,6 +54,15 @@ def wave_direction(action: torch.Tensor) -> torch.Tensor:
     return torch.where(action[..., 2] >= 0, 1.0, -1.0).to(action.dtype)
 
 
+def _check_goal(name: str, goal: torch.Tensor, batch_size: tuple[int, ...]) -> None:
+    """A target is a finite (x, y) in metres, per env of the batch."""
+    expected = (*batch_size, 2)
+    if tuple(goal.shape) != expected:
+        raise ValueError(f"{name!r} must have shape {expected}, got {tuple(goal.shape)}")
+    if not torch.isfinite(goal).all():
+        raise ValueError(f"{name!r} must be finite, got {goal.flatten()[:4].tolist()}")
+
+
 class SoftSnakeEnv(ReversibleEnv, EnvBase):
     """Pneumatic soft snake robot reaching a target on the plane; one step = one period T.
 
@@ -109,6 +118,7 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
     ) -> None:
         if task not in TASKS:
             raise ValueError(f"task must be one of {TASKS}, got {task!r}")
+        _check_goal("target", torch.as_tensor(target, dtype=torch.float64), ())
         for name, value in (("max_steps", max_steps), ("total_epochs", total_epochs)):
             if value < 1:
                 raise ValueError(f"{name} must be >= 1, got {value}")
@@ -289,6 +299,8 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
             state[..., :width] = start[..., :width].to(**kw)
         state[..., 6:] = state[..., :2]
         goal = given.get(self.goal_key, None)
+        if goal is not None:
+            _check_goal(self.goal_key, goal, self.batch_size)
         goal = self._draw_goal(n).reshape(*self.batch_size, 2) if goal is None else goal.to(**kw)
         history = given.get(self.history_key, None)
         shape = (*self.batch_size, 2 * self.history_length)

@@ -132,3 +132,20 @@ def test_object_without_the_contract_is_named_in_the_error():
 def test_bad_sizes_are_rejected_by_name(kwargs, key):
     with pytest.raises(ValueError, match=key):
         BitFlipEnv(**kwargs)
+
+
+@pytest.mark.parametrize(
+    "action, message",
+    [
+        (torch.tensor(2.5), "integer bit indices in \\[0, 4\\), got \\[2.5\\]"),
+        (torch.tensor(-1), "in \\[0, 4\\), got \\[-1\\]"),
+        (torch.tensor(4), "in \\[0, 4\\), got \\[4\\]"),
+        (torch.tensor([1, 2]), "of shape \\(\\), got shape \\(2,\\)"),
+    ],
+)
+def test_bad_action_raises_naming_the_argument(action, message):
+    env = BitFlipEnv(4, seed=0)
+    td = env.reset()
+    td["action"] = action
+    with pytest.raises(ValueError, match="'action' must be .*" + message):
+        env.step(td)

@@ -110,6 +110,13 @@ def test_step_before_reset_is_an_error():
 # -- Stable-Baselines3 (not a dev dependency: the ``bench`` extra) -----------------------
 
 
+def test_a_fractional_action_is_refused_not_rounded():
+    env = _make(4)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="'action' must be integer bit indices"):
+        env.step(2.5)
+
+
 def test_sb3_env_checker_passes():
     env_checker = pytest.importorskip("stable_baselines3.common.env_checker")
     env_checker.check_env(_make().unwrapped)  # raises on failure

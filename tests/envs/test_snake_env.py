@@ -212,6 +212,8 @@ def test_float64_on_request():
         ({"success_radius": -1.0}, "success_radius"),
         ({"max_steps": 0}, "max_steps"),
         ({"task": "maze"}, "task"),
+        ({"target": (float("nan"), 0.0)}, "'target' must be finite"),
+        ({"target": (0.0, 0.5, 1.0)}, "'target' must have shape"),
     ],
 )
 def test_bad_env_parameter_raises_naming_it(kwargs, name):
@@ -230,3 +232,10 @@ def test_episode_start_sets_the_origin_of_delta_l0():
     distance = math.hypot(0.1, 0.4)
     heading = 2 * deflection(relative_target(moved, goal)[2:]) / math.pi
     assert reward.item() == pytest.approx(-0.15 * distance / 0.4 - heading.item(), rel=1e-5)
+
+
+@pytest.mark.parametrize("goal", [[float("nan"), 0.5], [0.0, 0.5, 1.0]])
+def test_bad_given_goal_raises_naming_the_key(goal):
+    env = SoftSnakeEnv()
+    with pytest.raises(ValueError, match="'desired_goal' must"):
+        env.reset(TensorDict({"desired_goal": torch.tensor(goal)}))

@@ -1,4 +1,6 @@
-"""python -m ber_torchrl.evaluate <run or sweep dirs> --out DIR: the paper's Table I.
+"""python -m ber_torchrl.evaluate <snake run or sweep dirs> --out DIR: the paper's Table I.
+
+Soft snake runs only (the bit flip's figures come from ``python -m ber_torchrl.report``).
 
 The test protocol of Sec. III-C: N targets drawn once from the whole half ring (from
 ``--seed``, the same for every controller), one batched greedy trial per trained controller,
@@ -15,6 +17,19 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m ber_torchrl.evaluate", description=__doc__)
+    parser.add_argument("runs", nargs="+", type=Path, help="snake run or sweep directories")
+    parser.add_argument("--out", type=Path, default=Path("evaluation"), help="output directory")
+    parser.add_argument("--targets", type=int, default=50, help="test targets (default 50)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the test targets")
+    return parser
+
+
+if __name__ == "__main__":
+    _parser().parse_args()  # --help and bad arguments are answered before torch loads
+
 import numpy as np
 import torch
 from omegaconf import OmegaConf
@@ -26,7 +41,7 @@ from ber_torchrl.checkpoint import CHECKPOINT_NAME
 from ber_torchrl.config import Config, ConfigError, SnakeTaskConfig, load_run_config
 from ber_torchrl.envs.snake import TASKS
 from ber_torchrl.learners import Learner, make_learner
-from ber_torchrl.report.runs import write_csv, write_markdown
+from ber_torchrl.report.runs import RunError, finished_run_dirs, write_csv, write_markdown
 from ber_torchrl.tasks import make_env
 from ber_torchrl.trials import run_trial, trial_stats
 
@@ -39,10 +54,6 @@ METRICS = (
 )
 #: The paper's column order; other algorithms follow alphabetically.
 ALGO_ORDER = ("ppo", "her", "ddpg", "ber")
-
-
-class RunError(ValueError):
-    """A directory that is not a finished snake run; the message says why."""
 
 
 @dataclass
@@ -82,22 +93,6 @@ def check_run_dir(path: Path) -> None:
     ):
         if not (path / name).is_file():
             raise RunError(f"{path}: no {name} ({why})")
-
-
-def find_run_dirs(paths: list[Path]) -> list[Path]:
-    """The run directories at or below each path (a run, or a sweep folder of runs)."""
-    found: list[Path] = []
-    for path in paths:
-        if not path.exists():
-            raise RunError(f"{path}: no such directory")
-        if (path / "config.yaml").is_file() or not path.is_dir():
-            found.append(path)
-            continue
-        runs = sorted(c.parent for c in path.rglob("config.yaml") if c.parent.name != ".hydra")
-        if not runs:
-            raise RunError(f"{path}: no run directories (config.yaml) at or below it")
-        found += runs
-    return found
 
 
 def load_controller(run_dir: Path) -> Controller:
@@ -191,7 +186,7 @@ def table_rows(columns: dict, numeric: bool) -> list[dict]:
 
 def evaluate_runs(paths: list[Path], out: Path, targets: int = 50, seed: int = 0) -> list[Path]:
     """Run the test protocol on every run at or below ``paths``; write the tables into ``out``."""
-    run_dirs = find_run_dirs(paths)
+    run_dirs = finished_run_dirs(paths)
     for run_dir in run_dirs:  # every error before any work
         check_run_dir(run_dir)
         load_config(run_dir)
@@ -240,11 +235,7 @@ def evaluate_runs(paths: list[Path], out: Path, targets: int = 50, seed: int = 0
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m ber_torchrl.evaluate", description=__doc__)
-    parser.add_argument("runs", nargs="+", type=Path, help="run or sweep directories")
-    parser.add_argument("--out", type=Path, default=Path("evaluation"), help="output directory")
-    parser.add_argument("--targets", type=int, default=50, help="test targets (default 50)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the test targets")
+    parser = _parser()
     args = parser.parse_args(argv)
     if args.targets < 1:
         parser.error(f"--targets must be >= 1, got {args.targets}")

@@ -1,6 +1,8 @@
 """The paper's test protocol (Table I) on tiny trained snake runs."""
 
 import csv
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -158,7 +160,7 @@ def test_main_writes_the_tables(runs, tmp_path, capsys):
 @pytest.mark.parametrize(
     ("make", "message"),
     [
-        (lambda d: None, "no run directories"),
+        (lambda d: None, "no finished runs"),
         (lambda d: (d / "config.yaml").write_text("task: {name: fixed_target}\n"), "not finished"),
         (lambda d: d.rmdir(), "no such directory"),
     ],
@@ -181,3 +183,29 @@ def test_a_run_of_another_task_is_refused(runs, tmp_path):
     (directory / "config.yaml").write_text("task: {name: bitflip}\nalgo: {name: dqn}\n")
     with pytest.raises(RunError, match="not a snake task"):
         evaluate_runs([directory], tmp_path / "out")
+
+
+@pytest.mark.parametrize("module", ["ber_torchrl.evaluate", "ber_torchrl.report"])
+def test_help_answers_before_torch_loads(module):
+    probe = (
+        "import runpy, sys\n"
+        f"sys.argv = ['{module}', '--help']\n"
+        "try:\n"
+        f"    runpy.run_module('{module}', run_name='__main__')\n"
+        "except SystemExit:\n"
+        "    print('torch' in sys.modules)\n"
+    )
+    result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
+    assert result.stdout.splitlines()[-1] == "False" and "usage:" in result.stdout
+
+
+def test_a_sweep_folder_with_an_unfinished_run_leaves_it_out_with_a_note(runs, tmp_path, capsys):
+    sweep = tmp_path / "sweep"
+    for name in ("finished", "unfinished"):
+        (sweep / name).mkdir(parents=True)
+        for path in runs["ber", 0].iterdir():
+            if path.is_file():
+                (sweep / name / path.name).write_bytes(path.read_bytes())
+    (sweep / "unfinished" / "summary.json").unlink()
+    assert main([str(sweep), "--out", str(tmp_path / "out"), "--targets", "2"]) == 0
+    assert f"note: {sweep / 'unfinished'}: not finished, left out" in capsys.readouterr().err

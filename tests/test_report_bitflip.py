@@ -46,3 +46,26 @@ def test_report_writes_curves_and_a_row_per_setting(runs, tmp_path):
 def test_report_of_a_folder_without_runs_is_a_one_line_error(tmp_path, capsys):
     assert main(["bitflip", str(tmp_path), "--out", str(tmp_path / "out")]) == 2
     assert capsys.readouterr().err.startswith("error: no finished runs")
+
+
+def _copy(run, to):
+    to.mkdir()
+    for path in run.glob("*.*"):
+        (to / path.name).write_bytes(path.read_bytes())
+    return to
+
+
+def test_report_of_runs_of_another_task_is_a_one_line_error(runs, tmp_path, capsys):
+    run = _copy(runs / "dqn0", tmp_path / "snake_run")
+    config = run / "config.yaml"
+    config.write_text(config.read_text().replace("name: bitflip", "name: fixed_target"))
+    assert main(["bitflip", str(run), "--out", str(tmp_path / "out")]) == 2
+    assert capsys.readouterr().err.splitlines()[-1].startswith("error: no finished bitflip runs")
+
+
+def test_corrupted_summary_is_a_one_line_error(runs, tmp_path, capsys):
+    run = _copy(runs / "dqn0", tmp_path / "corrupt")
+    (run / "summary.json").write_text("{not json")
+    assert main(["bitflip", str(run), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {run}: unreadable summary.json") and err.count("\n") == 1

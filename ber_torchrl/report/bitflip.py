@@ -78,7 +78,7 @@ def _plot(groups, out: Path) -> Path:
 
 def report_bitflip(paths: list[Path], out: Path) -> list[Path]:
     """Curves (PNG) and a table (markdown, CSV) of bit-flip runs grouped by n and algo."""
-    groups = group_runs(find_runs(paths), ("task.n_bits", "algo.name"))
+    groups = group_runs(find_runs(paths, ("bitflip",)), ("task.n_bits", "algo.name"))
     out.mkdir(parents=True, exist_ok=True)
     rows = _table_rows(groups)
     return [

@@ -4,12 +4,18 @@ from __future__ import annotations
 
 import csv
 import json
+import math
+import sys
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
+
+
+class RunError(ValueError):
+    """A directory that is not a finished run of the right task; the message says why."""
 
 
 @dataclass
@@ -20,27 +26,64 @@ class Run:
     summary: dict
 
 
+def note(message: str) -> None:
+    """A line on stderr about what a report or evaluation left out."""
+    print(f"note: {message}", file=sys.stderr)
+
+
+def finished_run_dirs(paths: list[Path]) -> list[Path]:
+    """The finished run directories at or below ``paths``. A path that is itself a run must
+    have finished; in a sweep folder, the runs still going are left out with a note."""
+    found: list[Path] = []
+    for path in paths:
+        if not path.is_dir():
+            raise RunError(f"{path}: no such directory")
+        if (path / "config.yaml").is_file():
+            if not (path / "summary.json").is_file():
+                raise RunError(f"{path}: no summary.json (the run has not finished)")
+            found.append(path)
+            continue
+        runs = sorted(c.parent for c in path.rglob("config.yaml"))
+        for run in runs:
+            if (run / "summary.json").is_file():
+                found.append(run)
+            else:
+                note(f"{run}: not finished, left out")
+    if not found:
+        raise RunError(f"no finished runs under {', '.join(map(str, paths))}")
+    return found
+
+
 def load_run(path: Path) -> Run:
-    """One finished run; raises naming the file that is missing."""
+    """One finished run; raises RunError naming the file that is missing or unreadable."""
     for name in ("config.yaml", "metrics.csv", "summary.json"):
         if not (path / name).is_file():
-            raise FileNotFoundError(f"{path}: no {name} (not a finished run directory)")
-    with (path / "metrics.csv").open() as f:
-        rows = list(csv.DictReader(f))
-    metrics = {key: np.array([float(row[key]) for row in rows]) for key in rows[0]}
-    summary = json.loads((path / "summary.json").read_text())
+            raise RunError(f"{path}: no {name} (not a finished run directory)")
+    try:
+        summary = json.loads((path / "summary.json").read_text())
+        with (path / "metrics.csv").open() as f:
+            rows = list(csv.DictReader(f))
+        metrics = {key: np.array([_number(row[key]) for row in rows]) for key in rows[0]}
+    except (ValueError, IndexError) as error:
+        raise RunError(f"{path}: unreadable summary.json or metrics.csv ({error})") from None
     return Run(path, OmegaConf.load(path / "config.yaml"), metrics, summary)
 
 
-def find_runs(paths: list[Path]) -> list[Run]:
-    """Every run directory at or below the given paths (sweep folders included)."""
-    found = []
-    for path in paths:
-        candidates = [path] if (path / "summary.json").is_file() else path.rglob("summary.json")
-        found += [load_run(c if c.is_dir() else c.parent) for c in candidates]
-    if not found:
-        raise FileNotFoundError(f"no finished runs under {', '.join(map(str, paths))}")
-    return found
+def _number(cell: str) -> float:
+    """A metrics.csv cell; empty (no value that epoch, e.g. a loss in warm-up) is NaN."""
+    return float(cell) if cell else math.nan
+
+
+def find_runs(paths: list[Path], tasks: tuple[str, ...]) -> list[Run]:
+    """The finished runs of ``tasks`` at or below ``paths``; other tasks' runs are left out
+    with a note, and none at all is an error."""
+    runs = [load_run(path) for path in finished_run_dirs(paths)]
+    chosen = [run for run in runs if OmegaConf.select(run.config, "task.name") in tasks]
+    if len(chosen) < len(runs):
+        note(f"{len(runs) - len(chosen)} run(s) of tasks other than {', '.join(tasks)} left out")
+    if not chosen:
+        raise RunError(f"no finished {'/'.join(tasks)} runs under {', '.join(map(str, paths))}")
+    return chosen
 
 
 def group_runs(runs: list[Run], keys: tuple[str, ...]) -> dict[tuple, list[Run]]:

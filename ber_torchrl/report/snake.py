@@ -14,7 +14,6 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import matplotlib
@@ -24,7 +23,6 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import rerun as rr  # noqa: E402
 import torch  # noqa: E402
-from omegaconf import OmegaConf  # noqa: E402
 from tensordict import TensorDict  # noqa: E402
 from torchrl.objectives import DDPGLoss  # noqa: E402
 
@@ -39,6 +37,7 @@ from ber_torchrl.report.runs import (  # noqa: E402
     Run,
     find_runs,
     group_runs,
+    note,
     seed_curve,
     write_csv,
     write_markdown,
@@ -58,10 +57,6 @@ PATH_TARGETS = ((-0.8, 0.1), (0.0, 0.5), (0.8, 0.1))
 #: Fig. 7: the target the Q-map is drawn around, and the half-width of the COM grid (m).
 QMAP_TARGET = FIXED_TARGET
 QMAP_HALF_WIDTH = 1.0
-
-
-def _note(message: str) -> None:
-    print(f"note: {message}", file=sys.stderr)
 
 
 def _save(fig, path: Path) -> Path:
@@ -199,7 +194,7 @@ def plot_q_maps(
     for algo, run in runs.items():
         controller = load_controller(run.path)
         if q_critics(controller) is None:
-            _note(f"Fig. 7 ({task}): {algo}'s critic is not a Q(s, a); skipped")
+            note(f"Fig. 7 ({task}): {algo}'s critic is not a Q(s, a); skipped")
             return None
         columns = []
         for label, path in _weights(run.path, int(run.config.epochs)):
@@ -260,13 +255,13 @@ def q_map_figures(groups, out: Path, grid: int, action_grid: int) -> list[Path]:
             runs = groups.get((task, algo), [])
             usable = [run for run in runs if (run.path / "snapshots").is_dir()]
             if len(usable) < len(runs):
-                _note(f"Fig. 7 ({task}): {len(runs) - len(usable)} {algo} run(s) without snapshots")
+                note(f"Fig. 7 ({task}): {len(runs) - len(usable)} {algo} run(s) without snapshots")
             by_algo[algo] = {int(run.config.seed): run for run in usable}
         for algo in sorted({algo for t, algo in groups if t == task} - {"ber", "ddpg"}):
-            _note(f"Fig. 7 ({task}): {algo} is not drawn (only BER against DDPG)")
+            note(f"Fig. 7 ({task}): {algo} is not drawn (only BER against DDPG)")
         shared = sorted(set(by_algo["ber"]) & set(by_algo["ddpg"]))
         if not shared:
-            _note(f"Fig. 7 ({task}): no seed with both a BER and a DDPG run with snapshots")
+            note(f"Fig. 7 ({task}): no seed with both a BER and a DDPG run with snapshots")
             continue
         seed = shared[0]
         pair = {algo: by_algo[algo][seed] for algo in ("ber", "ddpg")}
@@ -351,13 +346,7 @@ def report_snake(paths: list[Path], out: Path, grid: int = 31, action_grid: int 
     """Figs. 6-9 (PNG, and in ``report.rrd``) and the training table of the snake runs found
     at or below ``paths``; ``grid`` × ``grid`` COM positions and ``action_grid``² × 2 actions
     per Q-map."""
-    runs = find_runs(paths)
-    snake = [run for run in runs if OmegaConf.select(run.config, "task.name") in TASKS]
-    if len(snake) < len(runs):
-        _note(f"{len(runs) - len(snake)} run(s) of other tasks left out")
-    if not snake:
-        raise FileNotFoundError(f"no finished snake runs under {', '.join(map(str, paths))}")
-    groups = group_runs(snake, ("task.name", "algo.name"))
+    groups = group_runs(find_runs(paths, TASKS), ("task.name", "algo.name"))
     out.mkdir(parents=True, exist_ok=True)
     tasks = sorted({task for task, _ in groups})
     pngs = [plot_curves(task, groups, out) for task in tasks]

@@ -59,13 +59,7 @@ def main(cfg: DictConfig) -> dict:
         summary = json.loads((run_dir / "summary.json").read_text())
         print(f"{run_dir}: finished already, nothing to do ({launch.describe(config)})")
         return summary
-    try:
-        return _train(plan, sweep=hydra_config.mode == RunMode.MULTIRUN)
-    except KeyboardInterrupt:  # during start-up, before the loop takes over the signal
-        if run_dir.is_dir() and not any(run_dir.iterdir()):
-            run_dir.rmdir()
-        print("stopped during start-up; nothing was trained", file=sys.stderr)
-        sys.exit(130)
+    return _train(plan, sweep=hydra_config.mode == RunMode.MULTIRUN)
 
 
 def _train(plan: launch.Launch, sweep: bool) -> dict:
@@ -105,6 +99,12 @@ if __name__ == "__main__":
     try:
         sys.argv = _with_run_groups(sys.argv)
         main()
-    except KeyboardInterrupt:  # before Hydra made a directory
-        print("stopped during start-up; nothing was written", file=sys.stderr)
+    except KeyboardInterrupt:  # outside the loop, which stops at an epoch's end instead
+        made = launch.CheckFirst.new_run_dir
+        if made is not None and made.is_dir() and not any(made.iterdir()):
+            made.rmdir()
+        if made is None or not made.exists():
+            print("stopped during start-up; nothing was written", file=sys.stderr)
+        else:
+            print(f"stopped; {made} keeps what was written", file=sys.stderr)
         sys.exit(130)

@@ -153,10 +153,17 @@ def clear_run_files(run_dir: Path) -> list[str]:
 
 
 class CheckFirst(Callback):
-    """Runs :func:`prepare` before Hydra makes a directory; a bad value exits with code 2."""
+    """Runs :func:`prepare` before Hydra makes a directory; a bad value exits with code 2.
+
+    ``new_run_dir`` is the directory Hydra is about to make (None if it exists already), so
+    that a Ctrl-C during start-up can take it away again while it is empty.
+    """
+
+    new_run_dir: Path | None = None
 
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
         run_dir = Path(str(OmegaConf.select(config, "hydra.run.dir")))
+        CheckFirst.new_run_dir = None if run_dir.exists() else run_dir
         try:
             prepare(_task_config(config), config.hydra.overrides.task, run_dir)
         except ConfigError as error:

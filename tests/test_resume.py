@@ -258,3 +258,16 @@ def test_checkpoints_are_written_by_time_as_well_as_by_epoch(tmp_path, config_fa
     )
     train(config, tmp_path)
     assert written == [1, 2, 3, 3]  # every epoch (time is up each time), and at the end
+
+
+def test_ctrl_c_during_start_up_leaves_no_directory_and_no_traceback(tmp_path):
+    run_dir = tmp_path / "run"
+    process = _train_cli(run_dir, *RUN, wait=False)
+    while not run_dir.exists():  # Hydra made it; torch is still loading
+        assert process.poll() is None, "the run ended before it could be stopped"
+        time.sleep(0.01)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 130 and "Traceback" not in err
+    assert err.strip() == "stopped during start-up; nothing was written"
+    assert not run_dir.exists()

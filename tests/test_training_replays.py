@@ -64,7 +64,7 @@ def test_ber_run_logs_p_backward_and_backward_trials(tmp_path, config_factory):
     train(config, tmp_path, "ber")
     rows = _rows(tmp_path / "metrics.csv")
     assert [float(r["p_backward"]) for r in rows] == [1.0, 1.0, 0.0, 0.0, 0.0, 0.0]
-    trials = [not math.isnan(float(r["backward_success"])) for r in rows]
+    trials = [r["backward_success"] != "" for r in rows]  # empty: no backward trial
     assert trials == [True, True, False, False, False, False]
 
 
@@ -78,7 +78,7 @@ def test_ber_without_backward_trials_runs_none(tmp_path, config_factory):
         "rerun.enabled=false",
     )
     train(config, tmp_path, "ber")
-    assert all(math.isnan(float(r["backward_success"])) for r in _rows(tmp_path / "metrics.csv"))
+    assert all(r["backward_success"] == "" for r in _rows(tmp_path / "metrics.csv"))
 
 
 @pytest.mark.parametrize("algo", ["her", "ber_her"])

@@ -7,6 +7,8 @@ import torch
 from tensordict import TensorDict
 from torchrl.envs.utils import check_env_specs
 
+from ber_torchrl.config import RobotConfig
+from ber_torchrl.envs.physics import PneumaticParams
 from ber_torchrl.envs.reversible import check_reversible
 from ber_torchrl.envs.snake import (
     SoftSnakeEnv,
@@ -212,6 +214,8 @@ def test_float64_on_request():
         ({"success_radius": -1.0}, "success_radius"),
         ({"max_steps": 0}, "max_steps"),
         ({"task": "maze"}, "task"),
+        ({"target": (float("nan"), 0.0)}, "'target' must be finite"),
+        ({"target": (0.0, 0.5, 1.0)}, "'target' must have shape"),
     ],
 )
 def test_bad_env_parameter_raises_naming_it(kwargs, name):
@@ -230,3 +234,27 @@ def test_episode_start_sets_the_origin_of_delta_l0():
     distance = math.hypot(0.1, 0.4)
     heading = 2 * deflection(relative_target(moved, goal)[2:]) / math.pi
     assert reward.item() == pytest.approx(-0.15 * distance / 0.4 - heading.item(), rel=1e-5)
+
+
+@pytest.mark.parametrize("goal", [[float("nan"), 0.5], [0.0, 0.5, 1.0]])
+def test_bad_given_goal_raises_naming_the_key(goal):
+    env = SoftSnakeEnv()
+    with pytest.raises(ValueError, match="'desired_goal' must"):
+        env.reset(TensorDict({"desired_goal": torch.tensor(goal)}))
+
+
+def test_per_section_wiring_reproduces_the_earlier_robots_gait():
+    """docs/results/snake/per_section_wiring/steering.md, measured before the wiring became
+    config: 4.28 mm/s straight at zero bias; 14.79 mm/s and +0.57 deg/s at (276, −276) kPa."""
+    params = PneumaticParams.from_config(RobotConfig(wiring="per_section"))
+    env = SoftSnakeEnv(batch_size=2, max_steps=30, params=params)
+    td = env.reset()
+    states = [td["state"]]
+    for _ in range(30):
+        td["action"] = torch.tensor([[0.0, 0.0, 1.0], [1.0, -1.0, 1.0]])
+        td = env.step(td)["next"]
+        states.append(td["state"])
+    speed = torch.linalg.vector_norm(states[-1][:, :2] - states[5][:, :2], dim=-1) / 25
+    turn = torch.rad2deg(states[-1][:, 2] - states[5][:, 2]) / 25
+    torch.testing.assert_close(1e3 * speed, torch.tensor([4.28, 14.79]), atol=0.01, rtol=0)
+    torch.testing.assert_close(turn[1], torch.tensor(0.57), atol=0.01, rtol=0)

@@ -39,6 +39,7 @@ class LoopState:
     env_steps: int = 0
     successes: list[float] = field(default_factory=list)  # the moving window
     epochs_to_90: int | None = None
+    env_steps_to_90: int | None = None  # env steps (forward and backward) by then
     wall_s: float = 0.0
 
 

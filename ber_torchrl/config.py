@@ -19,6 +19,8 @@ DISCRETE_BASES = ("dqn",)
 CONTINUOUS_BASES = ("ddpg", "td3", "sac", "ppo")
 REPLAYS = ("uniform", "her", "ber", "ber_her", "on_policy")
 SCHEDULE_NAMES = ("paper", "exponential", "step", "constant", "linear")
+SCHEDULE_COUNTS = ("episodes", "epochs")
+BACK_STEP_MAPS = ("paper", "exact")
 
 
 class ConfigError(ValueError):
@@ -91,10 +93,12 @@ class SnakeTaskConfig(TaskConfig):
 
 @dataclass
 class ScheduleConfig:
-    """P_{t,b}, the probability of drawing a transition from R_b at epoch t.
+    """P_{t,b}, the probability of drawing a transition from R_b at the paper's epoch i.
 
     ``paper`` is the paper's choice for the task: 1 until epoch 1,000 then 0 for the bit
     flip (Sec. II-C), 0.5·exp(−0.002 i) until epoch 2,500 then 0 for the snake (Sec. III-C).
+    The paper's epoch is one episode; ``count=epochs`` counts the loop's epochs of
+    ``task.num_envs`` episodes instead (the ablation's epoch-counted schedule).
     """
 
     name: str = "paper"  # paper | exponential | step | constant | linear
@@ -102,6 +106,7 @@ class ScheduleConfig:
     p_end: float = 0.0  # final probability (linear)
     rate: float = 0.002  # exponential decay per epoch
     horizon: int | None = None  # last epoch with P_{t,b} > 0 (None: the schedule's default)
+    count: str = "episodes"  # i counts episodes (the paper's epochs) | epochs (of num_envs)
 
 
 @dataclass
@@ -109,15 +114,21 @@ class BERConfig:
     """Back-stepping Experience Replay (paper Algorithm 1)."""
 
     schedule: ScheduleConfig = field(default_factory=ScheduleConfig)
-    backward_trials: bool = True
+    backward_trials: bool = True  # run backward trials (Algorithm 1, line 19) w.p. P_b
     p_trial: float | None = None  # P_b; None: P_b = P_{t,b}, as in the paper
+    backward_replay: bool = True  # sample R_b w.p. P_{t,b}; false: never (P_b keeps schedule)
+    cut_at_goal: bool = True  # end each reversed episode at its first twin reaching the goal
+    back_step: str = "paper"  # f of the snake: paper (b_t, −c) | exact (b_{t−1}, −c)
 
     def __post_init__(self) -> None:
-        _require(
-            self.schedule.name in SCHEDULE_NAMES,
-            "algo.ber.schedule.name",
-            f"must be one of {SCHEDULE_NAMES}, got {self.schedule.name!r}",
-        )
+        for key, value, allowed in (
+            ("schedule.name", self.schedule.name, SCHEDULE_NAMES),
+            ("schedule.count", self.schedule.count, SCHEDULE_COUNTS),
+            ("back_step", self.back_step, BACK_STEP_MAPS),
+        ):
+            _require(
+                value in allowed, f"algo.ber.{key}", f"must be one of {allowed}, got {value!r}"
+            )
         _probability(self.p_trial, "algo.ber.p_trial")
         _probability(self.schedule.p0, "algo.ber.schedule.p0")
         _probability(self.schedule.p_end, "algo.ber.schedule.p_end")
@@ -178,6 +189,7 @@ class AlgoConfig:
     eps_decay_epochs: int = 300  # ... over this many epochs
     actor_lr: float = 1e-3  # DDPG/TD3/SAC: the actor's learning rate (``lr`` is the critics')
     noise_sigma: float = 0.2  # DDPG/TD3: std of the Gaussian action noise
+    policy_delay: int = 2  # TD3: critic updates per actor and target update
     compile: bool = False  # torch.compile the loss forward (pays off after ~10^4 updates)
     ppo: PPOConfig = field(default_factory=lambda: PPOConfig())
     her: HERConfig = field(default_factory=HERConfig)
@@ -191,6 +203,9 @@ class AlgoConfig:
         _require(self.lr > 0, "algo.lr", f"must be > 0, got {self.lr}")
         _require(self.actor_lr > 0, "algo.actor_lr", f"must be > 0, got {self.actor_lr}")
         _require(self.noise_sigma >= 0, "algo.noise_sigma", "must be >= 0")
+        _require(
+            self.policy_delay >= 1, "algo.policy_delay", f"must be >= 1, got {self.policy_delay}"
+        )
         _require(self.batch_size >= 1, "algo.batch_size", f"must be >= 1, got {self.batch_size}")
         _require(self.buffer_size >= 1, "algo.buffer_size", "must be >= 1")
         _require(self.updates_per_epoch >= 0, "algo.updates_per_epoch", "must be >= 0")

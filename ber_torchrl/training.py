@@ -1,7 +1,9 @@
 """The training loop of Algorithm 1, for any off-policy learner and replay scheme.
 
-One epoch = one forward trial per env of the batch (then, for BER, a backward trial with
-probability P_b), then N optimisation steps on minibatches from the replay. Every
+One epoch = one forward trial per env of the batch (then, for BER, a backward trial after
+each of them with probability P_b), then N optimisation steps on minibatches from the
+replay. The paper's epoch is one episode: ``episodes`` counts them, B = ``task.num_envs``
+per epoch here. Every
 ``checkpoint_every`` epochs, and when asked to stop (SIGINT, SIGTERM), the run is
 checkpointed at an epoch boundary; ``resume`` continues it from there.
 """
@@ -77,17 +79,24 @@ def _collect(epoch: int, env, learner: Learner, replay) -> tuple[TensorDictBase,
         stats = trial_stats(trajectory, env)
         figures["env_steps"] = int(stats["length"].sum())
         if isinstance(replay, BERReplayBuffer):
-            figures.update(p_backward=replay.p_backward, backward_success=float("nan"))
-            if replay.runs_backward_trial():
-                # Algorithm 1, line 19: a trial from the goal back to the start.
+            figures.update(
+                p_backward=replay.p_backward, backward_trials=0, backward_success=float("nan")
+            )
+            rows = replay.backward_trial_rows()
+            if rows.any():
+                # Algorithm 1, line 19: from the goal back to the start, after the episodes
+                # whose P_b draw says so. The batch runs side by side; the other rows are
+                # masked out, so neither replay stores them.
                 backward = run_trial(
                     env, learner.explore_policy, env.backward_start(trajectory[..., 0])
                 )
+                backward[MASK_KEY] &= rows.reshape(*rows.shape, 1).to(backward.device)
                 _check_finite(epoch, backward, env)
                 replay.extend(backward)
                 backward_stats = trial_stats(backward)
                 figures["env_steps"] += int(backward_stats["length"].sum())
-                figures["backward_success"] = backward_stats["success"].mean().item()
+                figures["backward_trials"] = int(rows.sum())
+                figures["backward_success"] = backward_stats["success"][rows].mean().item()
     figures.update(
         {key: value.float().mean().item() for key, value in stats.items() if key != "length"}
     )
@@ -154,8 +163,9 @@ def train(
     started = time.perf_counter() - loop.wall_s
     with _stop_requests() as stop:
         for epoch in range(loop.epoch, config.epochs):
+            # Schedules count from 1, as Algorithm 1; each turns the epoch into its episodes.
             if isinstance(replay, BERReplayBuffer):
-                replay.set_epoch(epoch + 1)  # schedules count epochs from 1, as Algorithm 1
+                replay.set_epoch(epoch + 1)
             if hasattr(env, "set_epoch"):
                 env.set_epoch(epoch + 1)  # the random-target curriculum
             if epoch in config.snapshot_epochs:
@@ -168,11 +178,12 @@ def train(
             loop.successes = (loop.successes + [figures["success"]])[-WINDOW:]
             success_mean = float(np.mean(loop.successes))
             if loop.epochs_to_90 is None and len(loop.successes) == WINDOW and success_mean >= 0.9:
-                loop.epochs_to_90 = epoch
+                loop.epochs_to_90, loop.env_steps_to_90 = epoch, loop.env_steps
             loop.epoch, loop.wall_s = epoch + 1, time.perf_counter() - started
             logger.log_epoch(
                 {
                     "epoch": epoch,
+                    "episodes": _episodes(epoch, config.task.num_envs),
                     "env_steps": loop.env_steps,
                     "return": figures.pop("return"),
                     "success": figures.pop("success"),
@@ -197,10 +208,17 @@ def train(
         "wall_s": loop.wall_s,
         "final_success_mean50": float(np.mean(loop.successes)),
         "epochs_to_90": loop.epochs_to_90,
+        "episodes_to_90": _episodes(loop.epochs_to_90, config.task.num_envs),
+        "env_steps_to_90": loop.env_steps_to_90,
         **(evaluate(config, learner, config.eval_episodes) if config.eval_episodes else {}),
     }
     logger.close(summary)
     return summary
+
+
+def _episodes(epoch: int | None, num_envs: int) -> int | None:
+    """The forward episodes run by the end of epoch ``epoch`` (counted from 0)."""
+    return None if epoch is None else (epoch + 1) * num_envs
 
 
 def log_episode(logger: RunLogger, epoch: int, trajectory: TensorDictBase, env) -> None:

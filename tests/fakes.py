@@ -47,7 +47,8 @@ class PointEnv(ReversibleEnv, EnvBase):
             shape=b,
         )
 
-    def back_step_action(self, state, action, next_state):
+    def back_step_action(self, transition, exact=False):
+        action = transition["action"]
         return torch.cat([action[..., :2], -action[..., 2:]], -1)
 
     def achieved_goal(self, state):

@@ -85,9 +85,18 @@ def test_every_field_of_a_back_stepped_episode():
     assert_same(out, expected)
 
 
-def test_revisiting_the_start_terminates_the_reversed_step_that_reaches_it():
+def test_revisiting_the_start_ends_the_reversed_episode_where_it_reaches_it():
     # 00 -> 10 -> 00 -> 01: the reversed trajectory 01 -> 00 already meets g_b = 00.
     out = BackStep(BitFlipEnv(2)).back_step(bitflip_episode("00", "11", [0, 0, 1]))
+    torch.testing.assert_close(out["state"], bits("01")[None])
+    assert out["next", "terminated"].flatten().tolist() == [True]
+    assert out["next", "reward"].flatten().tolist() == [0.0]
+
+
+def test_uncut_reversed_episodes_keep_the_twins_after_the_goal():
+    out = BackStep(BitFlipEnv(2), cut_at_goal=False).back_step(
+        bitflip_episode("00", "11", [0, 0, 1])
+    )
     assert out["next", "terminated"].flatten().tolist() == [True, False, True]
     assert out["next", "reward"].flatten().tolist() == [0.0, -1.0, 0.0]
 
@@ -213,6 +222,45 @@ def test_reversed_history_point_trajectory_is_a_real_env_trajectory():
         torch.testing.assert_close(replay["next", key], out["next", key])
 
 
+# -- reversed episodes end at their goal ------------------------------------------------
+
+# Two small steps that stay within ε = 0.05 of the start, then two that leave it.
+LINGERING = [[0.01, 0.0, 1.0], [0.01, 0.0, 1.0], [1.0, 0.0, 1.0], [1.0, 0.0, 1.0]]
+
+
+def test_a_trajectory_lingering_near_its_start_is_cut_at_the_first_twin_entering_the_goal():
+    out = BackStep(PointEnv()).back_step(point_episode(LINGERING))
+    # Reversed: 2.02 -> 1.02 -> 0.02, which is inside ε of s_0 = 0; 0.02 -> 0.01 -> 0 dropped.
+    torch.testing.assert_close(out["next", "state"][:, 0], torch.tensor([1.02, 0.02]))
+    assert out["next", "terminated"].flatten().tolist() == [False, True]
+
+
+def test_no_kept_twin_starts_inside_the_goal_of_a_lingering_trajectory():
+    out = BackStep(PointEnv()).back_step(point_episode(LINGERING))
+    assert not out["terminated"].any()
+
+
+def test_uncut_twins_of_a_lingering_trajectory_start_inside_the_goal():
+    out = BackStep(PointEnv(), cut_at_goal=False).back_step(point_episode(LINGERING))
+    assert out.shape == (4,) and out["terminated"].flatten().tolist() == [0, 0, 1, 1]
+
+
+def test_a_cut_reversed_episode_is_a_real_env_episode_that_ends_at_its_goal():
+    out = BackStep(PointEnv()).back_step(point_episode(LINGERING))
+    env = PointEnv(max_steps=4)
+    start = TensorDict(state=out["state"][0], desired_goal=out["desired_goal"][0])
+    replay = rollout(env, start, out["action"].tolist())
+    for key in ("state", "action_history", "observation", "step_count", "done"):
+        torch.testing.assert_close(replay["next", key], out["next", key])
+
+
+def test_cutting_keeps_each_of_several_episodes_apart():
+    lingering, plain = point_episode(LINGERING), point_episode([[1.0, 0.0, 1.0]] * 2)
+    out = BackStep(PointEnv()).back_step(torch.stack([torch.cat([lingering, plain])]))
+    assert out["step_count"].flatten().tolist() == [0, 1, 0, 1]
+    assert out["next", "done"].flatten().tolist() == [False, True, False, True]
+
+
 # -- write-time transform and contract -------------------------------------------------
 
 
@@ -266,11 +314,13 @@ def test_every_twin_is_a_real_bitflip_transition(n_bits, rows, steps, seed):
 @given(n_bits=st.integers(2, 5), steps=st.integers(1, 12), seed=st.integers(0, 2**16))
 def test_back_stepping_twice_gives_the_original_transitions_back(n_bits, steps, seed):
     trajectory = random_bitflip_rows(n_bits, 1, steps, seed)[0]
-    step = BackStep(BitFlipEnv(n_bits))
+    step, uncut = BackStep(BitFlipEnv(n_bits)), BackStep(BitFlipEnv(n_bits), cut_at_goal=False)
     twins = step.back_step(trajectory)
-    # Well defined only when no reversed episode meets its goal early (no start revisited).
-    assume(twins["next", "done"].sum() == trajectory["next", "done"][:-1].sum() + 1)
+    # Well defined only when no reversed episode meets its goal early (no start revisited),
+    # so that neither pass is cut.
+    assume(twins.shape == uncut.back_step(trajectory).shape)
     again = step.back_step(twins)
+    assume(again.shape == uncut.back_step(twins).shape)
     for key in ("state", ("next", "state"), "action"):
         assert torch.equal(again[key], trajectory[key])
 

@@ -23,11 +23,15 @@ from ber_torchrl.transforms import BackStep
 from tests.fakes import PointEnv, padded
 
 
-def make_ber(env, schedule=None, forward_replay=None, seed=0) -> BERReplayBuffer:
+def make_ber(
+    env, schedule=None, forward_replay=None, seed=0, episodes_per_epoch=1, count="episodes"
+) -> BERReplayBuffer:
     return BERReplayBuffer(
         forward_replay or TensorDictReplayBuffer(storage=LazyTensorStorage(1000)),
         make_backward_replay(env, 1000),
         schedule or Constant(0.5),
+        episodes_per_epoch=episodes_per_epoch,
+        count=count,
         generator=torch.Generator().manual_seed(seed),
     )
 
@@ -82,19 +86,73 @@ def test_set_epoch_sets_p_backward_from_the_schedule():
 def test_backward_trial_probability_defaults_to_p_backward():
     ber = make_ber(BitFlipEnv(4), make_schedule("linear", horizon=10))
     ber.set_epoch(5)
-    assert ber.backward_trial_probability == ber.p_backward == pytest.approx(0.25)
+    assert ber.backward_trial_probability.item() == ber.p_backward == pytest.approx(0.25)
 
 
 def test_backward_trials_run_with_probability_p_b():
     ber = make_ber(BitFlipEnv(4), Constant(0.3))
-    runs = sum(ber.runs_backward_trial() for _ in range(4000))
+    runs = sum(int(ber.backward_trial_rows().sum()) for _ in range(4000))
     assert abs(runs - 1200) < 4.5 * math.sqrt(4000 * 0.3 * 0.7)
 
 
 def test_backward_trials_are_reproducible_from_the_generator():
     a, b = make_ber(BitFlipEnv(4), seed=7), make_ber(BitFlipEnv(4), seed=7)
-    draws = [[ber.runs_backward_trial() for _ in range(50)] for ber in (a, b)]
+    draws = [[ber.backward_trial_rows().item() for _ in range(50)] for ber in (a, b)]
     assert draws[0] == draws[1]
+
+
+# -- the paper's epoch is one episode -------------------------------------------------------
+
+PAPER = make_schedule("exponential")  # Sec. III-C: 0.5·exp(−0.002 i), 0 after i = 2,500
+
+
+@pytest.mark.parametrize("episode", [8, 800, 2000, 2496, 2504, 8000, 10_000])
+def test_p_backward_of_an_8_env_run_follows_the_per_episode_curve(episode):
+    ber = make_ber(BitFlipEnv(4), PAPER, episodes_per_epoch=8)
+    ber.set_epoch(episode // 8)  # a 10,000-episode run: 1,250 epochs of 8 episodes
+    assert ber.p_backward == PAPER(episode)
+
+
+@pytest.mark.parametrize("epoch", [1, 100, 312, 313, 1250])
+def test_each_of_the_8_episodes_of_an_epoch_draws_with_its_own_p_b(epoch):
+    ber = make_ber(BitFlipEnv(4), PAPER, episodes_per_epoch=8)
+    ber.set_epoch(epoch)
+    expected = [PAPER(i) for i in range(8 * epoch - 7, 8 * epoch + 1)]
+    torch.testing.assert_close(ber.backward_trial_probability, torch.tensor(expected))
+
+
+def test_backward_trials_are_drawn_per_episode():
+    ber = make_ber(BitFlipEnv(4), Constant(0.5), episodes_per_epoch=8)
+    rows = torch.stack([ber.backward_trial_rows() for _ in range(200)])
+    assert rows.shape == (200, 8) and 0 < rows.float().mean() < 1
+    assert (rows.any(-1) & ~rows.all(-1)).any()  # some epochs run some but not all
+
+
+def test_an_8_env_run_runs_as_many_backward_trials_as_the_paper_over_10000_episodes():
+    ber = make_ber(BitFlipEnv(4), PAPER, episodes_per_epoch=8)
+    runs = 0
+    for epoch in range(1, 1251):
+        ber.set_epoch(epoch)
+        runs += int(ber.backward_trial_rows().sum())
+    expected = sum(PAPER(i) for i in range(1, 10_001))  # ≈ 248
+    assert abs(runs - expected) < 4.5 * math.sqrt(expected)
+
+
+def test_counting_epochs_stretches_the_schedule_over_the_batch():
+    ber = make_ber(BitFlipEnv(4), PAPER, episodes_per_epoch=8, count="epochs")
+    ber.set_epoch(600)  # episode 4,800: the paper's schedule is 0 by then
+    assert ber.p_backward == PAPER(600) > 0.15
+
+
+def test_counting_epochs_draws_one_backward_trial_decision_for_the_whole_batch():
+    ber = make_ber(BitFlipEnv(4), Constant(0.5), episodes_per_epoch=8, count="epochs")
+    rows = torch.stack([ber.backward_trial_rows() for _ in range(50)])
+    assert (rows.all(-1) | ~rows.any(-1)).all() and rows.any()
+
+
+def test_unknown_count_is_an_error_naming_it():
+    with pytest.raises(ValueError, match="count"):
+        make_ber(BitFlipEnv(4), count="steps")
 
 
 # -- sampling ----------------------------------------------------------------------------
@@ -163,11 +221,11 @@ def test_state_dict_round_trip_restores_epoch_generator_and_buffers():
     ber.extend(bitflip_rows())
     ber.set_epoch(42)
     state = ber.state_dict()
-    expected_draws = [ber.runs_backward_trial() for _ in range(20)]
+    expected_draws = [ber.backward_trial_rows().item() for _ in range(20)]
     restored = make_ber(BitFlipEnv(4), make_schedule("exponential"), seed=99)
     restored.load_state_dict(state)
     assert restored.epoch == 42 and restored.p_backward == ber.p_backward
-    assert [restored.runs_backward_trial() for _ in range(20)] == expected_draws
+    assert [restored.backward_trial_rows().item() for _ in range(20)] == expected_draws
     assert (restored.backward_replay[:] == ber.backward_replay[:]).all()
     assert (restored.forward_replay[:] == ber.forward_replay[:]).all()
 

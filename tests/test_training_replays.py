@@ -4,12 +4,15 @@ import csv
 import math
 
 import pytest
+import torch
 
 from ber_torchrl.envs import BitFlipEnv
+from ber_torchrl.learners import make_learner
 from ber_torchrl.replay.ber_replay import BERReplayBuffer
 from ber_torchrl.replay.factory import make_p_backward_schedule, make_replay
 from ber_torchrl.replay.her import GoalHERReplayBuffer
-from ber_torchrl.training import train
+from ber_torchrl.tasks import make_env
+from ber_torchrl.training import _collect, train
 
 
 def _rows(path):
@@ -94,3 +97,65 @@ def test_goal_relabelling_runs_learn_steps(tmp_path, config_factory, algo):
 def test_unknown_schedule_is_named(config_factory):
     with pytest.raises(ValueError, match="algo.ber.schedule.name"):
         config_factory("algo=ber", "algo.ber.schedule.name=cosine")
+
+
+# -- the paper's epoch is one episode -------------------------------------------------------
+
+
+def test_an_8_env_runs_schedule_is_the_papers_per_episode_curve(config_factory):
+    config = config_factory("algo=ber", "task=random_target", "task.num_envs=8", "epochs=1250")
+    env = make_env(config.task, 8, seed=0, epochs=config.epochs)
+    replay = make_replay(env, config.algo, "random_target", seed=0, learner=None)
+    for episodes in (8, 400, 2000, 2496, 2504, 10_000):
+        replay.set_epoch(episodes // 8)  # the loop's epoch that ends at this episode
+        assert replay.p_backward == 0.5 * math.exp(-0.002 * episodes) * (episodes <= 2500)
+
+
+def test_backward_trials_follow_only_the_episodes_drawn_and_the_rest_are_stored_nowhere(
+    config_factory,
+):
+    config = config_factory("algo=ber", "task.n_bits=16", "task.num_envs=4")
+    env = make_env(config.task, 4, seed=0)
+    learner = make_learner(env, config.algo, "discrete", config.epochs)
+    replay = make_replay(env, config.algo, "bitflip", seed=0, learner=learner)
+    replay.backward_trial_rows = lambda: torch.tensor([True, False, False, True])
+    trajectory, figures = _collect(0, env, learner, replay)
+    forward_goals = trajectory["desired_goal"][:, 0]
+    stored = replay.forward_replay[:]
+    starts = stored["state"][stored["step_count"].squeeze(-1) == 0]
+    # A backward trial starts at its forward episode's goal; its twins have it as goal.
+    started = (starts[:, None] == forward_goals[None]).all(-1).any(0)
+    twin_goals = replay.backward_replay[:]["desired_goal"]
+    twinned = (twin_goals[:, None] == forward_goals[None]).all(-1).any(0)
+    assert started.tolist() == twinned.tolist() == [True, False, False, True]
+    assert figures["backward_trials"] == 2
+
+
+def test_metrics_count_the_runs_episodes(tmp_path, config_factory):
+    config = config_factory(
+        "algo=ber",
+        "task.n_bits=3",
+        "task.num_envs=3",
+        "epochs=4",
+        "eval_episodes=0",
+        "rerun.enabled=false",
+    )
+    train(config, tmp_path, "ber")
+    assert [int(r["episodes"]) for r in _rows(tmp_path / "metrics.csv")] == [3, 6, 9, 12]
+
+
+def test_summary_reports_episodes_and_env_steps_to_90_percent(tmp_path, config_factory):
+    # One bit and two steps: every episode succeeds, so the 50-epoch window fills at 90 %.
+    config = config_factory(
+        "task.n_bits=1",
+        "task.max_steps=2",
+        "task.num_envs=2",
+        "epochs=51",
+        "algo.updates_per_epoch=1",
+        "eval_episodes=0",
+        "rerun.enabled=false",
+    )
+    summary = train(config, tmp_path, "dqn")
+    rows = _rows(tmp_path / "metrics.csv")
+    assert summary["epochs_to_90"] == 49 and summary["episodes_to_90"] == 100
+    assert summary["env_steps_to_90"] == int(rows[49]["env_steps"])

@@ -73,9 +73,9 @@ class BitFlipEnv(ReversibleEnv, EnvBase):
 
     # -- the reversible-env contract -----------------------------------------
 
-    def back_step_action(self, state, action, next_state) -> torch.Tensor:
+    def back_step_action(self, transition: TensorDictBase, exact: bool = False) -> torch.Tensor:
         """f(a) = a: flipping the same bit again undoes the step exactly."""
-        return action
+        return transition["action"]
 
     def achieved_goal(self, state: torch.Tensor) -> torch.Tensor:
         return state

@@ -5,7 +5,8 @@ back-stepped one (s_{t+1}, ã_t, s_t) whose goal is the trajectory's own start s
 that on any env it needs five things from it, gathered here:
 
 * ``back_step_action`` — ã_t = f(s_t, a_t, s_{t+1}), the action that (approximately,
-  Eq. 2) undoes a_t;
+  Eq. 2) undoes a_t, read from the forward transition (so that f may use the state's
+  history as well as the raw states), as the paper gives it or as exactly as the env can;
 * ``achieved_goal`` — the goal-space image of a raw state (what "reaching s_0" means);
 * ``compute_reward`` and ``goal_reached`` — r(s, a, s', g) and the success test, vectorised
   over any batch shape, so relabelled transitions get the env's own reward;
@@ -48,10 +49,13 @@ class ReversibleEnv(abc.ABC):
     history_length: int = 0
 
     @abc.abstractmethod
-    def back_step_action(
-        self, state: torch.Tensor, action: torch.Tensor, next_state: torch.Tensor
-    ) -> torch.Tensor:
-        """ã = f(s_t, a_t, s_{t+1}): the action that takes s_{t+1} back to ≈ s_t."""
+    def back_step_action(self, transition: TensorDictBase, exact: bool = False) -> torch.Tensor:
+        """ã = f(s_t, a_t, s_{t+1}): the action that takes s_{t+1} back to ≈ s_t.
+
+        ``transition`` holds forward transitions (``action`` and the env's keys at the root
+        for s_t, under ``"next"`` for s_{t+1}). ``exact`` asks for the env's most exact f
+        where it knows one better than the paper's; envs whose f is exact ignore it.
+        """
 
     @abc.abstractmethod
     def achieved_goal(self, state: torch.Tensor) -> torch.Tensor:

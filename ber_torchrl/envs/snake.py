@@ -75,8 +75,8 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
 
     Tasks: ``fixed_target`` at ``target`` (default (0, 0.5) m); ``random_target`` on the
     half ring, area-uniform over the sectors α ∈ [0, ψ] ∪ (π/2 − ψ, π/2 + ψ] ∪ (π − ψ, π]
-    with ψ = π i²/(4n²) for epoch i of n (:meth:`set_epoch`), or over the whole half ring
-    when ``evaluation``.
+    with ψ = π i²/(4n²) for the run's episode i of n (:meth:`set_epoch`), or over the whole
+    half ring when ``evaluation``.
 
     ``compile_physics`` runs the simulator through ``torch.compile`` (~3x faster steps after
     a compile of ~10-20 s at the first step); ``dt`` is the RK4 step of the simulator.
@@ -157,14 +157,19 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
 
     # -- the reversible-env contract -----------------------------------------
 
-    def back_step_action(self, state, action, next_state) -> torch.Tensor:
-        """f(a) = (b_{a,1}, b_{a,2}, −c): the same biases with the wave reversed.
+    def back_step_action(self, transition: TensorDictBase, exact: bool = False) -> torch.Tensor:
+        """The paper's f(a) = (b_{a,1}, b_{a,2}, −c): the same biases with the wave reversed;
+        ``exact``: ã = (b_{t−1}, −c), b_{t−1} from s_t's history.
 
+        A period ramps the bias from b_{t−1} to b_t (Eq. 9), so its exact reverse ramps
+        b_t → b_{t−1}; the twin's rebuilt history puts b_t (ã_{t+1}'s biases) before it.
         The wave entry is mirrored (a_2 → −a_2, and 0 → −1 since c(0) = +1) rather than set
         to ∓1, so that R_b's actions cover the actor's continuous range like R_f's do.
         """
+        action = transition["action"]
+        biases = transition[self.history_key][..., :2] if exact else action[..., :2]
         mirrored = torch.where(action[..., 2] == 0, -1.0, -action[..., 2]).to(action.dtype)
-        return torch.cat([action[..., :2], mirrored.unsqueeze(-1)], dim=-1)
+        return torch.cat([biases.to(action.dtype), mirrored.unsqueeze(-1)], dim=-1)
 
     def history_entry(self, action: torch.Tensor) -> torch.Tensor:
         """The normalised biases (b_{a,1}, b_{a,2}) / b_m, clipped like the step clips them."""
@@ -202,17 +207,25 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
     # -- tasks ---------------------------------------------------------------------
 
     def set_epoch(self, epoch: int) -> None:
-        """Training epoch i of the expanding-sectors curriculum (Sec. III-C-3)."""
+        """Enter training epoch ``epoch`` of ``total_epochs`` (from 1) of the curriculum
+        (Sec. III-C-3). The paper's epoch is one episode, so row b of the batch B runs the
+        run's episode i = (epoch − 1)·B + b + 1 of n = total_epochs·B."""
         if epoch < 0:
             raise ValueError(f"epoch must be >= 0, got {epoch}")
         self.epoch = epoch
 
     @property
-    def curriculum_angle(self) -> float:
-        """ψ = π i² / (4 n²), capped at π/4 (the whole half ring); π/4 in evaluation."""
+    def curriculum_angle(self) -> torch.Tensor:
+        """ψ = π i² / (4 n²) per row (``[*B]``), capped at π/4 (the whole half ring);
+        π/4 in evaluation."""
+        kw = {"dtype": self.dtype, "device": self.device}
         if self.evaluation:
-            return math.pi / 4
-        return min(math.pi * self.epoch**2 / (4 * self.total_epochs**2), math.pi / 4)
+            return torch.full(self.batch_size, math.pi / 4, **kw)
+        b = self.batch_size.numel()
+        # The epoch's episodes; epoch 0 (before training) counts as episode 0.
+        i = ((self.epoch - 1) * b + 1 + torch.arange(b, dtype=torch.float64)).clamp(min=0)
+        psi = (math.pi * i**2 / (4 * (self.total_epochs * b) ** 2)).clamp(max=math.pi / 4)
+        return psi.reshape(self.batch_size).to(**kw)
 
     def _draw_goal(self, n: int) -> torch.Tensor:
         kw = {"dtype": self.dtype, "device": self.device}
@@ -222,7 +235,7 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
         r_min, r_max = RING_RADII
         radius = torch.sqrt(r_min**2 + u_radius * (r_max**2 - r_min**2))
         # Map u ∈ [0, 4ψ) onto the three sectors of widths ψ, 2ψ, ψ.
-        psi = self.curriculum_angle
+        psi = self.curriculum_angle.reshape(-1)
         u = 4 * psi * u_angle
         alpha = torch.where(
             u < psi, u, torch.where(u < 3 * psi, u + math.pi / 2 - 2 * psi, u + math.pi - 4 * psi)

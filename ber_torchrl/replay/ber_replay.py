@@ -23,6 +23,8 @@ from ber_torchrl.envs.reversible import ReversibleEnv
 from ber_torchrl.replay.schedules import Schedule
 from ber_torchrl.transforms.back_step import BackStep
 
+COUNTS = ("episodes", "epochs")  # what i of P_{t,b} and P_b counts (see BERReplayBuffer)
+
 
 def _has_back_step(replay: ReplayBuffer) -> bool:
     transform = replay.transform
@@ -31,14 +33,21 @@ def _has_back_step(replay: ReplayBuffer) -> bool:
 
 
 def make_backward_replay(
-    env: ReversibleEnv, storage_size: int, **kwargs: Any
+    env: ReversibleEnv,
+    storage_size: int,
+    *,
+    cut_at_goal: bool = True,
+    exact_action: bool = False,
+    **kwargs: Any,
 ) -> TensorDictReplayBuffer:
     """R_b: a ``TensorDictReplayBuffer`` whose write-time transform is ``BackStep(env)``.
 
-    ``kwargs`` go to the buffer (``sampler``, ``generator``, ``batch_size``…).
+    ``cut_at_goal`` and ``exact_action`` go to :class:`BackStep`; ``kwargs`` go to the
+    buffer (``sampler``, ``generator``, ``batch_size``…).
     """
+    transform = BackStep(env, cut_at_goal=cut_at_goal, exact_action=exact_action)
     return TensorDictReplayBuffer(
-        storage=LazyTensorStorage(storage_size), transform=BackStep(env), **kwargs
+        storage=LazyTensorStorage(storage_size), transform=transform, **kwargs
     )
 
 
@@ -49,11 +58,17 @@ class BERReplayBuffer:
         forward_replay: R_f, any TorchRL replay buffer of transitions.
         backward_replay: R_b, a replay buffer with a :class:`BackStep` write-time transform
             (see :func:`make_backward_replay`).
-        schedule: P_{t,b} as a function of the epoch (see ``schedules``).
+        schedule: P_{t,b} as a function of the paper's epoch i (see ``schedules``).
 
     Keyword Args:
-        trial_schedule: P_b, the probability that an epoch runs a backward trial;
-            defaults to ``schedule`` (P_b = P_{t,b}, Sec. III-C).
+        trial_schedule: P_b, the probability that an episode is followed by a backward
+            trial; defaults to ``schedule`` (P_b = P_{t,b}, Sec. III-C).
+        episodes_per_epoch: B, the forward trials run side by side in one epoch of the loop.
+        count: how i is counted. ``"episodes"``: the paper's epoch is one episode, so the
+            loop's epoch e (from 1) holds episodes (e − 1)·B + 1 … e·B, each with its own
+            P_b draw, and the minibatches after it use P_{t,b}(e·B). ``"epochs"``: i = e,
+            and one P_b draw decides for the whole batch (the schedule of a run of B = 1
+            stretched B-fold; kept for the ablation).
         generator: the source of randomness of S_t and of the backward-trial draws
             (the buffers keep their own samplers' generators).
         mask_key: validity mask of collected data; invalid (padded) steps are not stored.
@@ -68,6 +83,8 @@ class BERReplayBuffer:
         schedule: Schedule,
         *,
         trial_schedule: Schedule | None = None,
+        episodes_per_epoch: int = 1,
+        count: str = "episodes",
         generator: torch.Generator | None = None,
         mask_key: NestedKey = ("collector", "mask"),
         backward_key: NestedKey = ("ber", "backward"),
@@ -78,10 +95,16 @@ class BERReplayBuffer:
                 "backward_replay must have a BackStep write-time transform "
                 "(build it with make_backward_replay)"
             )
+        if count not in COUNTS:
+            raise ValueError(f"count must be one of {COUNTS}, got {count!r}")
+        if episodes_per_epoch < 1:
+            raise ValueError(f"episodes_per_epoch must be >= 1, got {episodes_per_epoch}")
         self.forward_replay = forward_replay
         self.backward_replay = backward_replay
         self.schedule = schedule
         self.trial_schedule = schedule if trial_schedule is None else trial_schedule
+        self.episodes_per_epoch = episodes_per_epoch
+        self.count = count
         self.generator = torch.Generator() if generator is None else generator
         self.mask_key = mask_key
         self.backward_key = backward_key
@@ -91,20 +114,32 @@ class BERReplayBuffer:
     # -- schedule ----------------------------------------------------------------
 
     def set_epoch(self, epoch: int) -> None:
-        """Enter epoch ``epoch``: p_backward = P_{t,b}(epoch), P_b = trial_schedule(epoch)."""
-        p_backward = self.schedule(epoch)
-        p_trial = self.trial_schedule(epoch)
-        for key, p in (("p_backward", p_backward), ("backward_trial_probability", p_trial)):
-            if not 0.0 <= p <= 1.0:
-                raise ValueError(f"{key} must be in [0, 1], got {p} at epoch {epoch}")
+        """Enter the loop's epoch ``epoch`` (from 1; 0 before training): P_{t,b} of its
+        minibatches and P_b of each of its episodes, counted as ``count`` says."""
+        if epoch < 0:
+            raise ValueError(f"epoch must be >= 0, got {epoch}")
+        b = self.episodes_per_epoch
+        if self.count == "episodes":
+            last = epoch * b
+            episodes = [max(i, 0) for i in range(last - b + 1, last + 1)]
+        else:
+            last, episodes = epoch, [epoch]
+        p_backward = self.schedule(last)
+        # float32 like the draws, so that B = 1 draws exactly as a scalar P_b would.
+        p_trials = torch.tensor([self.trial_schedule(i) for i in episodes], dtype=torch.float32)
+        for key, p in (("p_backward", torch.tensor(p_backward)), ("P_b", p_trials)):
+            if not ((p >= 0) & (p <= 1)).all():
+                raise ValueError(f"{key} must be in [0, 1], got {p.tolist()} at epoch {epoch}")
         self.epoch = epoch
         self.p_backward = p_backward
-        self.backward_trial_probability = p_trial
+        self.backward_trial_probability = p_trials  # P_b per episode of the epoch ([B] or [1])
 
-    def runs_backward_trial(self) -> bool:
-        """Whether this epoch also runs a backward trial (Algorithm 1, line 19), w.p. P_b."""
-        draw = torch.rand((), generator=self.generator)
-        return bool(draw < self.backward_trial_probability)
+    def backward_trial_rows(self) -> torch.Tensor:
+        """Which of the epoch's B episodes are followed by a backward trial (Algorithm 1,
+        line 19): bool ``[B]``, each w.p. its P_b (one shared draw when counting epochs)."""
+        draws = torch.rand(self.backward_trial_probability.shape, generator=self.generator)
+        rows = draws < self.backward_trial_probability
+        return rows.expand(self.episodes_per_epoch) if self.count == "epochs" else rows
 
     # -- writing -----------------------------------------------------------------
 

@@ -76,16 +76,21 @@ def make_replay(
     # BER's members get no batch size of their own: each sample asks them for its share.
     forward = _forward_replay(env, algo, her, batch_size=None)
     check_reversible(env)
-    schedule = make_p_backward_schedule(algo.ber.schedule, task_name)
-    if not algo.ber.backward_trials:
-        trial_schedule: Schedule | None = Constant(0.0)
-    else:
-        trial_schedule = None if algo.ber.p_trial is None else Constant(algo.ber.p_trial)
+    ber = algo.ber
+    schedule = make_p_backward_schedule(ber.schedule, task_name)
+    trial_schedule = schedule if ber.p_trial is None else Constant(ber.p_trial)
+    if not ber.backward_trials:
+        trial_schedule = Constant(0.0)
+    backward = make_backward_replay(
+        env, algo.buffer_size, cut_at_goal=ber.cut_at_goal, exact_action=ber.back_step == "exact"
+    )
     return BERReplayBuffer(
         forward,
-        make_backward_replay(env, algo.buffer_size),
-        schedule,
+        backward,
+        schedule if ber.backward_replay else Constant(0.0),
         trial_schedule=trial_schedule,
+        episodes_per_epoch=env.batch_size.numel(),
+        count=ber.schedule.count,
         generator=torch.Generator().manual_seed(seed),
         batch_size=algo.batch_size,
     )

@@ -3,7 +3,9 @@
 Each real transition (s_t, a_t, r_t, s_{t+1}) of a trajectory with start s_0 becomes its
 back-stepped twin (s_{t+1} ⊙ s_0, ã_t, r_{b,t}, s_t ⊙ s_0) with ã_t = f(s_t, a_t, s_{t+1})
 and r_{b,t} = r(s_{t+1}, ã_t, s_t, s_0): the reversed trajectory runs from the last state
-back to s_0, which it reaches by construction (that is why s_0 is its goal).
+back to s_0, which it reaches by construction (that is why s_0 is its goal). Like every
+episode of the MDP, it ends where it first reaches its goal's neighbourhood; the twins
+after that would start inside the goal and teach an R_g whatever the action.
 """
 
 from __future__ import annotations
@@ -65,7 +67,11 @@ class BackStep(Transform):
       it holds ã_{t+1}, ã_{t+2}, …, at s_t it holds ã_t, ã_{t+1}, … (most recent first),
       zero past the end of the segment, where the reversed episode starts;
     * ``step_count`` and ``is_init``, when present, count reversed time;
-    * the policy input is rebuilt by ``env.goal_conditioner()`` (⊙).
+    * the policy input is rebuilt by ``env.goal_conditioner()`` (⊙);
+    * with ``cut_at_goal`` (the default), each reversed segment ends at its first twin
+      whose next state reaches the goal (``terminated``); the later twins are dropped. The
+      kept ones are the reversed episode's first steps, so their histories and step counts
+      are those of the uncut segment.
 
     Episode segments are cut at ``("next", "done")``, at invalid steps (``mask_key``, e.g. the
     collector's ``("collector", "mask")``; invalid steps are dropped) and where ``is_init``
@@ -82,6 +88,8 @@ class BackStep(Transform):
         self,
         env: ReversibleEnv,
         *,
+        cut_at_goal: bool = True,
+        exact_action: bool = False,
         action_key: NestedKey = "action",
         reward_key: NestedKey = "reward",
         mask_key: NestedKey = ("collector", "mask"),
@@ -92,6 +100,8 @@ class BackStep(Transform):
         # Kept out of the module tree: the env is a collaborator, not buffer state.
         self.__dict__["env"] = check_reversible(env)
         self.goal_conditioner = env.goal_conditioner()
+        self.cut_at_goal = cut_at_goal
+        self.exact_action = exact_action  # f: the env's exact map rather than the paper's
         self.action_key = action_key
         self.reward_key = reward_key
         self.mask_key = mask_key
@@ -135,7 +145,7 @@ class BackStep(Transform):
         state_key = env.state_key
         s_t, s_next = out[state_key], out["next", state_key]
         goal = env.achieved_goal(flat[state_key][(row + start)[valid]])
-        tilde_a = env.back_step_action(s_t, out[self.action_key], s_next)
+        tilde_a = env.back_step_action(out, exact=self.exact_action)
         # The reversed episode starts where the forward segment ended.
         reversed_start = flat["next", state_key][(row + last)[valid]]
         s_t = env.with_episode_start(s_t, reversed_start)
@@ -150,13 +160,17 @@ class BackStep(Transform):
         out["next", env.achieved_goal_key] = env.achieved_goal(s_t)
         reward = env.compute_reward(s_next, tilde_a, s_t, goal)
         out["next", self.reward_key] = reward.to(out["next", self.reward_key].dtype)
-        _set_done(out, ("next",), env.goal_reached(env.achieved_goal(s_t), goal))
+        reached = env.goal_reached(env.achieved_goal(s_t), goal)
+        _set_done(out, ("next",), reached)
         _set_done(out, (), env.goal_reached(env.achieved_goal(s_next), goal))
         self._set_reversed_time(out, (last_fwd - t_fwd).unsqueeze(-1))
         if env.history_length > 0:
             self._set_history(out, n_rows * horizon, tilde_a, src, t_fwd, last_fwd)
         self.goal_conditioner(out)
         self.goal_conditioner(out["next"])
+        if self.cut_at_goal:
+            segment = (row + start)[valid]
+            out = out[_before_goal(reached.reshape(-1), segment, t_fwd, n_rows * horizon)]
         return out
 
     def _set_reversed_time(self, out: TensorDictBase, steps: torch.Tensor) -> None:
@@ -203,6 +217,22 @@ class BackStep(Transform):
         dtype = out.get(key).dtype
         out[key] = torch.cat(lagged[1:], -1).to(dtype)
         out["next", key] = torch.cat(lagged[:-1], -1).to(dtype)
+
+
+def _before_goal(
+    reached: torch.Tensor, segment: torch.Tensor, t: torch.Tensor, n_segments: int
+) -> torch.Tensor:
+    """Which twins a reversed episode keeps: those up to its first one that reaches the goal.
+
+    ``segment`` names each twin's forward segment (an id < ``n_segments``), ``t`` is its
+    forward time. The
+    reversed episode runs down t, so its first goal-reaching twin is the one of largest t;
+    one always exists, the twin of t = segment start arriving at s_0 itself.
+    """
+    first_reach = t.new_full((n_segments,), -1).scatter_reduce(
+        0, segment, torch.where(reached, t, -1), "amax"
+    )
+    return t >= first_reach[segment]
 
 
 def _set_done(out: TensorDictBase, prefix: tuple, terminated: torch.Tensor) -> None:

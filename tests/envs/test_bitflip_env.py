@@ -103,9 +103,9 @@ def test_back_step_action_undoes_the_step():
     env = BitFlipEnv(6, batch_size=(8,), seed=4)
     td = env.reset()
     td["action"] = env.action_spec.rand()
-    nxt = env.step(td)["next"]
-    back = nxt.clone()
-    back["action"] = env.back_step_action(td["state"], td["action"], nxt["state"])
+    transition = env.step(td)
+    back = transition["next"].clone()
+    back["action"] = env.back_step_action(transition)
     assert torch.equal(env.step(back)["next", "state"], td["state"])
 
 

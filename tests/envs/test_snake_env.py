@@ -147,10 +147,16 @@ def test_bad_action_raises_naming_the_key(action):
         env.step(td)
 
 
+def _transition(action, history=None):
+    action = torch.as_tensor(action)
+    history = torch.zeros(action.shape[0], 4) if history is None else torch.as_tensor(history)
+    return TensorDict(action=action, action_history=history, batch_size=action.shape[:1])
+
+
 def test_back_step_action_keeps_the_biases_and_reverses_the_wave():
     env = SoftSnakeEnv()
     action = torch.tensor([[0.3, -0.2, 0.7], [0.1, 0.1, -0.4], [0.0, 0.5, 0.0]])
-    back = env.back_step_action(None, action, None)
+    back = env.back_step_action(_transition(action))
     torch.testing.assert_close(back[:, :2], action[:, :2])
     assert (wave_direction(back) == -wave_direction(action)).all()
 
@@ -158,16 +164,49 @@ def test_back_step_action_keeps_the_biases_and_reverses_the_wave():
 def test_back_step_action_mirrors_the_continuous_wave_entry():
     env = SoftSnakeEnv()
     action = torch.tensor([[0.3, -0.2, 0.7], [0.1, 0.1, -0.4]])
-    torch.testing.assert_close(env.back_step_action(None, action, None)[:, 2], -action[:, 2])
+    torch.testing.assert_close(env.back_step_action(_transition(action))[:, 2], -action[:, 2])
+
+
+def test_exact_back_step_action_takes_the_previous_biases_from_the_history():
+    env = SoftSnakeEnv()
+    action = torch.tensor([[0.3, -0.2, 0.7], [0.1, 0.1, -0.4]])
+    history = torch.tensor([[0.9, -0.8, 0.5, 0.5], [-0.6, 0.4, 0.0, 0.0]])  # b_{t−1} first
+    back = env.back_step_action(_transition(action, history), exact=True)
+    torch.testing.assert_close(back, torch.tensor([[0.9, -0.8, -0.7], [-0.6, 0.4, 0.4]]))
+
+
+def test_exact_back_step_reverses_the_pressure_ramp_better_than_the_paper_map():
+    # From rest with b_{t−1} = (0.8, −0.8), step a; then the twin's period ramps b_t → ã.
+    env = SoftSnakeEnv(batch_size=64, seed=0)
+    g = torch.Generator().manual_seed(0)
+    td = env.reset()
+    td = _step(env, td, [0.8, -0.8, 1.0])["next"]
+    td["state"][:, 3:] = 0.0  # at rest, so only the ramp breaks the reversal
+    td["action"] = torch.rand(64, 3, generator=g) * 2 - 1
+    forward = env.step(td)
+    missed = {}
+    for exact in (False, True):
+        back = forward["next"].clone()
+        back["action"] = env.back_step_action(forward, exact=exact)
+        s_b = env.step(back)["next", "state"]
+        missed[exact] = (s_b[:, :3] - td["state"][:, :3]).norm(dim=-1).median()
+    assert missed[True] < missed[False]
+
+
+def test_curriculum_counts_the_runs_episodes_one_per_row():
+    env = SoftSnakeEnv(batch_size=4, task="random_target", total_epochs=100, seed=0)
+    env.set_epoch(3)  # the run's episodes 9, 10, 11, 12 of 400
+    psi = math.pi * torch.tensor([9.0, 10.0, 11.0, 12.0]) ** 2 / (4 * 400**2)
+    torch.testing.assert_close(env.curriculum_angle, psi)
 
 
 def test_curriculum_sectors_expand_with_the_epoch():
     env = SoftSnakeEnv(batch_size=2000, task="random_target", total_epochs=100, seed=0)
     env.set_epoch(50)
-    psi = math.pi * 50**2 / (4 * 100**2)
-    assert env.curriculum_angle == pytest.approx(psi)
+    psi = env.curriculum_angle[:, None]
+    assert psi.min() == pytest.approx(math.pi * 0.49**2 / 4, rel=1e-4)
     goal = env.reset()["desired_goal"]
-    radius, alpha = goal.norm(dim=-1), torch.atan2(goal[:, 1], goal[:, 0])
+    radius, alpha = goal.norm(dim=-1), torch.atan2(goal[:, 1], goal[:, 0])[:, None]
     assert radius.min() >= 0.3 - 1e-6 and radius.max() <= 1.0 + 1e-6
     in_sector = (alpha <= psi) | ((alpha - math.pi / 2).abs() <= psi) | (alpha >= math.pi - psi)
     assert in_sector.all()

@@ -76,6 +76,7 @@ def save_checkpoint(
         "loss": learner.loss.state_dict(),
         "explore_policy": learner.explore_policy.state_dict(),
         "optimizer": learner.optimizer.state_dict(),
+        "learner_updates": learner.updates,
         "replay": _replay_state(replay),
         "rng": {
             "torch": torch.get_rng_state(),
@@ -127,6 +128,7 @@ def restore_checkpoint(state: dict[str, Any], learner: Learner, replay, env: Env
     learner.loss.load_state_dict(state["loss"])
     learner.explore_policy.load_state_dict(state["explore_policy"])
     learner.optimizer.load_state_dict(state["optimizer"])
+    learner.updates = state.get("learner_updates", 0)
     _load_replay_state(replay, state["replay"])
     torch.set_rng_state(state["rng"]["torch"])
     np.random.set_state(state["rng"]["numpy"])

@@ -191,3 +191,14 @@ def test_sigterm_stops_at_an_epoch_boundary_with_a_checkpoint(tmp_path, config_f
     state = read_checkpoint(run_dir, config_factory("algo=ber", *RUN))
     assert state["loop"]["epoch"] == len(_metrics(run_dir)) < 40
     assert not (run_dir / "summary.json").exists()
+
+
+def test_resumed_td3_keeps_the_phase_of_its_delayed_policy_update(tmp_path, config_factory):
+    # 3 updates per epoch and a delay of 2: the phase after an epoch is odd, not 0.
+    run = ["algo=td3", "task=fixed_target", "task.num_envs=2", "task.max_steps=4"]
+    run += ["algo.updates_per_epoch=3", "algo.warmup_epochs=1", "eval_episodes=0"]
+    run += ["rerun.enabled=false"]
+    train(config_factory(*run, "epochs=4"), tmp_path / "whole", "whole")
+    train(config_factory(*run, "epochs=2"), tmp_path / "split", "split")
+    train(config_factory(*run, "epochs=4"), tmp_path / "split", "split", resume=True)
+    assert _metrics(tmp_path / "split") == _metrics(tmp_path / "whole")

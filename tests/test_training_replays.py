@@ -159,3 +159,22 @@ def test_summary_reports_episodes_and_env_steps_to_90_percent(tmp_path, config_f
     rows = _rows(tmp_path / "metrics.csv")
     assert summary["epochs_to_90"] == 49 and summary["episodes_to_90"] == 100
     assert summary["env_steps_to_90"] == int(rows[49]["env_steps"])
+
+
+@pytest.mark.parametrize("base", ["ddpg", "td3", "sac"])
+def test_ber_runs_on_any_continuous_off_policy_base(tmp_path, config_factory, base):
+    config = config_factory(
+        "algo=ber",
+        f"algo.base={base}",
+        "task=random_target",
+        "task.num_envs=2",
+        "task.max_steps=4",
+        "epochs=3",
+        "algo.updates_per_epoch=2",
+        "algo.warmup_epochs=1",
+        "eval_episodes=1",
+        "rerun.enabled=false",
+    )
+    summary = train(config, tmp_path, base)
+    losses = [float(r["loss_actor"]) for r in _rows(tmp_path / "metrics.csv")[1:]]
+    assert summary["epochs"] == 3 and all(math.isfinite(x) for x in losses)

@@ -88,16 +88,15 @@ def make_ddpg(env: EnvBase, algo: AlgoConfig, epochs: int) -> Learner:
 
 
 def make_td3(env: EnvBase, algo: AlgoConfig, epochs: int) -> Learner:
-    """TD3 (Fujimoto et al. 2018): twin critics and target-policy smoothing.
-
-    The actor is updated at every step (no delayed policy update), since the learner takes
-    one summed loss; the twin critics and smoothing are TorchRL's TD3Loss.
-    """
+    """TD3 (Fujimoto et al. 2018): twin critics and target-policy smoothing (TorchRL's
+    TD3Loss), and the actor and targets updated every ``algo.policy_delay`` critic updates."""
     actor = _deterministic_actor(env, algo)
     spec = env.full_action_spec_unbatched["action"]
     loss = TD3Loss(actor, _critic(env, algo), action_spec=spec, num_qvalue_nets=2)
     explore = TensorDictSequential(actor, _gaussian_exploration(env, algo))
-    return _learner(loss, actor, explore, algo)
+    learner = _learner(loss, actor, explore, algo)
+    learner.policy_delay = algo.policy_delay
+    return learner
 
 
 def tanh_gaussian_actor(

@@ -10,6 +10,8 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.objectives import LossModule, TargetNetUpdater
 
+ACTOR = "loss_actor"  # the loss term of the actor in TorchRL's actor-critic losses
+
 
 @dataclass
 class Learner:
@@ -27,6 +29,8 @@ class Learner:
     exploration: TensorDictModuleBase | None = None  # annealed once per epoch
     advantage: TensorDictModuleBase | None = None  # on-policy learners: GAE on new trials
     compile: bool = False  # run the loss forward through torch.compile (compiles at step 1)
+    policy_delay: int = 1  # updates per actor and target step (TD3's delayed policy update)
+    updates: int = 0  # updates taken so far (the phase of the delay; checkpointed)
     _loss_terms: Callable | None = field(default=None, init=False, repr=False)
 
     @property
@@ -39,16 +43,26 @@ class Learner:
         return tuple(losses[key] for key in self.loss_keys)
 
     def update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
-        """One optimisation step on a minibatch; returns the detached loss terms."""
+        """One optimisation step on a minibatch; returns the detached loss terms.
+
+        The actor and the target networks move only every ``policy_delay``-th update
+        (Fujimoto et al. 2018): in between, ``loss_actor`` is left out of the backward pass,
+        so the actor's gradients stay None and the optimiser leaves it alone.
+        """
         if self._loss_terms is None:
             # TensorDict dispatch dominates a small network's loss forward; compiling it
             # (backward and optimiser stay eager) removes most of that overhead.
             self._loss_terms = torch.compile(self._terms) if self.compile else self._terms
         terms = self._loss_terms(batch)
+        self.updates += 1
+        policy_step = self.updates % self.policy_delay == 0
+        stepped = [
+            t for k, t in zip(self.loss_keys, terms, strict=True) if policy_step or k != ACTOR
+        ]
         self.optimizer.zero_grad(set_to_none=True)
-        sum(terms).backward()
+        sum(stepped).backward()
         self.optimizer.step()
-        if self.target_updater is not None:
+        if self.target_updater is not None and policy_step:
             self.target_updater.step()
         return {key: term.detach() for key, term in zip(self.loss_keys, terms, strict=True)}
 

@@ -85,3 +85,39 @@ def test_compiled_loss_takes_the_same_step_as_eager():
     compiled.compile = True
     expected, got = eager.update(batch.clone()), compiled.update(batch.clone())
     torch.testing.assert_close(got["loss"], expected["loss"])
+
+
+def _snapshot(learner):
+    """Copies of the actor, critic and target parameters of an actor-critic loss."""
+    loss = learner.loss
+    names = ("actor_network", "qvalue_network", "target_actor_network", "target_qvalue_network")
+    return {name: getattr(loss, f"{name}_params").detach().clone() for name in names}
+
+
+def _moved(before, after):
+    return {name: not (before[name] == after[name]).all() for name in before}
+
+
+def test_td3_updates_actor_and_targets_only_every_policy_delay_updates():
+    _, learner, batch = _learner_and_batch("td3", "continuous")
+    assert learner.policy_delay == 2
+    start = _snapshot(learner)
+    learner.update(batch)
+    first = _snapshot(learner)
+    assert _moved(start, first) == {
+        "actor_network": False,
+        "qvalue_network": True,
+        "target_actor_network": False,
+        "target_qvalue_network": False,
+    }
+    learner.update(batch)
+    assert all(_moved(first, _snapshot(learner)).values())
+
+
+def test_ddpg_updates_its_actor_and_targets_at_every_update():
+    _, learner, batch = _learner_and_batch("ddpg", "continuous")
+    params = learner.loss.actor_network_params.detach().clone()
+    target = learner.loss.target_actor_network_params.detach().clone()
+    learner.update(batch)
+    assert not (params == learner.loss.actor_network_params).all()
+    assert not (target == learner.loss.target_actor_network_params).all()

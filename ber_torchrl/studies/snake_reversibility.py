@@ -1,11 +1,17 @@
-"""Reversibility of the snake (paper Eq. 2, Fig. 5A): how well ã = (b_{a,1}, b_{a,2}, −c)
-undoes a step.
+"""Reversibility of the snake (paper Eq. 2, Fig. 5A) for both back-step maps, measured on
+the twins that R_b stores.
 
-For a state s_t, an action a and s_{t+1} = step(s_t, a), the back step s_b = step(s_{t+1}, ã)
-gives K = ‖s_b − s_t‖ / ‖s_{t+1} − s_t‖, measured on the COM position (the goal space) and
-on the pose (x̄, ȳ, (L/2)·θ̄). States are those of episodes under uniform random actions
-(every step of ``--steps`` steps of ``--batch`` robots from the default start); actions are
-uniform in [−1, 1]³. Also draws one forward trajectory and its back-stepped replay.
+The paper's f(a) = (b_{a,1}, b_{a,2}, −c) keeps the biases; the exact map ã = (b_{t−1}, −c)
+takes them from s_t's history, so that the twin's period ramps b_t → b_{t−1}, the reverse of
+the forward ramp b_{t−1} → b_t of Eq. 9. Episodes under uniform random actions (``--batch``
+robots, ``--steps`` periods each, from the default start) are back-stepped by
+:class:`BackStep` as R_b does (cut at the goal); each twin (s_{t+1} ⊙ s_0, ã_t, s_t ⊙ s_0) is
+then re-stepped through the simulator from its stored state and history, giving s_b and
+K = ‖s_b − s_t‖ / ‖s_{t+1} − s_t‖ on the COM position (the goal space) and on the pose
+(x̄, ȳ, (L/2)·θ̄), and the correlation of the twin's heading change θ̄_t − θ̄_{t+1} with the
+simulated one θ̄_b − θ̄_{t+1}. Twins that start a reversed episode carry a zero history
+(the reversed episode's start), so they are reported apart. Also draws a forward trajectory
+and its replay under each map from its real end state.
 
     python -m ber_torchrl.studies.snake_reversibility [--batch 256 --steps 10 --seed 0]
 """
@@ -20,69 +26,88 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import torch  # noqa: E402
+from tensordict import TensorDict, TensorDictBase  # noqa: E402
 
 from ber_torchrl.envs.snake import SoftSnakeEnv  # noqa: E402
+from ber_torchrl.transforms import BackStep  # noqa: E402
+
+MAPS = {"paper": False, "exact": True}  # back_step name → BackStep's exact_action
 
 
-def _act(env: SoftSnakeEnv, td, action: torch.Tensor):
-    td = td.clone()
-    td["action"] = action
-    return env.step(td)["next"]
-
-
-def _pose_gap(a: torch.Tensor, b: torch.Tensor, length: float) -> tuple[torch.Tensor, torch.Tensor]:
-    position = torch.linalg.vector_norm(a[..., :2] - b[..., :2], dim=-1)
-    pose = torch.linalg.vector_norm(
-        torch.cat([a[..., :2] - b[..., :2], 0.5 * length * (a[..., 2:3] - b[..., 2:3])], -1), dim=-1
-    )
-    return position, pose
-
-
-def measure_k(batch: int, steps: int, seed: int) -> dict[str, torch.Tensor]:
-    """K per transition, keyed by ``{position,pose}/{random,repeated}``: a random action, or
-    one that repeats the previous biases (b_pre = b, so ã replays the shapes exactly
-    backwards and only inertia and the velocity at the start break the reversal)."""
-    env = SoftSnakeEnv(batch_size=batch, seed=seed)
+def random_episodes(batch: int, steps: int, seed: int) -> TensorDictBase:
+    """``batch`` episodes of ``steps`` periods under uniform random actions, ``[batch, T]``."""
+    env = SoftSnakeEnv(batch_size=batch, max_steps=steps, seed=seed)
     g = torch.Generator().manual_seed(seed)
-    length = env.params.length
-    td = env.reset()
-    k: dict[str, list[torch.Tensor]] = {}
+    td, steps_taken = env.reset(), []
     for _ in range(steps):
-        random = torch.rand(batch, 3, generator=g) * 2 - 1
-        repeated = torch.cat([td["action_history"][:, :2], random[:, 2:]], dim=-1)
-        for kind, action in (("random", random), ("repeated", repeated)):
-            forward = _act(env, td, action)
-            back = _act(env, forward, env.back_step_action(td["state"], action, forward["state"]))
-            moved = _pose_gap(forward["state"], td["state"], length)
-            missed = _pose_gap(back["state"], td["state"], length)
-            for space, m, d in zip(("position", "pose"), missed, moved, strict=True):
-                k.setdefault(f"{space}/{kind}", []).append(m / d)
-        td = _act(env, td, torch.rand(batch, 3, generator=g) * 2 - 1)
-    return {key: torch.cat(value) for key, value in k.items()}
+        td["action"] = torch.rand(batch, 3, generator=g) * 2 - 1
+        td = env.step(td)
+        steps_taken.append(td.clone())
+        td = env.step_mdp(td)
+    return torch.stack(steps_taken, dim=1)
 
 
-def reversed_replay(periods: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """COM paths [periods + 1, 2] of a trajectory under random biases with c = +1 (so that
-    it goes somewhere) and of its back-stepped replay (ã_{T−1}, …, ã_0 from the end, the
-    history carried by the replay itself)."""
-    env = SoftSnakeEnv(seed=seed)
+def restep(twins: TensorDictBase) -> torch.Tensor:
+    """s_b: each twin's action applied by the simulator to its stored state and history."""
+    env = SoftSnakeEnv(batch_size=twins.shape[0])
+    keys = ("state", "desired_goal", "action_history")
+    td = env.reset(TensorDict({k: twins[k] for k in keys}, batch_size=twins.shape))
+    td["action"] = twins["action"]
+    return env.step(td)["next", "state"]
+
+
+def _pose(state: torch.Tensor, length: float) -> torch.Tensor:
+    return torch.cat([state[..., :2], 0.5 * length * state[..., 2:3]], -1)
+
+
+def measure(trajectory: TensorDictBase, exact: bool) -> dict[str, torch.Tensor]:
+    """Per twin: K on position and pose, the twin's and the simulated heading change, and
+    whether it starts a reversed episode."""
+    env = SoftSnakeEnv()
+    twins = BackStep(env, exact_action=exact).back_step(trajectory)
+    s_from, s_to, s_b = twins["state"], twins["next", "state"], restep(twins)
+    length = env.params.length
+    out = {"starts": twins["step_count"].reshape(-1) == 0}
+    for space, view in (("position", lambda s: s[..., :2]), ("pose", lambda s: _pose(s, length))):
+        missed = torch.linalg.vector_norm(view(s_b) - view(s_to), dim=-1)
+        moved = torch.linalg.vector_norm(view(s_from) - view(s_to), dim=-1)
+        out[space] = missed / moved
+    out["twin_turn"] = s_to[:, 2] - s_from[:, 2]
+    out["simulated_turn"] = s_b[:, 2] - s_from[:, 2]
+    return out
+
+
+def replay_paths(periods: int, seed: int) -> dict[str, torch.Tensor]:
+    """COM paths [periods + 1, 2]: a trajectory under random biases with c = +1 (so that it
+    goes somewhere), and its replay under each map's twins from its real end state."""
+    env = SoftSnakeEnv(max_steps=periods, seed=seed)
     g = torch.Generator().manual_seed(seed + 1)
-    td = env.reset()
-    path, actions = [td["state"][:2]], []
+    td, steps = env.reset(), []
     for _ in range(periods):
         action = torch.rand(3, generator=g) * 2 - 1
         action[2] = 1.0
-        td = _act(env, td, action)
-        path.append(td["state"][:2])
-        actions.append(action)
-    back_path = [td["state"][:2]]
-    for action in reversed(actions):
-        td = _act(env, td, env.back_step_action(None, action, None))
-        back_path.append(td["state"][:2])
-    return torch.stack(path), torch.stack(back_path)
+        td["action"] = action
+        td = env.step(td)
+        steps.append(td.clone())
+        td = env.step_mdp(td)
+    trajectory = torch.stack(steps)
+    paths = {"forward": torch.cat([trajectory["state"][:, :2], td["state"][None, :2]])}
+    for name, exact in MAPS.items():
+        twins = BackStep(env, exact_action=exact, cut_at_goal=False).back_step(trajectory)
+        back, path = td.clone(), [td["state"][:2]]
+        for action in twins["action"]:
+            back["action"] = action
+            back = env.step_mdp(env.step(back))
+            path.append(back["state"][:2])
+        paths[name] = torch.stack(path)
+    return paths
 
 
-def summary(name: str, k: torch.Tensor) -> str:
+def _correlation(a: torch.Tensor, b: torch.Tensor) -> float:
+    return torch.corrcoef(torch.stack([a, b]))[0, 1].item()
+
+
+def _row(name: str, k: torch.Tensor) -> str:
     q = torch.quantile(k, torch.tensor([0.5, 0.95]))
     return (
         f"| {name} | {k.numel()} | {q[0]:.3f} | {q[1]:.3f} | {k.max():.3f} "
@@ -98,43 +123,71 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("docs/results/snake"))
     args = parser.parse_args()
     torch.set_num_threads(1)
-    k = measure_k(args.batch, args.steps, args.seed)
-    forward, backward = reversed_replay(20, args.seed)
+    trajectory = random_episodes(args.batch, args.steps, args.seed)
+    measured = {name: measure(trajectory, exact) for name, exact in MAPS.items()}
+    paths = replay_paths(20, args.seed)
+
+    rows, turns = [], []
+    for name, m in measured.items():
+        inner = ~m["starts"]
+        rows += [
+            _row(f"{name} f, COM position, all twins", m["position"]),
+            _row(f"{name} f, COM position, after the reversed start", m["position"][inner]),
+            _row(f"{name} f, pose (x̄, ȳ, L θ̄ / 2), all twins", m["pose"]),
+            _row(f"{name} f, pose, after the reversed start", m["pose"][inner]),
+        ]
+        turns.append(
+            f"| {name} f | {_correlation(m['twin_turn'], m['simulated_turn']):.2f} "
+            f"| {_correlation(m['twin_turn'][inner], m['simulated_turn'][inner]):.2f} |"
+        )
+    start = paths["forward"][0]
+    travelled = torch.linalg.vector_norm(paths["forward"][-1] - start)
+    missed = {name: torch.linalg.vector_norm(paths[name][-1] - start) for name in MAPS}
 
     args.out.mkdir(parents=True, exist_ok=True)
     fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4))
-    left.plot(forward[:, 0], forward[:, 1], "o-", ms=3, label="forward, random biases, c=+1")
-    left.plot(backward[:, 0], backward[:, 1], "s--", ms=3, label="back-stepped replay")
-    left.plot(*forward[0], "k*", ms=12, label="start")
+    left.plot(*paths["forward"].T, "o-", ms=3, label="forward, random biases, c=+1")
+    for name, style in (("paper", "s--"), ("exact", "^:")):
+        left.plot(*paths[name].T, style, ms=3, label=f"replay of the twins, {name} f")
+    left.plot(*start, "k*", ms=12, label="start")
     left.set(xlabel="x (m)", ylabel="y (m)", title="20 periods and their reversal")
     left.axis("equal")
     left.legend(fontsize=8)
-    for key, alpha in (("position/random", 0.7), ("position/repeated", 0.5)):
-        right.hist(k[key].clamp(max=2).numpy(), bins=60, alpha=alpha, label=key)
+    for name, alpha in (("paper", 0.7), ("exact", 0.5)):
+        k = measured[name]["position"].clamp(max=2).numpy()
+        right.hist(k, bins=60, alpha=alpha, label=f"{name} f")
     right.axvline(1.0, color="k", lw=1)
-    right.set(xlabel="K (clipped at 2)", ylabel="transitions", title="K of Eq. 2 per transition")
+    right.set(xlabel="K on the COM position (clipped at 2)", ylabel="twins", title="K of Eq. 2")
     right.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(args.out / "reversibility.png", dpi=120)
 
-    gap = torch.linalg.vector_norm(backward[-1] - forward[0])
-    travelled = torch.linalg.vector_norm(forward[-1] - forward[0])
     text = "\n".join(
         [
-            "# Reversibility (Eq. 2, Fig. 5A)",
+            "# Reversibility (Eq. 2, Fig. 5A), on the twins R_b stores",
             "",
             f"Command: `python -m ber_torchrl.studies.snake_reversibility --batch {args.batch} "
             f"--steps {args.steps} --seed {args.seed}`",
             "",
-            "| K measured on | transitions | median | 95th pct | max | K < 1 |",
-            "|---|---|---|---|---|---|",
-            summary("COM position, random a", k["position/random"]),
-            summary("pose (x̄, ȳ, L θ̄ / 2), random a", k["pose/random"]),
-            summary("COM position, a repeats b_pre", k["position/repeated"]),
-            summary("pose, a repeats b_pre", k["pose/repeated"]),
+            "Each twin of a random-action episode (back-stepped and cut at its goal, as R_b "
+            "stores it) is re-stepped through the simulator from its stored state and history. "
+            "The paper's f keeps the biases, (b_t, −c); the exact f reverses the pressure ramp "
+            "of Eq. 9, (b_{t−1}, −c). A twin that starts its reversed episode carries a zero "
+            "history, so its ramp starts from zero bias under either map.",
             "",
-            "Replay of 20 periods (random biases, c = +1): the start is missed by "
-            f"{gap:.4f} m after travelling {travelled:.4f} m. Figure: `reversibility.png`.",
+            "| K measured on | twins | median | 95th pct | max | K < 1 |",
+            "|---|---|---|---|---|---|",
+            *rows,
+            "",
+            "Correlation of the twin's heading change with the simulated one:",
+            "",
+            "| map | all twins | after the reversed start |",
+            "|---|---|---|",
+            *turns,
+            "",
+            f"Replay of 20 periods (random biases, c = +1, {travelled:.4f} m travelled) from its "
+            f"real end state: the start is missed by {missed['paper']:.4f} m under the paper's "
+            f"f and by {missed['exact']:.4f} m under the exact f. Figure: `reversibility.png`.",
         ]
     )
     (args.out / "reversibility.md").write_text(text + "\n")

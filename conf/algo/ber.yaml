@@ -9,5 +9,9 @@ replay: ber
 ber:
   schedule:
     name: paper
+    count: episodes  # the paper's epoch is one episode, whatever task.num_envs
   backward_trials: true
   p_trial: null  # P_b; null = P_{t,b}
+  backward_replay: true  # false: P_{t,b} = 0, backward trials kept
+  cut_at_goal: true  # reversed episodes end at their goal
+  back_step: paper  # the snake's f: paper | exact

@@ -13,7 +13,8 @@ simulated one θ̄_b − θ̄_{t+1}. Twins that start a reversed episode carry a
 (the reversed episode's start), so they are reported apart. Also draws a forward trajectory
 and its replay under each map from its real end state.
 
-    python -m ber_torchrl.studies.snake_reversibility [--batch 256 --steps 10 --seed 0]
+    python -m ber_torchrl.studies.snake_reversibility [--batch 256 --steps 30 --seed 0]
+        [--wiring per_actuator]
 """
 
 from __future__ import annotations
@@ -28,15 +29,19 @@ import matplotlib.pyplot as plt  # noqa: E402
 import torch  # noqa: E402
 from tensordict import TensorDict, TensorDictBase  # noqa: E402
 
+from ber_torchrl.config import RobotConfig  # noqa: E402
+from ber_torchrl.envs.physics.pneumatic import PneumaticParams  # noqa: E402
 from ber_torchrl.envs.snake import SoftSnakeEnv  # noqa: E402
 from ber_torchrl.transforms import BackStep  # noqa: E402
 
 MAPS = {"paper": False, "exact": True}  # back_step name → BackStep's exact_action
 
 
-def random_episodes(batch: int, steps: int, seed: int) -> TensorDictBase:
+def random_episodes(
+    batch: int, steps: int, seed: int, params: PneumaticParams | None = None
+) -> TensorDictBase:
     """``batch`` episodes of ``steps`` periods under uniform random actions, ``[batch, T]``."""
-    env = SoftSnakeEnv(batch_size=batch, max_steps=steps, seed=seed)
+    env = SoftSnakeEnv(batch_size=batch, max_steps=steps, seed=seed, params=params)
     g = torch.Generator().manual_seed(seed)
     td, steps_taken = env.reset(), []
     for _ in range(steps):
@@ -47,9 +52,9 @@ def random_episodes(batch: int, steps: int, seed: int) -> TensorDictBase:
     return torch.stack(steps_taken, dim=1)
 
 
-def restep(twins: TensorDictBase) -> torch.Tensor:
+def restep(twins: TensorDictBase, params: PneumaticParams | None = None) -> torch.Tensor:
     """s_b: each twin's action applied by the simulator to its stored state and history."""
-    env = SoftSnakeEnv(batch_size=twins.shape[0])
+    env = SoftSnakeEnv(batch_size=twins.shape[0], params=params)
     keys = ("state", "desired_goal", "action_history")
     td = env.reset(TensorDict({k: twins[k] for k in keys}, batch_size=twins.shape))
     td["action"] = twins["action"]
@@ -60,12 +65,14 @@ def _pose(state: torch.Tensor, length: float) -> torch.Tensor:
     return torch.cat([state[..., :2], 0.5 * length * state[..., 2:3]], -1)
 
 
-def measure(trajectory: TensorDictBase, exact: bool) -> dict[str, torch.Tensor]:
+def measure(
+    trajectory: TensorDictBase, exact: bool, params: PneumaticParams | None = None
+) -> dict[str, torch.Tensor]:
     """Per twin: K on position and pose, the twin's and the simulated heading change, and
     whether it starts a reversed episode."""
-    env = SoftSnakeEnv()
+    env = SoftSnakeEnv(params=params)
     twins = BackStep(env, exact_action=exact).back_step(trajectory)
-    s_from, s_to, s_b = twins["state"], twins["next", "state"], restep(twins)
+    s_from, s_to, s_b = twins["state"], twins["next", "state"], restep(twins, params)
     length = env.params.length
     out = {"starts": twins["step_count"].reshape(-1) == 0}
     for space, view in (("position", lambda s: s[..., :2]), ("pose", lambda s: _pose(s, length))):
@@ -77,10 +84,12 @@ def measure(trajectory: TensorDictBase, exact: bool) -> dict[str, torch.Tensor]:
     return out
 
 
-def replay_paths(periods: int, seed: int) -> dict[str, torch.Tensor]:
+def replay_paths(
+    periods: int, seed: int, params: PneumaticParams | None = None
+) -> dict[str, torch.Tensor]:
     """COM paths [periods + 1, 2]: a trajectory under random biases with c = +1 (so that it
     goes somewhere), and its replay under each map's twins from its real end state."""
-    env = SoftSnakeEnv(max_steps=periods, seed=seed)
+    env = SoftSnakeEnv(max_steps=periods, seed=seed, params=params)
     g = torch.Generator().manual_seed(seed + 1)
     td, steps = env.reset(), []
     for _ in range(periods):
@@ -121,11 +130,13 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=10)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("docs/results/snake"))
+    parser.add_argument("--wiring", choices=sorted(RobotConfig().wirings), default="per_actuator")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    trajectory = random_episodes(args.batch, args.steps, args.seed)
-    measured = {name: measure(trajectory, exact) for name, exact in MAPS.items()}
-    paths = replay_paths(20, args.seed)
+    params = PneumaticParams.from_config(RobotConfig(wiring=args.wiring))
+    trajectory = random_episodes(args.batch, args.steps, args.seed, params)
+    measured = {name: measure(trajectory, exact, params) for name, exact in MAPS.items()}
+    paths = replay_paths(20, args.seed, params)
 
     rows, turns = [], []
     for name, m in measured.items():
@@ -167,7 +178,9 @@ def main() -> None:
             "# Reversibility (Eq. 2, Fig. 5A), on the twins R_b stores",
             "",
             f"Command: `python -m ber_torchrl.studies.snake_reversibility --batch {args.batch} "
-            f"--steps {args.steps} --seed {args.seed}`",
+            f"--steps {args.steps} --seed {args.seed} --wiring {args.wiring}`",
+            "",
+            f"Robot: the `{args.wiring}` wiring (`ber_torchrl.config.RobotConfig`).",
             "",
             "Each twin of a random-action episode (back-stepped and cut at its goal, as R_b "
             "stores it) is re-stepped through the simulator from its stored state and history. "

@@ -271,3 +271,14 @@ def test_ctrl_c_during_start_up_leaves_no_directory_and_no_traceback(tmp_path):
     assert process.returncode == 130 and "Traceback" not in err
     assert err.strip() == "stopped during start-up; nothing was written"
     assert not run_dir.exists()
+
+
+def test_resumed_td3_keeps_the_phase_of_its_delayed_policy_update(tmp_path, config_factory):
+    # 3 updates per epoch and a delay of 2: the phase after an epoch is odd, not 0.
+    run = ["algo=td3", "task=fixed_target", "task.num_envs=2", "task.max_steps=4"]
+    run += ["algo.updates_per_epoch=3", "algo.warmup_epochs=1", "eval_episodes=0"]
+    run += ["rerun.enabled=false"]
+    train(config_factory(*run, "epochs=4"), tmp_path / "whole", "whole")
+    train(config_factory(*run, "epochs=2"), tmp_path / "split", "split")
+    train(config_factory(*run, "epochs=4"), tmp_path / "split", "split", resume=True)
+    assert _metrics(tmp_path / "split") == _metrics(tmp_path / "whole")

@@ -23,14 +23,7 @@ BUDGET = [
 ]
 
 
-BER_LAGS = pytest.mark.xfail(
-    strict=False,
-    reason="on the per-actuator robot BER goes 0.19 -> 0.43 here (test success 0) while DDPG "
-    "goes 0.25 -> 1.0; suspected: reversed episodes that run past their goal (issue 12)",
-)
-
-
-@pytest.mark.parametrize("algo", ["ddpg", pytest.param("ber", marks=BER_LAGS)])
+@pytest.mark.parametrize("algo", ["ddpg", "ber"])
 def test_success_on_a_near_fixed_target_improves(tmp_path, config_factory, algo):
     summary = train(config_factory(f"algo={algo}", *BUDGET), tmp_path, algo)
     with (tmp_path / "metrics.csv").open() as f:

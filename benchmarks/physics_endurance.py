@@ -24,14 +24,12 @@ def main() -> None:
     parser.add_argument("--periods", type=int, default=100_000)
     parser.add_argument("--batch", type=int, default=256)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--compile", action="store_true", help="compiled simulator")
+    parser.add_argument("--physics", default="fused", choices=("fused", "reference"))
     args = parser.parse_args()
     torch.set_num_threads(1)
     torch.manual_seed(args.seed)
     steps = math.ceil(args.periods / args.batch)
-    env = SoftSnakeEnv(
-        batch_size=args.batch, max_steps=steps, seed=args.seed, compile_physics=args.compile
-    )
+    env = SoftSnakeEnv(batch_size=args.batch, max_steps=steps, seed=args.seed, physics=args.physics)
     policy = RandomPolicy(env.action_spec)
     td = env.reset()
     non_finite, max_speed, max_spin = 0, 0.0, 0.0

@@ -75,7 +75,7 @@ class SnakeTaskConfig(TaskConfig):
     target: list[float] = field(default_factory=lambda: [0.0, 0.5])  # fixed_target's (m)
     max_steps: int = 150  # periods (1 s each) before truncation
     dt: float = 0.04  # the simulator's RK4 step (s), from the convergence study
-    compile_physics: bool = False  # torch.compile the simulator (pays off on long runs)
+    physics: str = "fused"  # fused (numba kernel) | reference (torch, checked per period)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -83,6 +83,12 @@ class SnakeTaskConfig(TaskConfig):
         _require(self.name in tasks, "task.name", f"must be one of {tasks}, got {self.name!r}")
         _require(self.max_steps >= 1, "task.max_steps", f"must be >= 1, got {self.max_steps}")
         _require(self.dt > 0, "task.dt", f"must be > 0, got {self.dt}")
+        simulators = ("fused", "reference")
+        _require(
+            self.physics in simulators,
+            "task.physics",
+            f"must be one of {simulators}, got {self.physics!r}",
+        )
         _require(len(self.target) == 2, "task.target", f"must be [x, y], got {self.target}")
 
 

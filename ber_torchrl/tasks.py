@@ -36,7 +36,7 @@ def make_env(
             total_epochs=epochs,
             evaluation=evaluation,
             seed=seed,
-            compile_physics=task.compile_physics,
+            physics=task.physics,
             device=device,
         )
     raise NotImplementedError(f"task={task.name} has no env")

@@ -10,7 +10,8 @@ from tensordict.nn import TensorDictModule
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from ber_torchrl.envs.physics.pneumatic import PeriodCurvature, PneumaticParams, simulate_period
+from ber_torchrl.envs.physics.fused import PERIODS, check_step_size
+from ber_torchrl.envs.physics.pneumatic import PeriodCurvature, PneumaticParams
 from ber_torchrl.envs.physics.serpentine import _require_positive, body_polyline
 from ber_torchrl.envs.reversible import ReversibleEnv
 
@@ -78,8 +79,9 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
     with ψ = π i²/(4n²) for epoch i of n (:meth:`set_epoch`), or over the whole half ring
     when ``evaluation``.
 
-    ``compile_physics`` runs the simulator through ``torch.compile`` (~3x faster steps after
-    a compile of ~10-20 s at the first step); ``dt`` is the RK4 step of the simulator.
+    ``physics``: ``"fused"`` (the numba kernel of :mod:`physics.fused`, its step size ``dt``
+    checked for stability once, when the env is built) or ``"reference"`` (the torch
+    simulator, checked at every period); ``dt`` is the RK4 step of the simulator.
 
     Reset: COM at the origin, θ̄ = 0, at rest, in the static shape of zero-bias pressures at
     t_r = 0, zero history. In a plain reset (no ``"_reset"`` mask) the input's ``state`` (a
@@ -104,11 +106,13 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
         evaluation: bool = False,
         seed: int | None = None,
         dtype: torch.dtype = torch.float32,
-        compile_physics: bool = False,
+        physics: str = "fused",
         device: str | torch.device = "cpu",
     ) -> None:
         if task not in TASKS:
             raise ValueError(f"task must be one of {TASKS}, got {task!r}")
+        if physics not in PERIODS:
+            raise ValueError(f"physics must be one of {tuple(PERIODS)}, got {physics!r}")
         for name, value in (("max_steps", max_steps), ("total_epochs", total_epochs)):
             if value < 1:
                 raise ValueError(f"{name} must be >= 1, got {value}")
@@ -127,7 +131,9 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
         self.evaluation = evaluation
         self.epoch = 0
         self.dtype = dtype
-        self.compile_physics = compile_physics
+        self.physics = physics
+        if physics == "fused":
+            check_step_size(dt, self.params)
         self.history_length = 2
         self._make_specs()
         self.set_seed(0 if seed is None else seed)
@@ -330,17 +336,14 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
         history = tensordict[self.history_key]
         flat_state = state.reshape(-1, STATE_DIM)
         b_m = self.params.b_m
-        trajectory = simulate_period(
-            b_a=action[..., :2].reshape(-1, 2) * b_m,
-            b_a_pre=history[..., :2].reshape(-1, 2) * b_m,
-            c=wave_direction(action).reshape(-1),
-            pose=flat_state[:, :3],
-            velocity=flat_state[:, 3:6],
-            dt=self.dt,
-            params=self.params,
-            compile=self.compile_physics,
+        moved = PERIODS[self.physics](
+            action[..., :2].reshape(-1, 2) * b_m,
+            history[..., :2].reshape(-1, 2) * b_m,
+            wave_direction(action).reshape(-1),
+            flat_state[:, :6],
+            self.dt,
+            self.params,
         )
-        moved = torch.cat([trajectory.pose[-1], trajectory.velocity[-1]], dim=-1)
         next_state = torch.cat([moved.reshape(*self.batch_size, 6), state[..., 6:]], dim=-1)
         next_history = torch.cat([self.history_entry(action), history[..., :2]], dim=-1)
         step_count = tensordict["step_count"] + 1

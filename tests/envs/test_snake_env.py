@@ -192,11 +192,14 @@ def test_body_polyline_is_centred_on_the_com():
     torch.testing.assert_close(mid.mean(1), td["state"][:, :2], atol=1e-6, rtol=0)
 
 
-def test_compiled_physics_matches_eager():
-    eager, compiled = SoftSnakeEnv(batch_size=2), SoftSnakeEnv(batch_size=2, compile_physics=True)
+def test_fused_physics_is_the_default_and_matches_the_reference():
+    fused, reference = SoftSnakeEnv(batch_size=2), SoftSnakeEnv(batch_size=2, physics="reference")
+    assert fused.physics == "fused"
     action = [0.7, -0.2, -1.0]
-    expected = _step(eager, eager.reset(), action)["next", "state"]
-    torch.testing.assert_close(_step(compiled, compiled.reset(), action)["next", "state"], expected)
+    expected = _step(reference, reference.reset(), action)["next", "state"]
+    moved = _step(fused, fused.reset(), action)["next", "state"]
+    assert expected[:, :2].norm(dim=-1).min() > 1e-3
+    torch.testing.assert_close(moved, expected, rtol=1e-4, atol=1e-6)
 
 
 def test_float64_on_request():
@@ -212,6 +215,7 @@ def test_float64_on_request():
         ({"success_radius": -1.0}, "success_radius"),
         ({"max_steps": 0}, "max_steps"),
         ({"task": "maze"}, "task"),
+        ({"physics": "compiled"}, "physics"),
     ],
 )
 def test_bad_env_parameter_raises_naming_it(kwargs, name):

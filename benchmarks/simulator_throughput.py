@@ -1,14 +1,19 @@
 """Simulated actuation periods per wall-second of the snake simulator, against batch size.
 
-One period = one env step: the pneumatic field of a random action (Eqs. 9-11) integrated by
-:func:`pneumatic.simulate_period` at the converged step (float32, RK4, stability check
-included), for B robots at once, eager and with ``compile=True`` (timed after the compile),
-under ``torch.set_num_threads(1)`` and ``(2)``. The float64
-``solve_ivp`` oracle of the tests (DOP853, rtol 1e-10) runs one robot at a time; the ratio
-column is our rate over the oracle's. ``--write`` replaces the "Simulator throughput"
-section of docs/benchmarks.md.
+One period = one env step: a random action (Eqs. 9-11) integrated at the converged step for
+B robots at once, under ``torch.set_num_threads(1)``, by today's two paths:
 
-    python benchmarks/simulator_throughput.py [--seconds 2] [--write]
+* ``reference``: :func:`pneumatic.simulate_period`, torch eager, float32, with its per-step
+  stability check (the path before issue 13, kept as the tested reference);
+* ``fused``: :func:`fused.fused_period`, the numba kernel the env uses by default (float64
+  inside, float32 out, stability proved once per (dt, robot) by ``check_step_size``).
+
+The two alternate in rounds so that load from other processes hits both; the ratio is the
+median of the per-round ratios. ``SoftSnakeEnv.step`` is timed the same way at B = 64. The
+float64 ``solve_ivp`` oracle of the tests (DOP853, rtol 1e-10) runs one robot at a time.
+``--write`` replaces the "Simulator throughput" section of docs/benchmarks.md.
+
+    python benchmarks/simulator_throughput.py [--seconds 6] [--rounds 3] [--write]
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ import importlib.util
 import os
 import platform
 import re
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -26,19 +32,14 @@ import numpy as np
 import torch
 import torchrl
 
-from ber_torchrl.envs.physics.pneumatic import PneumaticParams, simulate_period
+from ber_torchrl.envs.physics.fused import PERIODS
+from ber_torchrl.envs.physics.pneumatic import PneumaticParams
 from ber_torchrl.envs.snake import DEFAULT_DT, SoftSnakeEnv
 
 ROOT = Path(__file__).resolve().parents[1]
 BATCHES = (1, 4, 16, 64, 256)
 SECTION = "## Simulator throughput"
-NOTE = (
-    "Compiled = `simulate(..., compile=True)` / `SoftSnakeEnv(compile_physics=True)`, timed "
-    "after its one-off compile (~10-20 s per batch size). Small tensors on two cores: one "
-    "thread is faster at every batch size, and two threads collapse when the machine is "
-    "shared (see the load average); train with `torch.set_num_threads(1)` and the compiled "
-    "simulator."
-)
+TARGETS = {1: 2_000, 256: 20_000}  # issue 13, periods/s on one thread
 
 
 def _load_oracle():
@@ -49,28 +50,25 @@ def _load_oracle():
     return module
 
 
-def physics_rate(
-    batch: int, seconds: float, params: PneumaticParams, compile: bool
-) -> tuple[float, float]:
-    """Periods per second of :func:`simulate_period` on ``batch`` robots, random actions."""
+def physics_step(batch: int, params: PneumaticParams, physics: str):
+    """One period of ``batch`` robots under random actions, by ``physics``; a closure."""
     g = torch.Generator().manual_seed(0)
-    pose, velocity = torch.zeros(batch, 3), torch.zeros(batch, 3)
-    previous = torch.zeros(batch, 2)
+    state, previous = torch.zeros(batch, 6), torch.zeros(batch, 2)
+    period = PERIODS[physics]
 
     def one_period():
-        nonlocal pose, velocity, previous
+        nonlocal state, previous
         action = torch.rand(batch, 3, generator=g) * 2 - 1
         b_a = action[:, :2] * params.b_m
         c = torch.where(action[:, 2] >= 0, 1.0, -1.0)
-        out = simulate_period(b_a, previous, c, pose, velocity, DEFAULT_DT, params, compile)
-        pose, velocity, previous = out.pose[-1], out.velocity[-1], b_a
+        state, previous = period(b_a, previous, c, state, DEFAULT_DT, params), b_a
 
-    return _rate(one_period, batch, seconds)
+    return one_period
 
 
-def env_rate(batch: int, seconds: float) -> tuple[float, float]:
-    """Periods per second of ``SoftSnakeEnv.step`` (physics plus TensorDict bookkeeping)."""
-    env = SoftSnakeEnv(batch_size=batch, max_steps=10**9)
+def env_step(batch: int, physics: str):
+    """One ``SoftSnakeEnv.step`` (physics plus TensorDict bookkeeping); a closure."""
+    env = SoftSnakeEnv(batch_size=batch, max_steps=10**9, physics=physics)
     td = env.reset()
     g = torch.Generator().manual_seed(0)
 
@@ -79,10 +77,26 @@ def env_rate(batch: int, seconds: float) -> tuple[float, float]:
         td["action"] = torch.rand(batch, 3, generator=g) * 2 - 1
         td = env.step(td)["next"]
 
-    return _rate(one_step, batch, seconds)
+    return one_step
 
 
-def oracle_rate(seconds: float, params: PneumaticParams) -> tuple[float, float]:
+def alternated(fns: dict, batch: int, seconds: float, rounds: int) -> dict:
+    """Periods per wall-second of each closure, alternating them in ``rounds`` rounds of
+    ``seconds / rounds`` each: {name: [rate per round]}."""
+    for fn in fns.values():
+        fn()  # warm-up (numba loads its cached kernel)
+    rates = {name: [] for name in fns}
+    for _ in range(rounds):
+        for name, fn in fns.items():
+            done, start = 0, time.perf_counter()
+            while time.perf_counter() - start < seconds / rounds:
+                fn()
+                done += 1
+            rates[name].append(done * batch / (time.perf_counter() - start))
+    return rates
+
+
+def oracle_rate(seconds: float, params: PneumaticParams) -> float:
     oracle = _load_oracle()
     rng = np.random.default_rng(0)
 
@@ -90,18 +104,7 @@ def oracle_rate(seconds: float, params: PneumaticParams) -> tuple[float, float]:
         b = rng.uniform(-params.b_m, params.b_m, size=4)
         oracle.oracle_period(b[:2], b[2:], 1.0 if b[0] >= 0 else -1.0, params)
 
-    return _rate(one_period, 1, seconds)
-
-
-def _rate(fn, batch: int, seconds: float) -> tuple[float, float]:
-    """(periods per wall-second, periods per CPU-second of this process)."""
-    fn()  # warm-up (and compile)
-    done, start, cpu = 0, time.perf_counter(), time.process_time()
-    while time.perf_counter() - start < seconds:
-        fn()
-        done += 1
-    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
-    return done * batch / wall, done * batch / cpu
+    return statistics.median(alternated({"oracle": one_period}, 1, seconds, 1)["oracle"])
 
 
 def machine() -> str:
@@ -118,58 +121,50 @@ def machine() -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=2.0, help="timing budget per cell")
+    parser.add_argument("--seconds", type=float, default=6.0, help="timing budget per cell")
+    parser.add_argument("--rounds", type=int, default=3, help="alternations per cell")
     parser.add_argument("--write", action="store_true", help="update docs/benchmarks.md")
     args = parser.parse_args()
+    torch.set_num_threads(1)
     params = PneumaticParams()
     header = machine()
-    rates = {}
-    # One compiled graph per batch size (and thread setting) must fit in dynamo's cache.
-    torch._dynamo.config.cache_size_limit = 64
-    for threads in (1, 2):
-        torch.set_num_threads(threads)
-        for batch in BATCHES:
-            for compile in (False, True):
-                rates[threads, batch, compile] = physics_rate(batch, args.seconds, params, compile)
-        rates[threads, "env", False] = env_rate(64, args.seconds)
-    oracle = oracle_rate(args.seconds, params)
-
     rows = [
-        "| batch B | eager, 1 thread | eager, 2 threads | compiled, 1 thread "
-        "| compiled, 2 threads | best / oracle |",
-        "|---|---|---|---|---|---|",
+        "| batch B | reference (torch eager) | fused (numba) | fused / reference | target |",
+        "|---|---|---|---|---|",
     ]
-
-    def cell(rate: tuple[float, float]) -> str:
-        return f"{rate[0]:,.0f} ({rate[1]:,.0f})"
-
-    for batch in BATCHES:
-        cells = [rates[t, batch, c] for c in (False, True) for t in (1, 2)]
-        best = max(wall for wall, _ in cells)
-        rows.append(f"| {batch} | {' | '.join(map(cell, cells))} | {best / oracle[0]:,.0f}x |")
-    one, two = rates[1, "env", False], rates[2, "env", False]
-    rows.append(
-        f"| 64, `SoftSnakeEnv.step` (eager) | {cell(one)} | {cell(two)} | – | – "
-        f"| {max(one[0], two[0]) / oracle[0]:,.0f}x |"
-    )
+    cells = [(b, {p: physics_step(b, params, p) for p in PERIODS}) for b in BATCHES]
+    cells.append(("64, `SoftSnakeEnv.step`", {p: env_step(64, p) for p in PERIODS}))
+    for label, fns in cells:
+        batch = 64 if isinstance(label, str) else label
+        rates = alternated(fns, batch, args.seconds, args.rounds)
+        ratio = statistics.median(
+            f / r for f, r in zip(rates["fused"], rates["reference"], strict=True)
+        )
+        ref, fused = (statistics.median(rates[p]) for p in ("reference", "fused"))
+        target = TARGETS.get(label)
+        met = "–" if target is None else f"{target:,}: {'met' if fused >= target else 'missed'}"
+        rows.append(f"| {label} | {ref:,.0f} | {fused:,.0f} | **{ratio:,.0f}x** | {met} |")
+        print(rows[-1], flush=True)
+    oracle = oracle_rate(args.seconds, params)
     text = "\n".join(
         [
             SECTION,
             "",
             "Command: `python benchmarks/simulator_throughput.py --seconds "
-            f"{args.seconds:g} --write`",
+            f"{args.seconds:g} --rounds {args.rounds} --write`",
             "",
-            f"Machine: {header}.",
+            f"Machine: {header}; one thread.",
             "",
-            f"Float32, RK4 at dt = {DEFAULT_DT} s ({round(params.period / DEFAULT_DT)} steps per "
-            f"period), N = {params.body.n_segments} segments, random actions, stability check "
-            f"included. Oracle (float64 `solve_ivp`, DOP853, rtol 1e-10, one robot): "
-            f"{oracle[0]:.2f} periods/s. Cells: periods per wall-second (per CPU-second of the "
-            "benchmark process in brackets — the two differ when the machine is shared).",
+            f"RK4 at dt = {DEFAULT_DT} s ({round(params.period / DEFAULT_DT)} steps per period), "
+            f"N = {params.body.n_segments} segments, random actions (seed 0). Reference = "
+            "`simulate_period`, torch eager float32 with the per-step stability check (the "
+            "path before issue 13); fused = `fused_period`, the numba kernel (float64 inside), "
+            "the env's default. Cells: periods per wall-second, median of "
+            f"{args.rounds} alternated rounds; the ratio is the median of the per-round "
+            f"ratios. Oracle (float64 `solve_ivp`, DOP853, rtol 1e-10, one robot): "
+            f"{oracle:.2f} periods/s.",
             "",
             *rows,
-            "",
-            NOTE,
             "",
         ]
     )

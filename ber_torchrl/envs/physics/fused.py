@@ -27,7 +27,7 @@ import numba
 import numpy as np
 import torch
 
-from ber_torchrl.envs.physics.pneumatic import PneumaticParams, path_biases, simulate_period
+from ber_torchrl.envs.physics.pneumatic import PneumaticParams, simulate_period
 
 #: Everything but the flags that let LLVM assume away NaN and inf (the NaN guard needs them).
 _FASTMATH = {"reassoc", "contract", "nsz", "arcp"}
@@ -163,15 +163,19 @@ def _com_acceleration(state, terms, scalars, consts, deriv):
 
 
 @numba.njit(cache=True, fastmath=_FASTMATH)
-def _period_kernel(state, bias, bias_pre, c, model, n_steps, dt, out):
+def _period_kernel(state, b_a, b_a_pre, c, model, n_steps, dt, out):
     """RK4 over one period for each robot in turn; ``state`` [B, 6] → ``out`` [B, 6]."""
     consts, n = model[3], model[0].shape[0]
     work, terms, scalars = np.empty((8, n)), np.empty((3, 6, n)), np.empty((3, 3))
     k1, k2, k3, k4, probe = np.empty((5, 6))
+    bias, bias_pre = np.empty(4), np.empty(4)
     for b in range(state.shape[0]):
+        for i in range(2):  # Eq. 11: b_1, b_2 = max(0, b_a), b_3, b_4 = −min(0, b_a)
+            bias[i], bias[i + 2] = max(0.0, b_a[b, i]), -min(0.0, b_a[b, i])
+            bias_pre[i], bias_pre[i + 2] = max(0.0, b_a_pre[b, i]), -min(0.0, b_a_pre[b, i])
         x = state[b].copy()
         start, mid, end = 0, 1, 2
-        robot = (c[b], bias[b], bias_pre[b], model, work)
+        robot = (c[b], bias, bias_pre, model, work)
         _stage_terms(0.0, *robot, terms[start], scalars[start])
         for step in range(n_steps):
             t = step * dt
@@ -235,10 +239,8 @@ def fused_period(
     n_steps = round(params.period / dt)
     if n_steps < 1 or abs(n_steps * dt - params.period) > 1e-9 * max(params.period, 1.0):
         raise ValueError(f"period / dt must be a positive integer, got {params.period} / {dt}")
-    inputs = (
-        x.detach().to(torch.float64).contiguous().numpy()
-        for x in (state, path_biases(b_a), path_biases(b_a_pre), c)
-    )
+    # Zero-copy views; numba compiles (and caches) one kernel per input dtype and layout.
+    inputs = (x.detach().numpy() for x in (state, b_a, b_a_pre, c))
     out = np.empty((state.shape[0], 6))
     _period_kernel(*inputs, _constants(params), n_steps, dt, out)
     if not np.isfinite(out).all():

@@ -20,7 +20,7 @@ from torchrl.modules import (
 from torchrl.objectives import DDPGLoss, LossModule, SACLoss, SoftUpdate, TD3Loss
 
 from ber_torchrl.config import AlgoConfig
-from ber_torchrl.learners.base import Learner
+from ber_torchrl.learners.base import Learner, adam
 
 
 def make_mlp(in_features: int, out_features: int, algo: AlgoConfig) -> MLP:
@@ -64,9 +64,7 @@ def _learner(loss: LossModule, policy, explore_policy, algo: AlgoConfig, explora
     actor, rest = [], []
     for name, parameter in loss.named_parameters():
         (actor if name.startswith("actor_network") else rest).append(parameter)
-    optimizer = torch.optim.Adam(
-        [{"params": actor, "lr": algo.actor_lr}, {"params": rest, "lr": algo.lr}]
-    )
+    optimizer = adam([{"params": actor, "lr": algo.actor_lr}, {"params": rest}], lr=algo.lr)
     loss.make_value_estimator(gamma=algo.gamma)
     return Learner(
         policy=policy,

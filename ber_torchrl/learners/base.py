@@ -11,6 +11,12 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.objectives import LossModule, TargetNetUpdater
 
 
+def adam(params, lr: float) -> torch.optim.Adam:
+    """Adam with its fused kernel: one loop over all parameters instead of a few ops per
+    tensor, which is most of the optimiser's time for networks this small."""
+    return torch.optim.Adam(params, lr=lr, fused=True)
+
+
 @dataclass
 class Learner:
     """An off-policy algorithm 𝔸 of Algorithm 1: policies, loss, target nets, optimiser.

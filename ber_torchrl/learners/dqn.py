@@ -9,7 +9,7 @@ from torchrl.modules import MLP, EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, SoftUpdate
 
 from ber_torchrl.config import AlgoConfig
-from ber_torchrl.learners.base import Learner
+from ber_torchrl.learners.base import Learner, adam
 
 
 def make_dqn(env: EnvBase, algo: AlgoConfig, epochs: int) -> Learner:
@@ -37,6 +37,6 @@ def make_dqn(env: EnvBase, algo: AlgoConfig, epochs: int) -> Learner:
         explore_policy=TensorDictSequential(policy, exploration),
         loss=loss,
         target_updater=SoftUpdate(loss, tau=algo.tau),
-        optimizer=torch.optim.Adam(loss.parameters(), lr=algo.lr),
+        optimizer=adam(loss.parameters(), lr=algo.lr),
         exploration=exploration,
     )

@@ -7,7 +7,6 @@ trial enters the on-policy batch (``ber_torchrl.replay.on_policy``).
 
 from __future__ import annotations
 
-import torch
 from tensordict.nn import TensorDictSequential
 from torchrl.envs import EnvBase
 from torchrl.modules import ValueOperator
@@ -16,7 +15,7 @@ from torchrl.objectives.value import GAE
 
 from ber_torchrl.config import AlgoConfig
 from ber_torchrl.learners.actor_critic import make_mlp, obs_action_dims, tanh_gaussian_actor
-from ber_torchrl.learners.base import Learner
+from ber_torchrl.learners.base import Learner, adam
 
 
 def make_ppo(env: EnvBase, algo: AlgoConfig, epochs: int) -> Learner:
@@ -34,6 +33,6 @@ def make_ppo(env: EnvBase, algo: AlgoConfig, epochs: int) -> Learner:
         entropy_coeff=algo.ppo.entropy_coef,
         normalize_advantage=True,
     )
-    optimizer = torch.optim.Adam(loss.parameters(), lr=algo.ppo.lr)
+    optimizer = adam(loss.parameters(), lr=algo.ppo.lr)
     advantage = GAE(gamma=algo.gamma, lmbda=algo.ppo.gae_lambda, value_network=critic)
     return Learner(actor, actor, loss, None, optimizer, advantage=advantage)

@@ -202,6 +202,11 @@ def test_fused_physics_is_the_default_and_matches_the_reference():
     torch.testing.assert_close(moved, expected, rtol=1e-4, atol=1e-6)
 
 
+def test_unstable_step_size_is_refused_when_the_env_is_built():
+    with pytest.raises(FloatingPointError, match="too large for stability"):
+        SoftSnakeEnv(dt=0.1)
+
+
 def test_float64_on_request():
     env = SoftSnakeEnv(batch_size=2, dtype=torch.float64)
     check_env_specs(env)

@@ -18,11 +18,10 @@ import statistics
 import time
 
 import torch
-from simulator_throughput import alternated
+from simulator_throughput import DEFAULT_DT, alternated
 
 from ber_torchrl.envs.physics.fused import _constants, fused_period
 from ber_torchrl.envs.physics.pneumatic import PneumaticParams, path_biases
-from ber_torchrl.envs.snake import DEFAULT_DT
 
 
 def torch_period(b_a, b_a_pre, c, state, angle, params: PneumaticParams, dt: float):

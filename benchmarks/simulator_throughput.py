@@ -34,7 +34,9 @@ import torchrl
 
 from ber_torchrl.envs.physics.fused import PERIODS
 from ber_torchrl.envs.physics.pneumatic import PneumaticParams
-from ber_torchrl.envs.snake import DEFAULT_DT, SoftSnakeEnv
+from ber_torchrl.envs.snake import TASK_DEFAULTS, SoftSnakeEnv
+
+DEFAULT_DT = TASK_DEFAULTS.dt
 
 ROOT = Path(__file__).resolve().parents[1]
 BATCHES = (1, 4, 16, 64, 256)

@@ -3,8 +3,7 @@ a fine step.
 
     python benchmarks/step_size.py [--robots 64] [--periods 8]
 
-Per wiring (``per_section``: section k on paths (k mod 4) + 1 and ((k + 2) mod 4) + 1;
-``per_actuator``: the same with k replaced by its actuator k // 2): whether
+Per wiring (``task.robot.wirings``: ``per_actuator``, the default, and ``per_section``): whether
 :func:`fused.check_step_size` passes at dt = 1/25, 1/20, 1/16 and 1/12 s (``--robots`` ×
 ``--periods`` periods of extreme actions); then, with the fused kernel in float64, the COM
 and heading errors after 10 random-action periods (64 robots, seed 0) at dt = 0.04 and 0.02 s
@@ -19,13 +18,13 @@ import math
 
 import torch
 
+from ber_torchrl.config import per_actuator_wiring, per_section_wiring
 from ber_torchrl.envs.physics.fused import check_step_size, fused_period
 from ber_torchrl.envs.physics.pneumatic import PneumaticParams
 
-SECTIONS = 12
 WIRINGS = {
-    "per_section": tuple((k % 4 + 1, (k + 2) % 4 + 1) for k in range(SECTIONS)),
-    "per_actuator": tuple(((k // 2) % 4 + 1, (k // 2 + 2) % 4 + 1) for k in range(SECTIONS)),
+    "per_section": tuple(map(tuple, per_section_wiring())),
+    "per_actuator": tuple(map(tuple, per_actuator_wiring())),
 }
 
 

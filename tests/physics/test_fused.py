@@ -5,19 +5,15 @@ import math
 import pytest
 import torch
 
+from ber_torchrl.config import per_actuator_wiring, per_section_wiring
 from ber_torchrl.envs.physics.fused import check_step_size, fused_period, reference_period
 from ber_torchrl.envs.physics.pneumatic import PneumaticParams
 
 DT = 0.04
-
-
-def _per_actuator(n_sections=12):
-    """Section k on actuator j = k // 2: left chamber on path (j mod 4) + 1, right on
-    ((j + 2) mod 4) + 1."""
-    return tuple(((k // 2) % 4 + 1, (k // 2 + 2) % 4 + 1) for k in range(n_sections))
-
-
-WIRINGS = {"per_section": PneumaticParams().wiring, "per_actuator": _per_actuator()}
+WIRINGS = {
+    "per_section": tuple(map(tuple, per_section_wiring())),
+    "per_actuator": tuple(map(tuple, per_actuator_wiring())),
+}
 
 
 def _random_periods(params, dtype, periods=5, batch=6, seed=0, dt=DT):

@@ -127,7 +127,7 @@ def _stage_terms(t, c, bias, bias_pre, model, work, terms, scalars):
         terms[3, j] = dr_x * cos[j] + dr_y * sin[j]
         terms[4, j] = r_x * cos[j] + r_y * sin[j]
         terms[5, j] = dr_y * cos[j] - dr_x * sin[j]
-    scalars[0] = consts[5] / inertia
+    scalars[0] = consts[4] / inertia
     scalars[1] = 2.0 * inertia_rate / inertia
     scalars[2] = deformation / inertia
 
@@ -136,8 +136,8 @@ def _stage_terms(t, c, bias, bias_pre, model, work, terms, scalars):
 def _com_acceleration(state, terms, scalars, consts, deriv):
     """d/dt (x̄, ȳ, θ̄, ẋ̄, ẏ̄, θ̄') of Eq. 8 integrated over the body, with the friction of
     Eq. 7 regularised as in :func:`serpentine.friction_density`."""
-    h, gravity, length = consts[3], consts[5], consts[6]
-    mu_f, mu_b, mu_t, v2 = consts[7], consts[8], consts[9], consts[10]
+    h, gravity, length = consts[3], consts[4], consts[5]
+    mu_f, mu_b, mu_t, v2 = consts[6], consts[7], consts[8], consts[9]
     cos_t, sin_t = math.cos(state[2]), math.sin(state[2])
     vx = cos_t * state[3] + sin_t * state[4]
     vy = cos_t * state[4] - sin_t * state[3]
@@ -207,7 +207,6 @@ def _constants(params: PneumaticParams) -> tuple[np.ndarray, ...]:
         2 * math.pi / params.period,
         params.period,
         body.segment_length,
-        body.density,
         body.gravity,
         body.length,
         friction.mu_f,
@@ -272,8 +271,9 @@ def check_step_size(dt: float, params: PneumaticParams, periods: int = 4, robots
 
     Runs the reference path (float64), whose per-step check is
     :func:`serpentine._check_stability`, on ``robots`` robots for ``periods`` periods of
-    extreme actions (each bias at −b_m, 0 or b_m, either wave direction, seed 0), so that
-    the kernel, which skips that check, can be trusted with any action at this step size.
+    extreme actions (each bias at −b_m, 0 or b_m, either wave direction, seed 0): a sample
+    that stands in for the per-step check the kernel skips (``benchmarks/step_size.py``
+    runs it larger).
     """
     g = torch.Generator().manual_seed(0)
     state = torch.zeros(robots, 6, dtype=torch.float64)

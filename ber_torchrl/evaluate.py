@@ -1,4 +1,6 @@
-"""python -m ber_torchrl.evaluate <run or sweep dirs> --out DIR: the paper's Table I.
+"""python -m ber_torchrl.evaluate <snake run or sweep dirs> --out DIR: the paper's Table I.
+
+Soft snake runs only (the bit flip's figures come from ``python -m ber_torchrl.report``).
 
 The test protocol of Sec. III-C: N targets drawn once from the whole half ring (from
 ``--seed``, the same for every controller), one batched greedy trial per trained controller,
@@ -18,6 +20,22 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m ber_torchrl.evaluate", description=__doc__)
+    parser.add_argument("runs", nargs="+", type=Path, help="snake run or sweep directories")
+    parser.add_argument("--out", type=Path, default=Path("evaluation"), help="output directory")
+    parser.add_argument("--targets", type=int, default=50, help="test targets (default 50)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the test targets")
+    parser.add_argument(
+        "--no-planner", action="store_true", help="leave out the planner (the task's ceiling)"
+    )
+    return parser
+
+
+if __name__ == "__main__":
+    _parser().parse_args()  # --help and bad arguments are answered before torch loads
+
 import numpy as np
 import torch
 from omegaconf import OmegaConf
@@ -35,7 +53,7 @@ from ber_torchrl.config import (
 )
 from ber_torchrl.learners import Learner, make_learner
 from ber_torchrl.planner import GreedyPlanner
-from ber_torchrl.report.runs import write_csv, write_markdown
+from ber_torchrl.report.runs import RunError, finished_run_dirs, write_csv, write_markdown
 from ber_torchrl.tasks import make_env
 from ber_torchrl.trials import run_trial, trial_stats
 
@@ -49,10 +67,6 @@ METRICS = (
 #: The paper's column order; other algorithms follow alphabetically, then the planner.
 ALGO_ORDER = ("ppo", "her", "ddpg", "ber")
 PLANNER = "planner"
-
-
-class RunError(ValueError):
-    """A directory that is not a finished snake run; the message says why."""
 
 
 @dataclass
@@ -93,22 +107,6 @@ def check_run_dir(path: Path) -> None:
     ):
         if not (path / name).is_file():
             raise RunError(f"{path}: no {name} ({why})")
-
-
-def find_run_dirs(paths: list[Path]) -> list[Path]:
-    """The run directories at or below each path (a run, or a sweep folder of runs)."""
-    found: list[Path] = []
-    for path in paths:
-        if not path.exists():
-            raise RunError(f"{path}: no such directory")
-        if (path / "config.yaml").is_file() or not path.is_dir():
-            found.append(path)
-            continue
-        runs = sorted(c.parent for c in path.rglob("config.yaml") if c.parent.name != ".hydra")
-        if not runs:
-            raise RunError(f"{path}: no run directories (config.yaml) at or below it")
-        found += runs
-    return found
 
 
 def load_controller(run_dir: Path) -> Controller:
@@ -244,7 +242,7 @@ def evaluate_runs(
 ) -> list[Path]:
     """Run the test protocol on every run at or below ``paths`` (and the planner, per training
     task); write the tables into ``out``."""
-    run_dirs = find_run_dirs(paths)
+    run_dirs = finished_run_dirs(paths)
     for run_dir in run_dirs:  # every error before any work
         check_run_dir(run_dir)
     configs = [load_config(run_dir) for run_dir in run_dirs]
@@ -304,14 +302,7 @@ def evaluate_runs(
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m ber_torchrl.evaluate", description=__doc__)
-    parser.add_argument("runs", nargs="+", type=Path, help="run or sweep directories")
-    parser.add_argument("--out", type=Path, default=Path("evaluation"), help="output directory")
-    parser.add_argument("--targets", type=int, default=50, help="test targets (default 50)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the test targets")
-    parser.add_argument(
-        "--no-planner", action="store_true", help="leave out the planner (the task's ceiling)"
-    )
+    parser = _parser()
     args = parser.parse_args(argv)
     if args.targets < 1:
         parser.error(f"--targets must be >= 1, got {args.targets}")

@@ -173,7 +173,7 @@ class SnakeTaskConfig(TaskConfig):
     target: list[float] = field(default_factory=lambda: list(FIXED_TARGET))  # fixed_target's
     max_steps: int = 150  # periods (1 s each) before truncation
     dt: float = 0.04  # the simulator's RK4 step (s), from the convergence study
-    compile_physics: bool = False  # torch.compile the simulator (pays off on long runs)
+    physics: str = "fused"  # fused (numba kernel) | reference (torch, checked per period)
     w_1: float = -0.15  # weight of the distance ratio ΔL/ΔL_0, Eq. 13
     w_2: float = -1.0  # weight of the heading error 2Δθ_r/π, Eq. 13
     success_reward: float = 50.0  # R_g, Eq. 13
@@ -189,6 +189,12 @@ class SnakeTaskConfig(TaskConfig):
         )
         _require(self.max_steps >= 1, "task.max_steps", f"must be >= 1, got {self.max_steps}")
         _require(self.dt > 0, "task.dt", f"must be > 0, got {self.dt}")
+        simulators = ("fused", "reference")
+        _require(
+            self.physics in simulators,
+            "task.physics",
+            f"must be one of {simulators}, got {self.physics!r}",
+        )
         period = self.robot.period
         steps = round(period / self.dt)
         _require(

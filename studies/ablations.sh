@@ -23,7 +23,7 @@ JOBS=${2:-2}
 export EPOCHS=${EPOCHS:-600}
 export ENVS=${ENVS:-8}
 export CHECKPOINT_EVERY=${CHECKPOINT_EVERY:-25}  # epochs between checkpoints (they hold the replays)
-export COMPILE=${COMPILE:-true}  # task.compile_physics (pays off on long runs)
+export PHYSICS=${PHYSICS:-fused}  # task.physics: the numba kernel (or reference)
 export PYTHON=${PYTHON:-python}
 export EXTRA=${EXTRA:-}  # more overrides for every run, e.g. a smoke test's "task.max_steps=10"
 SEEDS=${SEEDS:-0 1 2}
@@ -54,7 +54,7 @@ printf '%s\n' "${jobs[@]}" | xargs -P "$JOBS" -L 1 bash -c '
   variant=$1 seed=$2; shift 2
   dir="$0/random_target/$variant/seed$seed"
   if "$PYTHON" train.py task=random_target "$@" algo.name="$variant" seed="$seed" \
-      epochs="$EPOCHS" task.num_envs="$ENVS" task.compile_physics="$COMPILE" \
+      epochs="$EPOCHS" task.num_envs="$ENVS" task.physics="$PHYSICS" \
       snapshot_epochs=[] checkpoint_every="$CHECKPOINT_EVERY" resume=auto \
       hydra.run.dir="$dir" $EXTRA > "$dir.log" 2>&1; then
     echo "done $variant seed=$seed"

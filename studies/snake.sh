@@ -29,6 +29,6 @@ for task in $TASKS; do for algo in $ALGOS; do for seed in $SEEDS; do
   echo "$task $algo $seed"
 done; done; done | xargs -P "$JOBS" -L 1 bash -c '
   python train.py task="$1" algo="$2" seed="$3" epochs="$EPOCHS" task.num_envs="$ENVS" \
-    task.compile_physics=true snapshot_epochs="$SNAPSHOTS" checkpoint_every="$CHECKPOINT_EVERY" \
+    snapshot_epochs="$SNAPSHOTS" checkpoint_every="$CHECKPOINT_EVERY" \
     resume=auto hydra.run.dir="$0/$1/$2/seed$3" $OVERRIDES > /dev/null 2>&1 && echo "done $1 $2 seed=$3"
 ' "$RUNS"

@@ -13,6 +13,12 @@ from torchrl.objectives import LossModule, TargetNetUpdater
 ACTOR = "loss_actor"  # the loss term of the actor in TorchRL's actor-critic losses
 
 
+def adam(params, lr: float) -> torch.optim.Adam:
+    """Adam with its fused kernel: one loop over all parameters instead of a few ops per
+    tensor, which is most of the optimiser's time for networks this small."""
+    return torch.optim.Adam(params, lr=lr, fused=True)
+
+
 @dataclass
 class Learner:
     """An off-policy algorithm 𝔸 of Algorithm 1: policies, loss, target nets, optimiser.

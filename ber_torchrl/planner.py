@@ -16,7 +16,7 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
-from ber_torchrl.envs.physics.pneumatic import simulate_period
+from ber_torchrl.envs.physics.fused import PERIODS
 from ber_torchrl.envs.snake import SoftSnakeEnv, deflection, relative_target, wave_direction
 
 
@@ -27,7 +27,8 @@ def action_grid(levels: tuple[float, ...]) -> torch.Tensor:
 
 class GreedyPlanner(TensorDictModuleBase):
     """A policy (``"action"`` from the snake env's raw keys) that searches ``action_grid(levels)``
-    through ``env``'s own simulator, ``horizon`` periods ahead, each period."""
+    through ``env``'s own simulator (``env.physics``, ``env.dt``, ``env.params``), ``horizon``
+    periods ahead, each period."""
 
     def __init__(
         self,
@@ -54,16 +55,15 @@ class GreedyPlanner(TensorDictModuleBase):
         n, k = state.shape[0], self.candidates.shape[0]
         # Every (robot, candidate) pair as one batch of simulated robots.
         action = self.candidates.repeat(n, 1)
-        pose = state[:, :3].repeat_interleave(k, 0)
-        velocity = state[:, 3:6].repeat_interleave(k, 0)
+        moved = state[:, :6].repeat_interleave(k, 0)
         previous = last_bias.repeat_interleave(k, 0) * params.b_m
         bias, c = action[:, :2] * params.b_m, wave_direction(action)
         for _ in range(self.horizon):
-            out = simulate_period(bias, previous, c, pose, velocity, env.dt, params)
-            pose, velocity, previous = out.pose[-1], out.velocity[-1], bias
-        predicted = torch.cat([pose, velocity, state[:, 6:].repeat_interleave(k, 0)], dim=-1)
+            moved = PERIODS[env.physics](bias, previous, c, moved, env.dt, params)
+            previous = bias
+        predicted = torch.cat([moved, state[:, 6:].repeat_interleave(k, 0)], dim=-1)
         target = goal.repeat_interleave(k, 0)
-        distance = torch.linalg.vector_norm(target - pose[:, :2], dim=-1)
+        distance = torch.linalg.vector_norm(target - moved[:, :2], dim=-1)
         heading = deflection(relative_target(predicted, target)[:, 2])
         cost = (distance + self.heading_weight * heading).reshape(n, k)
         best = self.candidates[cost.argmin(-1)]

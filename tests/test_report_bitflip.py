@@ -4,9 +4,10 @@ import csv
 
 import numpy as np
 import pytest
+from omegaconf import OmegaConf
 
 from ber_torchrl.report.__main__ import main
-from ber_torchrl.report.runs import epochs_to_reach, moving_average
+from ber_torchrl.report.runs import Run, episodes_to_reach, epochs_to_reach, moving_average
 from ber_torchrl.training import train
 
 
@@ -17,6 +18,17 @@ def test_moving_average_is_the_trailing_mean():
 def test_epochs_to_reach_needs_a_full_window():
     success = np.array([1, 1, 0, 1, 1, 1.0])
     assert epochs_to_reach(success, 0.9, 3) == 5 and epochs_to_reach(success, 1.1, 3) is None
+
+
+@pytest.mark.parametrize("num_envs, episodes", [(1, 145), (8, 152), (25, 150)])
+def test_episodes_to_reach_windows_50_episodes_of_any_batch(num_envs, episodes):
+    # Success turns to 1 after the first 100 episodes (in the epoch that holds episode 101):
+    # the moving mean over ⌈50 / B⌉ epochs (>= 50 episodes) must then reach 90 %.
+    per_epoch = np.zeros(200)
+    per_epoch[100 // num_envs :] = 1.0
+    run = Run(None, OmegaConf.create({"task": {"num_envs": num_envs}}), {"success": per_epoch}, {})
+    assert episodes_to_reach(run, 0.9) == episodes
+    assert episodes_to_reach(run, 1.1) is None
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,8 @@
   (``.csv``: each panel's peak, its distance from the target, the value at the target);
 - ``fig9_<task>.png``: the COM paths of each algorithm's median controller to three targets,
   with x and y against time;
-- ``snake_training.md`` / ``.csv``: the final training figures per (task, algo);
+- ``snake_training.md`` / ``.csv``: the final training figures per (task, algo), and the
+  episodes each took to a moving training success of 50 % and 90 % over 50 episodes;
 - ``report.rrd``: every PNG as an ``rr.Image`` under ``figures/<name>``.
 """
 
@@ -36,6 +37,7 @@ from ber_torchrl.evaluate import (  # noqa: E402
 )
 from ber_torchrl.report.runs import (  # noqa: E402
     Run,
+    episodes_to_reach,
     find_runs,
     group_runs,
     note,
@@ -110,9 +112,22 @@ def training_rows(groups: dict[tuple, list[Run]]) -> list[dict]:
             row[key] = np.mean([run.summary.get(key, np.nan) for run in runs])
         reached = [run.summary.get("epochs_to_90") for run in runs]
         row["reached_90"] = f"{sum(r is not None for r in reached)}/{len(runs)}"
+        for level in (0.5, 0.9):
+            row[f"episodes_to_{level * 100:.0f}"] = _mean_over_reached(
+                [episodes_to_reach(run, level) for run in runs]
+            )
         row["wall_s_mean"] = np.mean([run.summary["wall_s"] for run in runs])
         rows.append({k: f"{v:.4g}" if isinstance(v, float) else v for k, v in row.items()})
     return rows
+
+
+def _mean_over_reached(episodes: list[int | None]) -> str:
+    """'mean ± std (k/n)' over the seeds that reached the level; '–' if none did."""
+    reached = [e for e in episodes if e is not None]
+    if not reached:
+        return f"– (0/{len(episodes)})"
+    share = f"{len(reached)}/{len(episodes)}"
+    return f"{np.mean(reached):.0f} ± {np.std(reached):.0f} ({share})"
 
 
 # -- Fig. 7: maximum Q-value maps -------------------------------------------------------

@@ -20,8 +20,7 @@ from torchrl.envs import EnvBase
 
 from ber_torchrl.config import Config
 from ber_torchrl.learners import Learner
-from ber_torchrl.replay.ber_replay import BERReplayBuffer
-from ber_torchrl.replay.persistence import buffer_state, load_buffer_state
+from ber_torchrl.replay.base import Replay
 
 CHECKPOINT_NAME = "checkpoint.pt"
 FORMAT = 1
@@ -48,25 +47,8 @@ def run_identity(config: Config) -> dict[str, Any]:
     return {"seed": config.seed, "algo": asdict(config.algo), "task": asdict(config.task)}
 
 
-def _replay_state(replay) -> dict[str, Any]:
-    state = {"forward_replay": buffer_state(replay.forward_replay)}
-    if isinstance(replay, BERReplayBuffer):
-        state["backward_replay"] = buffer_state(replay.backward_replay)
-        state["generator"] = replay.generator.get_state()
-        state["epoch"] = replay.epoch
-    return state
-
-
-def _load_replay_state(replay, state: dict[str, Any]) -> None:
-    load_buffer_state(replay.forward_replay, state["forward_replay"])
-    if isinstance(replay, BERReplayBuffer):
-        load_buffer_state(replay.backward_replay, state["backward_replay"])
-        replay.generator.set_state(state["generator"])
-        replay.set_epoch(state["epoch"])
-
-
 def save_checkpoint(
-    run_dir: Path, config: Config, loop: LoopState, learner: Learner, replay, env: EnvBase
+    run_dir: Path, config: Config, loop: LoopState, learner: Learner, replay: Replay, env: EnvBase
 ) -> Path:
     """Write ``run_dir/checkpoint.pt`` atomically (temporary file, fsync, rename)."""
     state = {
@@ -77,7 +59,7 @@ def save_checkpoint(
         "explore_policy": learner.explore_policy.state_dict(),
         "optimizer": learner.optimizer.state_dict(),
         "learner_updates": learner.updates,
-        "replay": _replay_state(replay),
+        "replay": replay.state_dict(),
         "rng": {
             "torch": torch.get_rng_state(),
             "numpy": np.random.get_state(),
@@ -123,13 +105,15 @@ def read_checkpoint(run_dir: Path, config: Config) -> dict[str, Any]:
     return state
 
 
-def restore_checkpoint(state: dict[str, Any], learner: Learner, replay, env: EnvBase) -> LoopState:
+def restore_checkpoint(
+    state: dict[str, Any], learner: Learner, replay: Replay, env: EnvBase
+) -> LoopState:
     """Put a checked checkpoint's state into freshly built learner, replay and env."""
     learner.loss.load_state_dict(state["loss"])
     learner.explore_policy.load_state_dict(state["explore_policy"])
     learner.optimizer.load_state_dict(state["optimizer"])
     learner.updates = state.get("learner_updates", 0)
-    _load_replay_state(replay, state["replay"])
+    replay.load_state_dict(state["replay"])
     torch.set_rng_state(state["rng"]["torch"])
     np.random.set_state(state["rng"]["numpy"])
     env.rng.set_state(state["rng"]["env"])

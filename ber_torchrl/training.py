@@ -1,11 +1,11 @@
 """The training loop of Algorithm 1, for any off-policy learner and replay scheme.
 
-One epoch = one forward trial per env of the batch (then, for BER, a backward trial after
-each of them with probability P_b), then N optimisation steps on minibatches from the
-replay. The paper's epoch is one episode: ``episodes`` counts them, B = ``task.num_envs``
-per epoch here. Every
-``checkpoint_every`` epochs, and when asked to stop (SIGINT, SIGTERM), the run is
-checkpointed at an epoch boundary; ``resume`` continues it from there.
+One epoch = one forward trial per env of the batch (then a backward trial after those the
+replay asks for: BER's P_b draws; ``trials.epoch_trials``), then N optimisation steps on
+minibatches from the replay. The loop speaks only the replay protocol (``replay.base``).
+The paper's epoch is one episode: ``episodes`` counts them, B = ``task.num_envs`` per epoch
+here. Every ``checkpoint_every`` epochs, and when asked to stop (SIGINT, SIGTERM), the run
+is checkpointed at an epoch boundary; ``resume`` continues it from there.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ import signal
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -33,11 +34,10 @@ from ber_torchrl.checkpoint import (
 from ber_torchrl.config import Config
 from ber_torchrl.learners import Learner, make_learner
 from ber_torchrl.logging import RunLogger
-from ber_torchrl.replay.ber_replay import BERReplayBuffer
+from ber_torchrl.replay.base import Replay
 from ber_torchrl.replay.factory import make_replay
-from ber_torchrl.replay.on_policy import OnPolicyReplay
 from ber_torchrl.tasks import make_env
-from ber_torchrl.trials import MASK_KEY, run_trial, trial_stats
+from ber_torchrl.trials import MASK_KEY, epoch_trials, run_trial, trial_stats
 
 WINDOW = 50  # epochs in the moving window of the paper's learning curves
 
@@ -69,46 +69,13 @@ def _check_finite(epoch: int, trajectory: TensorDictBase, env) -> None:
             raise NumericsError(f"epoch {epoch}: non-finite {key} in a trial")
 
 
-def _collect(epoch: int, env, learner: Learner, replay) -> tuple[TensorDictBase, dict]:
-    """The epoch's trials, stored in the replay; returns the forward trial and its figures."""
-    figures: dict[str, float] = {}
-    with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
-        trajectory = run_trial(env, learner.explore_policy)
-        _check_finite(epoch, trajectory, env)
-        replay.extend(trajectory)
-        stats = trial_stats(trajectory, env)
-        figures["env_steps"] = int(stats["length"].sum())
-        if isinstance(replay, BERReplayBuffer):
-            figures.update(
-                p_backward=replay.p_backward, backward_trials=0, backward_success=float("nan")
-            )
-            rows = replay.backward_trial_rows()
-            if rows.any():
-                # Algorithm 1, line 19: from the goal back to the start, after the episodes
-                # whose P_b draw says so. The batch runs side by side; the other rows are
-                # masked out, so neither replay stores them.
-                backward = run_trial(
-                    env, learner.explore_policy, env.backward_start(trajectory[..., 0])
-                )
-                backward[MASK_KEY] &= rows.reshape(*rows.shape, 1).to(backward.device)
-                _check_finite(epoch, backward, env)
-                replay.extend(backward)
-                backward_stats = trial_stats(backward)
-                figures["env_steps"] += int(backward_stats["length"].sum())
-                figures["backward_trials"] = int(rows.sum())
-                figures["backward_success"] = backward_stats["success"][rows].mean().item()
-    figures.update(
-        {key: value.float().mean().item() for key, value in stats.items() if key != "length"}
-    )
-    return trajectory, figures
-
-
-def _optimise(epoch: int, config: Config, learner: Learner, replay) -> dict[str, float]:
-    """N optimisation steps (none during warm-up); the mean of each loss term."""
+def _optimise(
+    epoch: int, learner: Learner, replay: Replay, warmup_epochs: int, updates_per_epoch: int
+) -> dict[str, float]:
+    """N optimisation steps (none during warm-up; the replay may set N); each loss term's mean."""
     losses: dict[str, list[torch.Tensor]] = {key: [] for key in learner.loss_keys}
-    if epoch >= config.algo.warmup_epochs:
-        updates = replay.updates() if isinstance(replay, OnPolicyReplay) else None
-        for _ in range(config.algo.updates_per_epoch if updates is None else updates):
+    if epoch >= warmup_epochs:
+        for _ in range(replay.updates(updates_per_epoch)):
             for key, value in learner.update(replay.sample()).items():
                 losses[key].append(value)
     means = {k: torch.stack(v).mean().item() if v else float("nan") for k, v in losses.items()}
@@ -176,14 +143,16 @@ def train(
     with _stop_requests() as stop:
         for epoch in range(loop.epoch, config.epochs):
             # Schedules count from 1, as Algorithm 1; each turns the epoch into its episodes.
-            if isinstance(replay, BERReplayBuffer):
-                replay.set_epoch(epoch + 1)
-            if hasattr(env, "set_epoch"):
-                env.set_epoch(epoch + 1)  # the random-target curriculum
+            replay.set_epoch(epoch + 1)
+            env.set_epoch(epoch + 1)  # the random-target curriculum
             if epoch in config.snapshot_epochs:
                 save_snapshot(run_dir, epoch, learner)
-            trajectory, figures = _collect(epoch, env, learner, replay)
-            losses = _optimise(epoch, config, learner, replay)
+            trajectory, figures = epoch_trials(
+                env, learner.explore_policy, replay, partial(_check_finite, epoch, env=env)
+            )
+            losses = _optimise(
+                epoch, learner, replay, config.algo.warmup_epochs, config.algo.updates_per_epoch
+            )
             learner.end_epoch()
 
             loop.env_steps += figures.pop("env_steps")
@@ -243,9 +212,9 @@ def log_episode(logger: RunLogger, epoch: int, trajectory: TensorDictBase, env) 
     states = torch.cat([row[env.state_key][:1], row["next", env.state_key]])
     logger.log_tensor(epoch, "episode/states", states.cpu().numpy())
     logger.log_tensor(epoch, "episode/goal", row[env.goal_key][:1].cpu().numpy())
-    if hasattr(env, "body_polyline"):
+    bodies = env.body_polyline(row["next"])
+    if bodies is not None:
         path = torch.cat([row[env.achieved_goal_key][:1], row["next", env.achieved_goal_key]])
         logger.log_lines(epoch, "episode/com_path", [path.cpu().numpy()])
         logger.log_points(epoch, "episode/target", row[env.goal_key][:1].cpu().numpy())
-        bodies = env.body_polyline(row["next"]).cpu().numpy()
-        logger.log_lines(epoch, "episode/body", list(bodies))
+        logger.log_lines(epoch, "episode/body", list(bodies.cpu().numpy()))

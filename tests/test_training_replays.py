@@ -12,7 +12,8 @@ from ber_torchrl.replay.ber_replay import BERReplayBuffer
 from ber_torchrl.replay.factory import make_p_backward_schedule, make_replay
 from ber_torchrl.replay.her import GoalHERReplayBuffer
 from ber_torchrl.tasks import make_env
-from ber_torchrl.training import _collect, train
+from ber_torchrl.training import train
+from ber_torchrl.trials import epoch_trials
 
 
 def _rows(path):
@@ -23,8 +24,8 @@ def _rows(path):
 @pytest.mark.parametrize(
     "algo, kind, forward_kind",
     [
-        ("dqn", "ForwardOnlyReplay", "TensorDictReplayBuffer"),
-        ("her", "ForwardOnlyReplay", "GoalHERReplayBuffer"),
+        ("dqn", "ForwardReplay", "TensorDictReplayBuffer"),
+        ("her", "ForwardReplay", "GoalHERReplayBuffer"),
         ("ber", "BERReplayBuffer", "TensorDictReplayBuffer"),
         ("ber_her", "BERReplayBuffer", "GoalHERReplayBuffer"),
     ],
@@ -119,7 +120,7 @@ def test_backward_trials_follow_only_the_episodes_drawn_and_the_rest_are_stored_
     learner = make_learner(env, config.algo, "discrete", config.epochs)
     replay = make_replay(env, config.algo, "bitflip", seed=0, learner=learner)
     replay.backward_trial_rows = lambda: torch.tensor([True, False, False, True])
-    trajectory, figures = _collect(0, env, learner, replay)
+    trajectory, figures = epoch_trials(env, learner.explore_policy, replay)
     forward_goals = trajectory["desired_goal"][:, 0]
     stored = replay.forward_replay[:]
     starts = stored["state"][stored["step_count"].squeeze(-1) == 0]

@@ -102,6 +102,24 @@ class ReversibleEnv(abc.ABC):
         """The part of an action that enters the state's history (``[..., d]``)."""
         raise NotImplementedError(f"{type(self).__name__} keeps no action history")
 
+    # -- what the training loop asks of every env; the defaults suit a static task ---------
+
+    def set_epoch(self, epoch: int) -> None:  # noqa: B027 (an optional hook)
+        """Enter training epoch ``epoch`` (from 1), for tasks that change with it (a
+        curriculum); by default nothing changes."""
+
+    def episode_metrics(
+        self, trajectory: TensorDictBase, mask: torch.Tensor
+    ) -> dict[str, torch.Tensor]:
+        """The env's own figures of merit per episode (``[*B]`` each), beyond return,
+        success and length; ``mask`` marks each row's valid steps. None by default."""
+        return {}
+
+    def body_polyline(self, tensordict: TensorDictBase) -> torch.Tensor | None:
+        """A body's shape as world-frame points (``[*B, K, 2]``), for the episode view;
+        ``None`` for envs without a body."""
+        return None
+
 
 def check_reversible(env: object) -> ReversibleEnv:
     """Return ``env`` if it honours the contract, else raise naming what is missing."""

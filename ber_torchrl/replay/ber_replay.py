@@ -20,6 +20,8 @@ from torchrl.data import LazyTensorStorage, ReplayBuffer, TensorDictReplayBuffer
 from torchrl.envs.transforms import Compose
 
 from ber_torchrl.envs.reversible import ReversibleEnv
+from ber_torchrl.replay.base import Replay
+from ber_torchrl.replay.persistence import buffer_state, load_buffer_state
 from ber_torchrl.replay.schedules import Schedule
 from ber_torchrl.transforms.back_step import BackStep
 
@@ -51,7 +53,7 @@ def make_backward_replay(
     )
 
 
-class BERReplayBuffer:
+class BERReplayBuffer(Replay):
     """R_f, R_b and S_t: the replay of Algorithm 1.
 
     Args:
@@ -141,6 +143,9 @@ class BERReplayBuffer:
         rows = draws < self.backward_trial_probability
         return rows.expand(self.episodes_per_epoch) if self.count == "epochs" else rows
 
+    def epoch_figures(self) -> dict[str, float]:
+        return {"p_backward": self.p_backward}
+
     # -- writing -----------------------------------------------------------------
 
     def extend(self, trajectory: TensorDictBase) -> None:
@@ -195,16 +200,16 @@ class BERReplayBuffer:
 
     def state_dict(self) -> dict[str, Any]:
         return {
-            "epoch": self.epoch,
+            "forward_replay": buffer_state(self.forward_replay),
+            "backward_replay": buffer_state(self.backward_replay),
             "generator": self.generator.get_state(),
-            "forward_replay": self.forward_replay.state_dict(),
-            "backward_replay": self.backward_replay.state_dict(),
+            "epoch": self.epoch,
         }
 
     def load_state_dict(self, state_dict: dict[str, Any]) -> None:
-        # Copies: some buffers (HERReplayBuffer) pop entries of the dict they load.
-        self.forward_replay.load_state_dict(dict(state_dict["forward_replay"]))
-        self.backward_replay.load_state_dict(dict(state_dict["backward_replay"]))
+        # Without the write-time transform: R_b's BackStep must not run again on its twins.
+        load_buffer_state(self.forward_replay, state_dict["forward_replay"])
+        load_buffer_state(self.backward_replay, state_dict["backward_replay"])
         self.generator.set_state(state_dict["generator"])
         self.set_epoch(state_dict["epoch"])
 

@@ -3,17 +3,17 @@
 from __future__ import annotations
 
 import torch
-from tensordict import TensorDictBase
 from torchrl.data import LazyTensorStorage, ReplayBuffer, TensorDictReplayBuffer
 
 from ber_torchrl.config import AlgoConfig, ScheduleConfig
 from ber_torchrl.envs.reversible import ReversibleEnv, check_reversible
 from ber_torchrl.learners.base import Learner
+from ber_torchrl.replay.base import Replay
 from ber_torchrl.replay.ber_replay import BERReplayBuffer, make_backward_replay
+from ber_torchrl.replay.forward import ForwardReplay
 from ber_torchrl.replay.her import make_her_replay
 from ber_torchrl.replay.on_policy import OnPolicyReplay
 from ber_torchrl.replay.schedules import Constant, Schedule, make_schedule
-from ber_torchrl.trials import valid_transitions
 
 # "paper" schedules: Sec. II-C for the bit flip, Sec. III-C for the snake.
 PAPER_SCHEDULES = {"bitflip": "step"}
@@ -50,29 +50,16 @@ def _forward_replay(
     )
 
 
-class ForwardOnlyReplay:
-    """A single replay R_f fed with the valid steps of each trial (no BER)."""
-
-    def __init__(self, replay: ReplayBuffer) -> None:
-        self.forward_replay = replay
-
-    def extend(self, trajectory: TensorDictBase) -> None:
-        self.forward_replay.extend(valid_transitions(trajectory))
-
-    def sample(self) -> TensorDictBase:
-        return self.forward_replay.sample()
-
-
 def make_replay(
     env: ReversibleEnv, algo: AlgoConfig, task_name: str, seed: int, learner: Learner
-) -> ForwardOnlyReplay | BERReplayBuffer | OnPolicyReplay:
+) -> Replay:
     """R_f alone (``uniform``, ``her``), BER's R_f + R_b (``ber``, ``ber_her``) or PPO's batch."""
     if algo.replay == "on_policy":
         capacity = env.batch_size.numel() * env.max_steps
         return OnPolicyReplay(learner.advantage, capacity, algo.ppo.minibatch_size, algo.ppo.passes)
     her = algo.replay in ("her", "ber_her")
     if algo.replay in ("uniform", "her"):
-        return ForwardOnlyReplay(_forward_replay(env, algo, her, algo.batch_size))
+        return ForwardReplay(_forward_replay(env, algo, her, algo.batch_size))
     # BER's members get no batch size of their own: each sample asks them for its share.
     forward = _forward_replay(env, algo, her, batch_size=None)
     check_reversible(env)

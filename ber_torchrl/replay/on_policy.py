@@ -7,10 +7,11 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.data import LazyTensorStorage, SamplerWithoutReplacement, TensorDictReplayBuffer
 
+from ber_torchrl.replay.base import SingleBufferReplay
 from ber_torchrl.trials import valid_transitions
 
 
-class OnPolicyReplay:
+class OnPolicyReplay(SingleBufferReplay):
     """Holds only the newest trials; each ``extend`` replaces the batch.
 
     Advantages are computed on the whole ``[B, T]`` rollout (GAE reads its done flags)
@@ -35,10 +36,7 @@ class OnPolicyReplay:
         self.forward_replay.empty()
         self.forward_replay.extend(valid_transitions(trajectory))
 
-    def updates(self) -> int:
-        """Minibatch steps for ``passes`` passes over the current batch."""
+    def updates(self, default: int) -> int:
+        """Minibatch steps for ``passes`` passes over the current batch (not ``default``)."""
         batch_size = self.forward_replay.batch_size
         return self.passes * -(-len(self.forward_replay) // batch_size)
-
-    def sample(self) -> TensorDictBase:
-        return self.forward_replay.sample()

@@ -1,0 +1,21 @@
+"""R_f alone (no BER): the valid steps of each trial into one TorchRL buffer, sampled
+uniformly (``replay=uniform``) or relabelled by HER (``replay=her``, a
+:class:`~ber_torchrl.replay.her.GoalHERReplayBuffer`)."""
+
+from __future__ import annotations
+
+from tensordict import TensorDictBase
+from torchrl.data import ReplayBuffer
+
+from ber_torchrl.replay.base import SingleBufferReplay
+from ber_torchrl.trials import valid_transitions
+
+
+class ForwardReplay(SingleBufferReplay):
+    """One replay R_f fed with the valid steps of each trial."""
+
+    def __init__(self, replay: ReplayBuffer) -> None:
+        self.forward_replay = replay
+
+    def extend(self, trajectory: TensorDictBase) -> None:
+        self.forward_replay.extend(valid_transitions(trajectory))

@@ -126,9 +126,8 @@ def run_ours(env, base: str, task_name: str, episodes: int, seed: int) -> dict[s
     torch.manual_seed(seed)
     env.set_seed(seed)
     algo = algo_config(base)
-    action_space = "discrete" if base == "dqn" else "continuous"
-    learner = make_learner(env, algo, action_space, episodes)
-    replay = make_replay(env, algo, task_name, seed, learner)
+    learner = make_learner(env, algo, episodes)
+    replay = make_replay(env, algo, task_name, seed, learner.advantage)
     phases, steps, updates = Phases(), 0, 0
     start = time.perf_counter()
     for epoch in range(episodes):
@@ -241,9 +240,8 @@ def run_sb3(env_id: str, env_kwargs: dict, base: str, episodes: int, seed: int) 
 def updates_only_ours(env, base: str, task_name: str, fill: int, updates: int) -> float:
     """Seconds per gradient step (replay sample + ``learner.update``) after ``fill`` trials."""
     algo = algo_config(base)
-    action_space = "discrete" if base == "dqn" else "continuous"
-    learner = make_learner(env, algo, action_space, fill)
-    replay = make_replay(env, algo, task_name, 0, learner)
+    learner = make_learner(env, algo, fill)
+    replay = make_replay(env, algo, task_name, 0, learner.advantage)
     with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
         for _ in range(fill):
             replay.extend(run_trial(env, learner.explore_policy))

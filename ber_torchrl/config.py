@@ -333,7 +333,7 @@ class AlgoConfig:
     updates_per_epoch: int = 16  # N of Algorithm 1
     buffer_size: int = 1_000_000
     tau: float = 0.05  # Polyak step of the target networks
-    warmup_epochs: int = 1  # epochs of data before the first update
+    warmup_epochs: int = 1  # epochs of data before the first update (PPO: all in its first batch)
     eps_start: float = 1.0  # DQN: ε of the ε-greedy policy, annealed linearly ...
     eps_end: float = 0.05
     eps_decay_epochs: int = 300  # ... over this many epochs

@@ -115,7 +115,7 @@ def load_controller(run_dir: Path) -> Controller:
     check_run_dir(run_dir)
     config = load_config(run_dir)
     env = make_env(config.task, 1, seed=config.seed, device=config.device, evaluation=True)
-    learner = make_learner(env, config.algo, config.task.action_space, config.epochs)
+    learner = make_learner(env, config.algo, config.epochs)
     controller = Controller(run_dir, config, env, learner)
     load_weights(controller, run_dir / CHECKPOINT_NAME)
     return controller

@@ -121,8 +121,8 @@ def train(
     env = make_env(
         config.task, config.task.num_envs, config.seed, config.device, epochs=config.epochs
     )
-    learner = make_learner(env, config.algo, config.task.action_space, config.epochs)
-    replay = make_replay(env, config.algo, config.task.name, config.seed, learner)
+    learner = make_learner(env, config.algo, config.epochs)
+    replay = make_replay(env, config.algo, config.task.name, config.seed, learner.advantage)
     loop = LoopState()
     if resume:
         loop = restore_checkpoint(read_checkpoint(run_dir, config), learner, replay, env)

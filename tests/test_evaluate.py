@@ -165,7 +165,7 @@ def test_figures_equal_a_direct_greedy_trial(runs, evaluation):
     run = runs["ber", 0]
     config = load_config(run)
     env = make_env(config.task, TARGETS, seed=0, evaluation=True)
-    learner = make_learner(env, config.algo, config.task.action_space, config.epochs)
+    learner = make_learner(env, config.algo, config.epochs)
     learner.loss.load_state_dict(torch.load(run / "checkpoint.pt", weights_only=False)["loss"])
     start = TensorDict({env.goal_key: draw_test_targets(TARGETS, seed=3)}, batch_size=[TARGETS])
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):

@@ -10,7 +10,6 @@ import torch
 from tensordict.nn import NormalParamExtractor, TensorDictModule, TensorDictSequential
 from torchrl.envs import EnvBase
 from torchrl.modules import (
-    MLP,
     AdditiveGaussianModule,
     ProbabilisticActor,
     TanhModule,
@@ -20,21 +19,7 @@ from torchrl.modules import (
 from torchrl.objectives import DDPGLoss, LossModule, SACLoss, SoftUpdate, TD3Loss
 
 from ber_torchrl.config import AlgoConfig
-from ber_torchrl.learners.base import Learner, adam
-
-
-def make_mlp(in_features: int, out_features: int, algo: AlgoConfig) -> MLP:
-    return MLP(
-        in_features=in_features,
-        out_features=out_features,
-        num_cells=list(algo.hidden_sizes),
-        activation_class=torch.nn.ReLU,
-    )
-
-
-def obs_action_dims(env: EnvBase) -> tuple[int, int]:
-    obs_dim = env.observation_spec[env.observation_key].shape[-1]
-    return obs_dim, env.full_action_spec_unbatched["action"].shape[-1]
+from ber_torchrl.learners.base import Learner, adam, make_mlp, obs_action_dims
 
 
 def _critic(env: EnvBase, algo: AlgoConfig) -> TensorDictSequential:
@@ -76,7 +61,7 @@ def _learner(loss: LossModule, policy, explore_policy, algo: AlgoConfig, explora
     )
 
 
-def make_ddpg(env: EnvBase, algo: AlgoConfig, epochs: int) -> Learner:
+def make_ddpg(env: EnvBase, algo: AlgoConfig) -> Learner:
     """DDPG (Lillicrap et al. 2016) with Gaussian action noise."""
     actor = _deterministic_actor(env, algo)
     loss = DDPGLoss(actor, _critic(env, algo), delay_actor=True, delay_value=True)
@@ -85,7 +70,7 @@ def make_ddpg(env: EnvBase, algo: AlgoConfig, epochs: int) -> Learner:
     return _learner(loss, actor, explore, algo)
 
 
-def make_td3(env: EnvBase, algo: AlgoConfig, epochs: int) -> Learner:
+def make_td3(env: EnvBase, algo: AlgoConfig) -> Learner:
     """TD3 (Fujimoto et al. 2018): twin critics and target-policy smoothing (TorchRL's
     TD3Loss), and the actor and targets updated every ``algo.policy_delay`` critic updates."""
     actor = _deterministic_actor(env, algo)
@@ -118,7 +103,7 @@ def tanh_gaussian_actor(
     )
 
 
-def make_sac(env: EnvBase, algo: AlgoConfig, epochs: int) -> Learner:
+def make_sac(env: EnvBase, algo: AlgoConfig) -> Learner:
     """SAC (Haarnoja et al. 2018): a tanh-Gaussian actor; exploration is its own sampling."""
     actor = tanh_gaussian_actor(env, algo)
     spec = env.full_action_spec_unbatched["action"]

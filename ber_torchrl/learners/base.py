@@ -8,9 +8,28 @@ from dataclasses import dataclass, field
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
+from torchrl.envs import EnvBase
+from torchrl.modules import MLP
 from torchrl.objectives import LossModule, TargetNetUpdater
 
+from ber_torchrl.config import AlgoConfig
+
 ACTOR = "loss_actor"  # the loss term of the actor in TorchRL's actor-critic losses
+
+
+def make_mlp(in_features: int, out_features: int, algo: AlgoConfig) -> MLP:
+    """The networks' one shape: ReLU layers of ``algo.hidden_sizes``."""
+    return MLP(
+        in_features=in_features,
+        out_features=out_features,
+        num_cells=list(algo.hidden_sizes),
+        activation_class=torch.nn.ReLU,
+    )
+
+
+def obs_action_dims(env: EnvBase) -> tuple[int, int]:
+    obs_dim = env.observation_spec[env.observation_key].shape[-1]
+    return obs_dim, env.full_action_spec_unbatched["action"].shape[-1]
 
 
 def adam(params, lr: float) -> torch.optim.Adam:

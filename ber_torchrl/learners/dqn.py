@@ -2,26 +2,21 @@
 
 from __future__ import annotations
 
-import torch
 from tensordict.nn import TensorDictSequential
 from torchrl.envs import EnvBase
-from torchrl.modules import MLP, EGreedyModule, QValueActor
+from torchrl.modules import EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, SoftUpdate
 
 from ber_torchrl.config import AlgoConfig
-from ber_torchrl.learners.base import Learner, adam
+from ber_torchrl.learners.base import Learner, adam, make_mlp
 
 
 def make_dqn(env: EnvBase, algo: AlgoConfig, epochs: int) -> Learner:
-    """Q-network on s ⊙ g, ε-greedy exploration annealed per epoch, double-DQN targets."""
+    """Q-network on s ⊙ g, ε-greedy exploration annealed per epoch over at most the run's
+    ``epochs``, double-DQN targets."""
     spec = env.full_action_spec_unbatched["action"]
     obs_dim = env.observation_spec[env.observation_key].shape[-1]
-    q_net = MLP(
-        in_features=obs_dim,
-        out_features=spec.n,
-        num_cells=list(algo.hidden_sizes),
-        activation_class=torch.nn.ReLU,
-    )
+    q_net = make_mlp(obs_dim, spec.n, algo)
     actor = QValueActor(q_net, in_keys=[env.observation_key], spec=spec)
     policy = TensorDictSequential(env.goal_conditioner(), actor)
     exploration = EGreedyModule(

@@ -14,11 +14,11 @@ from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
 from ber_torchrl.config import AlgoConfig
-from ber_torchrl.learners.actor_critic import make_mlp, obs_action_dims, tanh_gaussian_actor
-from ber_torchrl.learners.base import Learner, adam
+from ber_torchrl.learners.actor_critic import tanh_gaussian_actor
+from ber_torchrl.learners.base import Learner, adam, make_mlp, obs_action_dims
 
 
-def make_ppo(env: EnvBase, algo: AlgoConfig, epochs: int) -> Learner:
+def make_ppo(env: EnvBase, algo: AlgoConfig) -> Learner:
     obs_dim, _ = obs_action_dims(env)
     # return_log_prob: the behaviour policy's log-prob, for the PPO ratio
     actor = tanh_gaussian_actor(env, algo, return_log_prob=True)

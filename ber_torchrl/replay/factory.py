@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import torch
+from tensordict.nn import TensorDictModuleBase
 from torchrl.data import LazyTensorStorage, ReplayBuffer, TensorDictReplayBuffer
 
 from ber_torchrl.config import AlgoConfig, ScheduleConfig
 from ber_torchrl.envs.reversible import ReversibleEnv, check_reversible
-from ber_torchrl.learners.base import Learner
 from ber_torchrl.replay.base import Replay
 from ber_torchrl.replay.ber_replay import BERReplayBuffer, make_backward_replay
 from ber_torchrl.replay.forward import ForwardReplay
@@ -51,12 +51,20 @@ def _forward_replay(
 
 
 def make_replay(
-    env: ReversibleEnv, algo: AlgoConfig, task_name: str, seed: int, learner: Learner
+    env: ReversibleEnv,
+    algo: AlgoConfig,
+    task_name: str,
+    seed: int,
+    advantage: TensorDictModuleBase | None = None,
 ) -> Replay:
-    """R_f alone (``uniform``, ``her``), BER's R_f + R_b (``ber``, ``ber_her``) or PPO's batch."""
+    """R_f alone (``uniform``, ``her``), BER's R_f + R_b (``ber``, ``ber_her``) or PPO's batch
+    (``on_policy``, whose ``advantage`` is PPO's GAE: ``learner.advantage``)."""
     if algo.replay == "on_policy":
-        capacity = env.batch_size.numel() * env.max_steps
-        return OnPolicyReplay(learner.advantage, capacity, algo.ppo.minibatch_size, algo.ppo.passes)
+        if advantage is None:
+            raise ValueError("the on_policy replay needs the learner's advantage module")
+        # The warm-up's epochs add up in the batch (the policy has not moved yet).
+        capacity = env.batch_size.numel() * env.max_steps * (algo.warmup_epochs + 1)
+        return OnPolicyReplay(advantage, capacity, algo.ppo.minibatch_size, algo.ppo.passes)
     her = algo.replay in ("her", "ber_her")
     if algo.replay in ("uniform", "her"):
         return ForwardReplay(_forward_replay(env, algo, her, algo.batch_size))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
@@ -12,7 +14,9 @@ from ber_torchrl.trials import valid_transitions
 
 
 class OnPolicyReplay(SingleBufferReplay):
-    """Holds only the newest trials; each ``extend`` replaces the batch.
+    """Holds only trials of the current policy: the first ``extend`` after a ``sample``
+    replaces the batch, so the trials of a warm-up (no updates, the policy unchanged) add up
+    into the first batch instead of being thrown away.
 
     Advantages are computed on the whole ``[B, T]`` rollout (GAE reads its done flags)
     before the steps after each row's first episode are dropped. Minibatches are drawn
@@ -29,14 +33,28 @@ class OnPolicyReplay(SingleBufferReplay):
             sampler=SamplerWithoutReplacement(),
             batch_size=batch_size,
         )
+        self.consumed = False  # sampled from since the last extend: the policy has moved
+
+    def sample(self) -> TensorDictBase:
+        self.consumed = True
+        return self.forward_replay.sample()
 
     def extend(self, trajectory: TensorDictBase) -> None:
         with torch.no_grad():
             self.advantage(trajectory)
-        self.forward_replay.empty()
+        if self.consumed:
+            self.forward_replay.empty()
+            self.consumed = False
         self.forward_replay.extend(valid_transitions(trajectory))
 
     def updates(self, default: int) -> int:
         """Minibatch steps for ``passes`` passes over the current batch (not ``default``)."""
         batch_size = self.forward_replay.batch_size
         return self.passes * -(-len(self.forward_replay) // batch_size)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {**super().state_dict(), "consumed": self.consumed}
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        super().load_state_dict(state_dict)
+        self.consumed = state_dict.get("consumed", True)  # before: every extend replaced

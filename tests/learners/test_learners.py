@@ -21,9 +21,7 @@ def _env(action_space):
 def _learner_and_batch(base, action_space):
     torch.manual_seed(0)
     env = _env(action_space)
-    learner = make_learner(
-        env, AlgoConfig(name=base, base=base, hidden_sizes=[32]), action_space, 10
-    )
+    learner = make_learner(env, AlgoConfig(name=base, base=base, hidden_sizes=[32]), 10)
     with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
         trajectory = run_trial(env, learner.explore_policy)
     replay = TensorDictReplayBuffer(storage=LazyTensorStorage(1000), batch_size=16)
@@ -68,8 +66,8 @@ def test_ppo_takes_a_finite_step_on_its_on_policy_batch():
     torch.manual_seed(0)
     env = PointEnv((4,))
     algo = AlgoConfig(name="ppo", base="ppo", replay="on_policy", hidden_sizes=[32])
-    learner = make_learner(env, algo, "continuous", 10)
-    replay = make_replay(env, algo, "point", seed=0, learner=learner)
+    learner = make_learner(env, algo, 10)
+    replay = make_replay(env, algo, "point", seed=0, advantage=learner.advantage)
     with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
         replay.extend(run_trial(env, learner.explore_policy))
     batch = replay.sample()
@@ -77,6 +75,29 @@ def test_ppo_takes_a_finite_step_on_its_on_policy_batch():
     losses = learner.update(batch)
     assert set(losses) == {"loss_objective", "loss_critic", "loss_entropy"}
     assert all(torch.isfinite(value) for value in losses.values())
+
+
+def test_ppos_warm_up_trials_join_its_first_batch_and_later_trials_replace_it():
+    from ber_torchrl.replay.factory import make_replay
+
+    torch.manual_seed(0)
+    env = PointEnv((4,))
+    algo = AlgoConfig(
+        name="ppo", base="ppo", replay="on_policy", hidden_sizes=[32], warmup_epochs=2
+    )
+    learner = make_learner(env, algo, 10)
+    replay = make_replay(env, algo, "point", seed=0, advantage=learner.advantage)
+    sizes = []
+    with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
+        trials = [run_trial(env, learner.explore_policy) for _ in range(4)]
+    for trial in trials[:3]:  # the warm-up's two epochs, then the first learning epoch
+        replay.extend(trial)
+        sizes.append(len(replay.forward_replay))
+    replay.sample()
+    replay.extend(trials[3])
+    lengths = [int(valid_transitions(trial).shape[0]) for trial in trials]
+    assert sizes == [sum(lengths[:1]), sum(lengths[:2]), sum(lengths[:3])]
+    assert len(replay.forward_replay) == lengths[3]
 
 
 def test_compiled_loss_takes_the_same_step_as_eager():

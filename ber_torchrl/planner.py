@@ -18,6 +18,7 @@ from tensordict.nn import TensorDictModuleBase
 
 from ber_torchrl.envs.physics.fused import PERIODS
 from ber_torchrl.envs.snake import SoftSnakeEnv, deflection, relative_target, wave_direction
+from ber_torchrl.envs.snake_state import STATE_DIM, com, make_state, motion, start_com
 
 
 def action_grid(levels: tuple[float, ...]) -> torch.Tensor:
@@ -49,23 +50,23 @@ class GreedyPlanner(TensorDictModuleBase):
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         env, params = self.env, self.env.params
-        state = tensordict[env.state_key].reshape(-1, 8)
+        state = tensordict[env.state_key].reshape(-1, STATE_DIM)
         goal = tensordict[env.goal_key].reshape(-1, 2)
         last_bias = tensordict[env.history_key].reshape(-1, 4)[:, :2]
         n, k = state.shape[0], self.candidates.shape[0]
         # Every (robot, candidate) pair as one batch of simulated robots.
         action = self.candidates.repeat(n, 1)
-        moved = state[:, :6].repeat_interleave(k, 0)
+        moved = motion(state).repeat_interleave(k, 0)
         previous = last_bias.repeat_interleave(k, 0) * params.b_m
         bias, c = action[:, :2] * params.b_m, wave_direction(action)
         for _ in range(self.horizon):
             moved = PERIODS[env.physics](bias, previous, c, moved, env.dt, params)
             previous = bias
-        predicted = torch.cat([moved, state[:, 6:].repeat_interleave(k, 0)], dim=-1)
+        predicted = make_state(moved, start_com(state).repeat_interleave(k, 0))
         target = goal.repeat_interleave(k, 0)
-        distance = torch.linalg.vector_norm(target - moved[:, :2], dim=-1)
-        heading = deflection(relative_target(predicted, target)[:, 2])
-        cost = (distance + self.heading_weight * heading).reshape(n, k)
+        distance = torch.linalg.vector_norm(target - com(predicted), dim=-1)
+        bend = deflection(relative_target(predicted, target)[:, 2])
+        cost = (distance + self.heading_weight * bend).reshape(n, k)
         best = self.candidates[cost.argmin(-1)]
         tensordict.set("action", best.reshape(*tensordict.batch_size, 3))
         return tensordict

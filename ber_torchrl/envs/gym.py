@@ -36,7 +36,8 @@ from tensordict import TensorDict, TensorDictBase
 
 from ber_torchrl.envs.bitflip import BitFlipEnv
 from ber_torchrl.envs.reversible import ReversibleEnv
-from ber_torchrl.envs.snake import STATE_DIM, SoftSnakeEnv
+from ber_torchrl.envs.snake import SoftSnakeEnv
+from ber_torchrl.envs.snake_state import STATE_DIM, with_com
 
 BITFLIP_ID = "BitFlip-v0"
 SOFT_SNAKE_ID = "SoftSnake-v0"
@@ -185,8 +186,8 @@ class SoftSnakeGymEnv(TorchRLGoalEnv):
             raise ValueError("SoftSnake-v0's compute_reward needs info['state'] from step()")
         achieved = torch.as_tensor(np.asarray(achieved_goal, dtype=np.float32))
         state = torch.as_tensor(np.stack([i["state"] for i in infos]))
-        state = state.reshape(*achieved.shape[:-1], STATE_DIM).clone()
-        state[..., :2] = achieved  # the (possibly relabelled) transition's COM
+        # the (possibly relabelled) transition's COM
+        state = with_com(state.reshape(*achieved.shape[:-1], STATE_DIM), achieved)
         desired = torch.as_tensor(np.asarray(desired_goal, dtype=np.float32))
         return _numpy_reward(self.torchrl_env.compute_reward(None, None, state, desired))
 

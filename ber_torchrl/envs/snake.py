@@ -15,13 +15,19 @@ from ber_torchrl.envs.physics.fused import PERIODS, check_step_size
 from ber_torchrl.envs.physics.pneumatic import PeriodCurvature, PneumaticParams
 from ber_torchrl.envs.physics.serpentine import _require_positive, body_polyline
 from ber_torchrl.envs.reversible import ReversibleEnv
+from ber_torchrl.envs.snake_state import (
+    STATE_DIM,
+    com,
+    heading,
+    make_state,
+    motion,
+    start_com,
+)
 
 #: The task's defaults (target, dt, reward weights); their home is ``SnakeTaskConfig``.
 TASK_DEFAULTS = SnakeTaskConfig()
 #: Half ring of the random targets (Sec. III-C-3): d ∈ [0.3, 1] m, α ∈ [0, π].
 RING_RADII = (0.3, 1.0)
-#: Raw state layout: COM pose, COM velocity, and the episode's start COM (for ΔL_0).
-STATE_DIM = 8
 
 
 def wrap_angle(angle: torch.Tensor) -> torch.Tensor:
@@ -31,9 +37,9 @@ def wrap_angle(angle: torch.Tensor) -> torch.Tensor:
 
 def relative_target(state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
     """(ΔX, ΔY, Δθ) of Eq. 12: target minus COM, and θ_g − θ̄ ∈ (−π, π], θ_g = atan2(ΔY, ΔX)."""
-    delta = goal - state[..., :2]
-    heading = torch.atan2(delta[..., 1], delta[..., 0])
-    return torch.cat([delta, wrap_angle(heading - state[..., 2]).unsqueeze(-1)], dim=-1)
+    delta = goal - com(state)
+    theta_g = torch.atan2(delta[..., 1], delta[..., 0])
+    return torch.cat([delta, wrap_angle(theta_g - heading(state)).unsqueeze(-1)], dim=-1)
 
 
 def snake_policy_input(
@@ -191,11 +197,11 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
         return action[..., :2].clamp(-1.0, 1.0)
 
     def achieved_goal(self, state: torch.Tensor) -> torch.Tensor:
-        return state[..., :2]
+        return com(state)
 
     def with_episode_start(self, state: torch.Tensor, start: torch.Tensor) -> torch.Tensor:
         """The start COM (x̄_0, ȳ_0) that fixes ΔL_0 of Eq. 13, set to ``start``'s COM."""
-        return torch.cat([state[..., :6], start[..., :2]], dim=-1)
+        return make_state(motion(state), com(start))
 
     def goal_reached(self, achieved_goal: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
         return torch.linalg.vector_norm(goal - achieved_goal, dim=-1, keepdim=True) <= (
@@ -204,8 +210,10 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
 
     def compute_reward(self, state, action, next_state, goal) -> torch.Tensor:
         """Eq. 13 at s_{t+1}; ΔL_0 = |g − start| floored at ε (a start inside ε is a success)."""
-        distance = torch.linalg.vector_norm(goal - next_state[..., :2], dim=-1, keepdim=True)
-        start_distance = torch.linalg.vector_norm(goal - next_state[..., 6:8], dim=-1, keepdim=True)
+        distance = torch.linalg.vector_norm(goal - com(next_state), dim=-1, keepdim=True)
+        start_distance = torch.linalg.vector_norm(
+            goal - start_com(next_state), dim=-1, keepdim=True
+        )
         start_distance = start_distance.clamp(min=self.success_radius)
         delta_theta = relative_target(next_state, goal)[..., 2:3]
         heading_error = 2 * deflection(delta_theta) / math.pi
@@ -264,8 +272,8 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
         steps; average deflection, mean Δθ_r (Eq. 14); average velocity, ΔL_0 / t_ep."""
         nxt = trajectory["next", self.state_key]
         goal = trajectory[self.goal_key]
-        distance = torch.linalg.vector_norm(goal - nxt[..., :2], dim=-1)
-        start_distance = torch.linalg.vector_norm(goal - nxt[..., 6:8], dim=-1)
+        distance = torch.linalg.vector_norm(goal - com(nxt), dim=-1)
+        start_distance = torch.linalg.vector_norm(goal - start_com(nxt), dim=-1)
         ratio = distance / start_distance.clamp(min=self.success_radius)
         bend = deflection(relative_target(nxt, goal)[..., 2])
         steps = mask.sum(-1).clamp(min=1)
@@ -292,7 +300,7 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
         s = self.params.body.arc_length(state.dtype)
         kappa = field(s, torch.zeros(1, 1, 1, dtype=state.dtype))[0]
         nodes = body_polyline(
-            flat_state[:, :2], flat_state[:, 2], kappa, self.params.body.segment_length
+            com(flat_state), heading(flat_state), kappa, self.params.body.segment_length
         )
         return nodes.reshape(*state.shape[:-1], *nodes.shape[-2:])
 
@@ -309,13 +317,10 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
         if "_reset" in given.keys():
             given = TensorDict(batch_size=self.batch_size)
         n, kw = self.batch_size.numel(), {"dtype": self.dtype, "device": self.device}
-        state = torch.zeros(*self.batch_size, STATE_DIM, **kw)
         start = given.get(self.state_key, None)
-        if start is not None:
-            # A pose [*B, 3], a pose and velocity [*B, 6] or a full state; missing entries 0.
-            width = min(start.shape[-1], 6)
-            state[..., :width] = start[..., :width].to(**kw)
-        state[..., 6:] = state[..., :2]
+        # A pose [*B, 3], a pose and velocity [*B, 6] or a full state; missing entries 0.
+        start = torch.zeros(*self.batch_size, 3, **kw) if start is None else start.to(**kw)
+        state = make_state(motion(start))
         goal = given.get(self.goal_key, None)
         if goal is not None:
             _check_goal(self.goal_key, goal, self.batch_size)
@@ -364,11 +369,11 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
             action[..., :2].reshape(-1, 2) * b_m,
             history[..., :2].reshape(-1, 2) * b_m,
             wave_direction(action).reshape(-1),
-            flat_state[:, :6],
+            motion(flat_state),
             self.dt,
             self.params,
         )
-        next_state = torch.cat([moved.reshape(*self.batch_size, 6), state[..., 6:]], dim=-1)
+        next_state = make_state(moved.reshape(*self.batch_size, -1), start_com(state))
         next_history = torch.cat([self.history_entry(action), history[..., :2]], dim=-1)
         step_count = tensordict["step_count"] + 1
         terminated = self.goal_reached(self.achieved_goal(next_state), goal)

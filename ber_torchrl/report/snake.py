@@ -28,7 +28,8 @@ from tensordict import TensorDict  # noqa: E402
 from torchrl.objectives import DDPGLoss  # noqa: E402
 
 from ber_torchrl.config import SNAKE_TASKS  # noqa: E402
-from ber_torchrl.envs.snake import STATE_DIM, TASK_DEFAULTS  # noqa: E402
+from ber_torchrl.envs.snake import TASK_DEFAULTS  # noqa: E402
+from ber_torchrl.envs.snake_state import make_state  # noqa: E402
 from ber_torchrl.evaluate import (  # noqa: E402
     Controller,
     greedy_trial,
@@ -163,8 +164,7 @@ def q_max_map(
     env, critics = controller.env, q_critics(controller)
     grid_x, grid_y = np.meshgrid(xs, ys)
     com = torch.tensor(np.stack([grid_x.ravel(), grid_y.ravel()], -1), dtype=torch.float32)
-    state = torch.zeros(len(com), STATE_DIM)
-    state[:, :2], state[:, 6:8] = com, com
+    state = make_state(com)  # at rest, heading 0
     positions = TensorDict(
         {
             env.state_key: state,

@@ -32,6 +32,7 @@ from tensordict import TensorDict, TensorDictBase  # noqa: E402
 from ber_torchrl.config import RobotConfig  # noqa: E402
 from ber_torchrl.envs.physics.pneumatic import PneumaticParams  # noqa: E402
 from ber_torchrl.envs.snake import SoftSnakeEnv  # noqa: E402
+from ber_torchrl.envs.snake_state import com, heading  # noqa: E402
 from ber_torchrl.transforms import BackStep  # noqa: E402
 
 MAPS = {"paper": False, "exact": True}  # back_step name → BackStep's exact_action
@@ -62,7 +63,7 @@ def restep(twins: TensorDictBase, params: PneumaticParams | None = None) -> torc
 
 
 def _pose(state: torch.Tensor, length: float) -> torch.Tensor:
-    return torch.cat([state[..., :2], 0.5 * length * state[..., 2:3]], -1)
+    return torch.cat([com(state), 0.5 * length * heading(state).unsqueeze(-1)], -1)
 
 
 def measure(
@@ -75,12 +76,12 @@ def measure(
     s_from, s_to, s_b = twins["state"], twins["next", "state"], restep(twins, params)
     length = env.params.length
     out = {"starts": twins["step_count"].reshape(-1) == 0}
-    for space, view in (("position", lambda s: s[..., :2]), ("pose", lambda s: _pose(s, length))):
+    for space, view in (("position", com), ("pose", lambda s: _pose(s, length))):
         missed = torch.linalg.vector_norm(view(s_b) - view(s_to), dim=-1)
         moved = torch.linalg.vector_norm(view(s_from) - view(s_to), dim=-1)
         out[space] = missed / moved
-    out["twin_turn"] = s_to[:, 2] - s_from[:, 2]
-    out["simulated_turn"] = s_b[:, 2] - s_from[:, 2]
+    out["twin_turn"] = heading(s_to) - heading(s_from)
+    out["simulated_turn"] = heading(s_b) - heading(s_from)
     return out
 
 
@@ -100,14 +101,14 @@ def replay_paths(
         steps.append(td.clone())
         td = env.step_mdp(td)
     trajectory = torch.stack(steps)
-    paths = {"forward": torch.cat([trajectory["state"][:, :2], td["state"][None, :2]])}
+    paths = {"forward": torch.cat([com(trajectory["state"]), com(td["state"])[None]])}
     for name, exact in MAPS.items():
         twins = BackStep(env, exact_action=exact, cut_at_goal=False).back_step(trajectory)
-        back, path = td.clone(), [td["state"][:2]]
+        back, path = td.clone(), [com(td["state"])]
         for action in twins["action"]:
             back["action"] = action
             back = env.step_mdp(env.step(back))
-            path.append(back["state"][:2])
+            path.append(com(back["state"]))
         paths[name] = torch.stack(path)
     return paths
 

@@ -23,6 +23,7 @@ import torch  # noqa: E402
 from ber_torchrl.config import RobotConfig  # noqa: E402
 from ber_torchrl.envs.physics import PneumaticParams  # noqa: E402
 from ber_torchrl.envs.snake import SoftSnakeEnv  # noqa: E402
+from ber_torchrl.envs.snake_state import heading  # noqa: E402
 
 SETTLE = 5
 LEVELS = (-1.0, -0.5, 0.0, 0.5, 1.0)
@@ -52,7 +53,7 @@ def heading_changes(
     for _ in range(periods):
         td["action"] = torch.rand(batch, 3, generator=g) * 2 - 1
         nxt = env.step(td)["next"]
-        changes.append((nxt["state"][:, 2] - td["state"][:, 2]).abs())
+        changes.append((heading(nxt["state"]) - heading(td["state"])).abs())
         td = nxt
     return torch.cat(changes)
 

@@ -2,7 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+import pytest
 import torch
+from matplotlib.figure import Figure
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
@@ -117,3 +124,26 @@ def padded(row: TensorDictBase, length: int) -> TensorDictBase:
     out = torch.cat([row, pad])
     out["collector", "mask"] = torch.arange(length) < row.shape[0]
     return out
+
+
+@contextmanager
+def drawn_figures() -> Iterator[dict[str, dict]]:
+    """What each figure saved inside the block draws, by file name: ``lines`` (label →
+    y-data of each labelled line) and ``images`` (the arrays of its images)."""
+    drawn: dict[str, dict] = {}
+    save = Figure.savefig
+
+    def record(fig: Figure, path, *args, **kwargs):
+        lines: dict[str, list[np.ndarray]] = {}
+        images = []
+        for ax in fig.axes:
+            for line in ax.get_lines():
+                if not line.get_label().startswith("_"):
+                    lines.setdefault(line.get_label(), []).append(np.asarray(line.get_ydata()))
+            images += [np.asarray(image.get_array()) for image in ax.get_images()]
+        drawn[Path(path).name] = {"lines": lines, "images": images}
+        return save(fig, path, *args, **kwargs)
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(Figure, "savefig", record)
+        yield drawn

@@ -9,6 +9,7 @@ from omegaconf import OmegaConf
 from ber_torchrl.report.__main__ import main
 from ber_torchrl.report.runs import Run, episodes_to_reach, epochs_to_reach, moving_average
 from ber_torchrl.training import train
+from tests.fakes import drawn_figures
 
 
 def test_moving_average_is_the_trailing_mean():
@@ -43,8 +44,16 @@ def runs(tmp_path_factory, config_factory):
 
 
 def test_report_writes_curves_and_a_row_per_setting(runs, tmp_path):
-    assert main(["bitflip", str(runs), "--out", str(tmp_path)]) == 0
-    assert (tmp_path / "bitflip_curves.png").stat().st_size > 0
+    with drawn_figures() as drawn:
+        assert main(["bitflip", str(runs), "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "bitflip_curves.png").is_file()
+    # One return and one success curve per setting, over the runs' 4 epochs.
+    curves = drawn["bitflip_curves.png"]["lines"]
+    assert sorted(curves) == ["ber (2 seeds)", "dqn (2 seeds)"]
+    assert all(
+        len(ys) == 2 and all(len(y) == 4 and np.isfinite(y).all() for y in ys)
+        for ys in curves.values()
+    )
     with (tmp_path / "bitflip_table.csv").open() as f:
         rows = list(csv.DictReader(f))
     assert [(r["n_bits"], r["algo"], r["seeds"]) for r in rows] == [

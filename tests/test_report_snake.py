@@ -19,6 +19,7 @@ from ber_torchrl.report.snake import (
     q_max_map,
     report_snake,
 )
+from tests.fakes import drawn_figures
 from tests.test_evaluate import train_run
 
 FIGURES = ("fig6_fixed_target", "fig7_fixed_target_seed0", "fig9_fixed_target")
@@ -36,23 +37,40 @@ def runs(tmp_path_factory, config_factory):
 @pytest.fixture(scope="module")
 def report(runs, tmp_path_factory):
     out = tmp_path_factory.mktemp("report")
-    written = report_snake([runs["ber"].parent], out, grid=4, action_grid=2)
-    return out, written
+    with drawn_figures() as drawn:
+        written = report_snake([runs["ber"].parent], out, grid=4, action_grid=2)
+    return out, written, drawn
 
 
 def test_figures_are_written(report):
-    out, written = report
+    out, written, _ = report
     for name in FIGURES:
-        assert (out / f"{name}.png").stat().st_size > 0 and out / f"{name}.png" in written
+        assert (out / f"{name}.png").is_file() and out / f"{name}.png" in written
+
+
+def test_each_figure_draws_what_its_caption_says(report):
+    *_, drawn = report
+    # Fig. 6: a curve per algorithm in each panel.
+    curves = drawn["fig6_fixed_target.png"]["lines"]
+    assert sorted(curves) == ["ber (1 seeds)", "ddpg (1 seeds)", "ppo (1 seeds)"]
+    assert len({len(ys) for ys in curves.values()}) == 1
+    # Fig. 7: a finite 4 × 4 Q-map per snapshot of each Q-critic run (not PPO).
+    maps = drawn["fig7_fixed_target_seed0.png"]["images"]
+    assert maps and len(maps) % 2 == 0
+    assert all(m.shape == (4, 4) and np.isfinite(m).all() for m in maps)
+    # Fig. 9: per algorithm, the path, x(t) and y(t) towards each of the three targets.
+    paths = drawn["fig9_fixed_target.png"]["lines"]
+    assert sorted(paths) == ["ber (seed 0)", "ddpg (seed 0)", "ppo (seed 0)"]
+    assert all(len(ys) == 9 for ys in paths.values())
 
 
 def test_recording_holds_the_figures_as_images(report):
-    out, _ = report
+    out, *_ = report
     assert {f"/figures/{name}" for name in FIGURES} <= recorded_entities(out / "report.rrd")
 
 
 def test_training_table_has_a_row_per_task_and_algo(report):
-    out, _ = report
+    out, *_ = report
     with (out / "snake_training.csv").open() as f:
         rows = list(csv.DictReader(f))
     assert sorted((row["task"], row["algo"]) for row in rows) == [
@@ -98,7 +116,7 @@ def test_q_map_numbers_give_each_panels_peak():
 
 
 def test_q_map_numbers_are_written_beside_the_figure(report):
-    out, _ = report
+    out, *_ = report
     with (out / "fig7_fixed_target_seed0.csv").open() as f:
         rows = list(csv.DictReader(f))
     assert {row["algo"] for row in rows} == {"ber", "ddpg"}

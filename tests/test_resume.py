@@ -12,7 +12,11 @@ from pathlib import Path
 import pytest
 import torch
 
-from ber_torchrl.checkpoint import CheckpointError, read_checkpoint
+from ber_torchrl import checkpoint
+from ber_torchrl.checkpoint import CheckpointError, LoopState, read_checkpoint
+from ber_torchrl.learners import make_learner
+from ber_torchrl.replay.factory import make_replay
+from ber_torchrl.tasks import make_env
 from ber_torchrl.training import NumericsError, train
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -174,9 +178,22 @@ def test_corrupted_checkpoint_is_refused_and_the_run_left_untouched(tmp_path):
     assert "Traceback" not in result.stderr and _snapshot(run_dir) == before
 
 
-def test_checkpoint_is_written_atomically(finished_run, config_factory):
-    assert not list(finished_run.glob("*.tmp"))
-    state = read_checkpoint(finished_run, config_factory("algo=ber", *RUN))
+def test_checkpoint_is_written_atomically(tmp_path, finished_run, config_factory, monkeypatch):
+    # A write that dies half-way (disk full, a kill) leaves the last checkpoint whole.
+    config = config_factory("algo=ber", *RUN)
+    (tmp_path / "checkpoint.pt").write_bytes((finished_run / "checkpoint.pt").read_bytes())
+    env = make_env(config.task, config.task.num_envs, config.seed)
+    learner = make_learner(env, config.algo, config.epochs)
+    replay = make_replay(env, config.algo, config.task.name, config.seed)
+
+    def dies_half_way(state, f):
+        f.write(b"half a checkpoint")
+        raise OSError("no space left on device")
+
+    monkeypatch.setattr(checkpoint.torch, "save", dies_half_way)
+    with pytest.raises(OSError, match="no space"):
+        checkpoint.save_checkpoint(tmp_path, config, LoopState(), learner, replay, env)
+    state = read_checkpoint(tmp_path, config)
     assert state["loop"]["epoch"] == 40 and state["replay"]["backward_replay"]["data"] is not None
 
 

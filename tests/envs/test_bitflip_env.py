@@ -54,9 +54,20 @@ def test_truncated_after_n_steps():
 
 
 def test_max_steps_sets_the_truncation_horizon():
+    # Flipping bit 0 over and over never reaches a goal two bits away: only truncation ends
+    # the episode, after max_steps = 5 steps (not the default n = 3).
     env = BitFlipEnv(3, max_steps=5)
-    rollout = env.rollout(10, break_when_any_done=True)
-    assert rollout.shape[-1] <= 5
+    start = TensorDict({"state": torch.tensor([0, 0, 0]), "desired_goal": torch.tensor([0, 1, 1])})
+    rollout = env.rollout(
+        10,
+        lambda td: td.set("action", torch.tensor(0)),
+        auto_reset=False,
+        tensordict=env.reset(start),
+        break_when_any_done=True,
+    )
+    truncated, terminated = rollout["next", "truncated"], rollout["next", "terminated"]
+    assert rollout.shape[-1] == 5 and truncated[-1].all() and not truncated[:-1].any()
+    assert not terminated.any()
 
 
 def test_given_start_and_goal_are_honoured():

@@ -101,11 +101,19 @@ def test_ppos_warm_up_trials_join_its_first_batch_and_later_trials_replace_it():
 
 
 def test_compiled_loss_takes_the_same_step_as_eager():
+    # Three steps each: the later losses and the parameters (networks and targets) show
+    # that the compiled loss's gradients move the networks as the eager loss's do.
     _, eager, batch = _learner_and_batch("dqn", "discrete")
     _, compiled, _ = _learner_and_batch("dqn", "discrete")
     compiled.compile = True
-    expected, got = eager.update(batch.clone()), compiled.update(batch.clone())
-    torch.testing.assert_close(got["loss"], expected["loss"])
+    for _ in range(3):
+        expected, got = eager.update(batch.clone()), compiled.update(batch.clone())
+        torch.testing.assert_close(got["loss"], expected["loss"])
+    untrained = _learner_and_batch("dqn", "discrete")[1].loss.state_dict()
+    moved = eager.loss.state_dict()
+    assert any(not torch.equal(moved[key], untrained[key]) for key in moved)
+    for key, value in compiled.loss.state_dict().items():
+        torch.testing.assert_close(value, moved[key], msg=key)
 
 
 def _snapshot(learner):

@@ -11,9 +11,9 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from ber_torchrl.config import SNAKE_TASKS, SnakeTaskConfig
+from ber_torchrl.envs.physics.body import body_polyline, require_positive
 from ber_torchrl.envs.physics.fused import PERIODS, check_step_size
 from ber_torchrl.envs.physics.pneumatic import PeriodCurvature, PneumaticParams
-from ber_torchrl.envs.physics.serpentine import _require_positive, body_polyline
 from ber_torchrl.envs.reversible import ReversibleEnv
 from ber_torchrl.envs.snake_state import (
     STATE_DIM,
@@ -131,7 +131,7 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
         for name, value in (("max_steps", max_steps), ("total_epochs", total_epochs)):
             if value < 1:
                 raise ValueError(f"{name} must be >= 1, got {value}")
-        _require_positive(dt=dt, success_radius=success_radius)
+        require_positive(dt=dt, success_radius=success_radius)
         batch_size = torch.Size([batch_size] if isinstance(batch_size, int) else batch_size)
         super().__init__(device=device, batch_size=batch_size)
         self.task = task

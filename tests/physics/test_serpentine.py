@@ -13,10 +13,10 @@ from ber_torchrl.envs.physics import (
     PneumaticParams,
     body_points,
     body_polyline,
-    sampled_curvature,
     simulate,
     tangent_angle,
 )
+from tests.physics.sampled import sampled_curvature  # noqa: E402
 
 PARAMS = PneumaticParams()
 H = PARAMS.body.segment_length

@@ -1,5 +1,17 @@
-"""Physics of the soft snake robot: the serpentine model and its pneumatic actuation."""
+"""Physics of the soft snake robot: the serpentine model of Hu et al. split by equation
+(``body``: Eqs. 3-5, ``friction``: Eq. 7, ``dynamics``: Eq. 8, ``integrate``: RK4 and its
+stability), the pneumatic actuation on it (``pneumatic``) and the env's fused kernel."""
 
+from ber_torchrl.envs.physics.body import (
+    BodyParams,
+    CurvatureField,
+    body_points,
+    body_polyline,
+    mean_zero_antiderivative,
+    tangent_angle,
+)
+from ber_torchrl.envs.physics.friction import FrictionParams
+from ber_torchrl.envs.physics.integrate import SerpentineTrajectory, simulate
 from ber_torchrl.envs.physics.pneumatic import (
     PeriodCurvature,
     PneumaticParams,
@@ -8,18 +20,6 @@ from ber_torchrl.envs.physics.pneumatic import (
     section_curvature,
     simulate_period,
     static_curvature,
-)
-from ber_torchrl.envs.physics.serpentine import (
-    BodyParams,
-    CurvatureField,
-    FrictionParams,
-    SerpentineTrajectory,
-    body_points,
-    body_polyline,
-    mean_zero_antiderivative,
-    sampled_curvature,
-    simulate,
-    tangent_angle,
 )
 
 __all__ = [
@@ -34,7 +34,6 @@ __all__ = [
     "mean_zero_antiderivative",
     "path_biases",
     "path_pressures",
-    "sampled_curvature",
     "section_curvature",
     "simulate",
     "simulate_period",

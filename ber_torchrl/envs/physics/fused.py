@@ -13,7 +13,7 @@ fixed step, N segments), rearranged so that no step needs a tensor op:
   them (the end of one step is the start of the next).
 
 The loops run in a numba kernel (compiled on first use, cached on disk), one robot after the
-other. Unlike :func:`serpentine.simulate` it does not check RK4's stability per step: that is
+other. Unlike :func:`integrate.simulate` it does not check RK4's stability per step: that is
 proved once per (dt, robot) by :func:`check_step_size`, which the env calls when it is built.
 The end state is still checked for NaN/inf.
 """
@@ -135,7 +135,7 @@ def _stage_terms(t, c, bias, bias_pre, model, work, terms, scalars):
 @numba.njit(cache=True, fastmath=_FASTMATH)
 def _com_acceleration(state, terms, scalars, consts, deriv):
     """d/dt (x̄, ȳ, θ̄, ẋ̄, ẏ̄, θ̄') of Eq. 8 integrated over the body, with the friction of
-    Eq. 7 regularised as in :func:`serpentine.friction_density`."""
+    Eq. 7 regularised as in :func:`friction.friction_density`."""
     h, gravity, length = consts[3], consts[4], consts[5]
     mu_f, mu_b, mu_t, v2 = consts[6], consts[7], consts[8], consts[9]
     cos_t, sin_t = math.cos(state[2]), math.sin(state[2])
@@ -270,7 +270,7 @@ def check_step_size(dt: float, params: PneumaticParams, periods: int = 4, robots
     """Raise ``FloatingPointError`` when RK4 at ``dt`` is unstable for this robot.
 
     Runs the reference path (float64), whose per-step check is
-    :func:`serpentine._check_stability`, on ``robots`` robots for ``periods`` periods of
+    :func:`integrate._check_stability`, on ``robots`` robots for ``periods`` periods of
     extreme actions (each bias at −b_m, 0 or b_m, either wave direction, seed 0): a sample
     that stands in for the per-step check the kernel skips (``benchmarks/step_size.py``
     runs it larger).

@@ -19,13 +19,9 @@ from dataclasses import dataclass, field
 import torch
 
 from ber_torchrl.config import RobotConfig
-from ber_torchrl.envs.physics.serpentine import (
-    BodyParams,
-    FrictionParams,
-    SerpentineTrajectory,
-    _require_positive,
-    simulate,
-)
+from ber_torchrl.envs.physics.body import BodyParams, require_positive
+from ber_torchrl.envs.physics.friction import FrictionParams
+from ber_torchrl.envs.physics.integrate import SerpentineTrajectory, simulate
 
 #: The paper's robot (values and named wiring tables: ``ber_torchrl.config.RobotConfig``).
 PAPER_ROBOT = RobotConfig()
@@ -51,7 +47,7 @@ class PneumaticParams:
     v_reg: float = PAPER_ROBOT.v_reg
 
     def __post_init__(self) -> None:
-        _require_positive(
+        require_positive(
             p_m=self.p_m,
             b_m=self.b_m,
             k_b=self.k_b,
@@ -131,7 +127,7 @@ def section_curvature(pressures: torch.Tensor, params: PneumaticParams) -> torch
 
 @dataclass
 class PeriodCurvature:
-    """κ(s, t_r) over one actuation period, a :class:`serpentine.CurvatureField`.
+    """κ(s, t_r) over one actuation period, a :class:`body.CurvatureField`.
 
     ``b_a``, ``b_a_pre`` [B, 2] in kPa (this period's and the previous period's action
     biases), ``c`` [B] ∈ {−1, 1}. Each section's κ is repeated over its segments (uniform

@@ -51,10 +51,10 @@ from ber_torchrl.config import (
     SnakeTaskConfig,
     load_run_config,
 )
+from ber_torchrl.envs.factory import make_env
 from ber_torchrl.learners import Learner, make_learner
 from ber_torchrl.planner import GreedyPlanner
 from ber_torchrl.report.runs import RunError, finished_run_dirs, write_csv, write_markdown
-from ber_torchrl.tasks import make_env
 from ber_torchrl.trials import run_trial, trial_stats
 
 #: Table I's rows: (label, per-episode statistic, scale).

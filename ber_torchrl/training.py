@@ -32,11 +32,11 @@ from ber_torchrl.checkpoint import (
     save_snapshot,
 )
 from ber_torchrl.config import Config
+from ber_torchrl.envs.factory import make_env
 from ber_torchrl.learners import Learner, make_learner
-from ber_torchrl.logging import RunLogger
 from ber_torchrl.replay.base import Replay
 from ber_torchrl.replay.factory import make_replay
-from ber_torchrl.tasks import make_env
+from ber_torchrl.runlog import RunLogger
 from ber_torchrl.trials import MASK_KEY, epoch_trials, run_trial, trial_stats
 
 WINDOW = 50  # epochs in the moving window of the paper's learning curves

@@ -83,10 +83,10 @@ def test_set_epoch_sets_p_backward_from_the_schedule():
     assert ber.p_backward == 0.0
 
 
-def test_backward_trial_probability_defaults_to_p_backward():
+def test_p_trial_defaults_to_p_backward():
     ber = make_ber(BitFlipEnv(4), make_schedule("linear", horizon=10))
     ber.set_epoch(5)
-    assert ber.backward_trial_probability.item() == ber.p_backward == pytest.approx(0.25)
+    assert ber.p_trial.item() == ber.p_backward == pytest.approx(0.25)
 
 
 def test_backward_trials_run_with_probability_p_b():
@@ -118,7 +118,7 @@ def test_each_of_the_8_episodes_of_an_epoch_draws_with_its_own_p_b(epoch):
     ber = make_ber(BitFlipEnv(4), PAPER, episodes_per_epoch=8)
     ber.set_epoch(epoch)
     expected = [PAPER(i) for i in range(8 * epoch - 7, 8 * epoch + 1)]
-    torch.testing.assert_close(ber.backward_trial_probability, torch.tensor(expected))
+    torch.testing.assert_close(ber.p_trial, torch.tensor(expected))
 
 
 def test_backward_trials_are_drawn_per_episode():

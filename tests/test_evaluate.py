@@ -10,6 +10,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from ber_torchrl.envs.factory import make_env
 from ber_torchrl.envs.snake import RING_RADII
 from ber_torchrl.evaluate import (
     METRICS,
@@ -24,7 +25,6 @@ from ber_torchrl.evaluate import (
 )
 from ber_torchrl.learners import make_learner
 from ber_torchrl.planner import GreedyPlanner
-from ber_torchrl.tasks import make_env
 from ber_torchrl.training import train
 from ber_torchrl.trials import run_trial, trial_stats
 

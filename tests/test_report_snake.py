@@ -8,7 +8,6 @@ import pytest
 import torch
 
 from ber_torchrl.evaluate import load_controller, load_weights
-from ber_torchrl.logging.recording import recorded_entities
 from ber_torchrl.report.__main__ import main
 from ber_torchrl.report.snake import (
     candidate_actions,
@@ -19,6 +18,7 @@ from ber_torchrl.report.snake import (
     q_max_map,
     report_snake,
 )
+from ber_torchrl.runlog.recording import recorded_entities
 from tests.fakes import drawn_figures
 from tests.test_evaluate import train_run
 

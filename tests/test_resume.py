@@ -14,9 +14,9 @@ import torch
 
 from ber_torchrl import checkpoint
 from ber_torchrl.checkpoint import CheckpointError, LoopState, read_checkpoint
+from ber_torchrl.envs.factory import make_env
 from ber_torchrl.learners import make_learner
 from ber_torchrl.replay.factory import make_replay
-from ber_torchrl.tasks import make_env
 from ber_torchrl.training import NumericsError, train
 
 ROOT = Path(__file__).resolve().parents[1]

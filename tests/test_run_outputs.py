@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from ber_torchrl.logging.recording import recorded_entities
+from ber_torchrl.runlog.recording import recorded_entities
 from ber_torchrl.training import train
 
 EPOCHS = 12

@@ -7,11 +7,11 @@ import pytest
 import torch
 
 from ber_torchrl.envs import BitFlipEnv
+from ber_torchrl.envs.factory import make_env
 from ber_torchrl.learners import make_learner
 from ber_torchrl.replay.ber_replay import BERReplayBuffer
 from ber_torchrl.replay.factory import make_p_backward_schedule, make_replay
 from ber_torchrl.replay.her import GoalHERReplayBuffer
-from ber_torchrl.tasks import make_env
 from ber_torchrl.training import train
 from ber_torchrl.trials import epoch_trials
 

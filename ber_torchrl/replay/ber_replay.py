@@ -2,7 +2,8 @@
 
 R_f and R_b are ordinary TorchRL replay buffers (any storage, sampler or subclass, e.g.
 ``HERReplayBuffer`` as R_f for BER+HER); R_b's write-time transform is :class:`BackStep`,
-so ``backward_replay.extend(trajectory)`` stores the back-stepped twins. S_t draws each
+so ``backward_replay.extend(trajectory)`` stores the back-stepped twins. Names, here as in
+the config and the metrics: P_{t,b} is ``p_backward``, P_b is ``p_trial``. S_t draws each
 transition of a minibatch from R_b with probability P_{t,b} (``p_backward``) and from R_f
 otherwise, by asking each buffer's own ``sample`` for its share. This is composition rather
 than a ``ReplayBufferEnsemble``: an ensemble picks whole member buffers per batch and reads
@@ -129,18 +130,18 @@ class BERReplayBuffer(Replay):
         p_backward = self.schedule(last)
         # float32 like the draws, so that B = 1 draws exactly as a scalar P_b would.
         p_trials = torch.tensor([self.trial_schedule(i) for i in episodes], dtype=torch.float32)
-        for key, p in (("p_backward", torch.tensor(p_backward)), ("P_b", p_trials)):
+        for key, p in (("p_backward", torch.tensor(p_backward)), ("p_trial", p_trials)):
             if not ((p >= 0) & (p <= 1)).all():
                 raise ValueError(f"{key} must be in [0, 1], got {p.tolist()} at epoch {epoch}")
         self.epoch = epoch
         self.p_backward = p_backward
-        self.backward_trial_probability = p_trials  # P_b per episode of the epoch ([B] or [1])
+        self.p_trial = p_trials  # P_b per episode of the epoch ([B] or [1])
 
     def backward_trial_rows(self) -> torch.Tensor:
         """Which of the epoch's B episodes are followed by a backward trial (Algorithm 1,
         line 19): bool ``[B]``, each w.p. its P_b (one shared draw when counting epochs)."""
-        draws = torch.rand(self.backward_trial_probability.shape, generator=self.generator)
-        rows = draws < self.backward_trial_probability
+        draws = torch.rand(self.p_trial.shape, generator=self.generator)
+        rows = draws < self.p_trial
         return rows.expand(self.episodes_per_epoch) if self.count == "epochs" else rows
 
     def epoch_figures(self) -> dict[str, float]:

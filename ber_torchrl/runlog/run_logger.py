@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
-from ber_torchrl.logging.progress import Progress
+from ber_torchrl.runlog.progress import Progress
 
 APPLICATION_ID = "ber_torchrl"
 

@@ -4,7 +4,7 @@
 #
 #   EPOCHS=40 ENVS=16 SEEDS="0 1 2" TASKS="random_target fixed_target" ALGOS="ber ddpg her ppo" \
 #     SNAPSHOTS="[0,5,10,20]" CHECKPOINT_EVERY=5 OVERRIDES="task.robot.wiring=per_section" \
-#     bash studies/snake.sh [RUNS_DIR] [JOBS]
+#     bash sweeps/snake.sh [RUNS_DIR] [JOBS]
 #
 # OVERRIDES: more train.py overrides for every run (space-separated), e.g. the earlier robot.
 #

@@ -1,5 +1,5 @@
 """Run outputs: metrics.csv, summary.json, a Rerun recording and a progress bar."""
 
-from ber_torchrl.logging.run_logger import RunLogger
+from ber_torchrl.runlog.run_logger import RunLogger
 
 __all__ = ["RunLogger"]

@@ -2,7 +2,7 @@
 # Which part of BER carries its gain (issue 12): ablations on random_target, 3 seeds each,
 # resumable (resume=auto: a finished run is skipped, a stopped one continues).
 #
-#   EPOCHS=600 ENVS=8 SEEDS="0 1 2" VARIANTS="ber ddpg ..." bash studies/ablations.sh [RUNS_DIR] [JOBS]
+#   EPOCHS=600 ENVS=8 SEEDS="0 1 2" VARIANTS="ber ddpg ..." bash sweeps/ablations.sh [RUNS_DIR] [JOBS]
 #
 # Variants (each run's algo.name, so that reports group by it):
 #   ber            BER with the defaults (episode-counted schedule, cut reversed episodes, paper f)

@@ -2,7 +2,7 @@
 # The bit-flip study (paper Sec. II-C, Fig. 2, and beyond it), resumable: a finished run is
 # skipped, a stopped one continues from its checkpoint (resume=auto).
 #
-#   bash studies/bitflip.sh [RUNS_DIR] [JOBS]
+#   bash sweeps/bitflip.sh [RUNS_DIR] [JOBS]
 #
 # Part 1 (Fig. 2): DQN vs DQN+BER, n = 4, 6, 8, seeds 0-2, 2,000 epochs.
 # Part 2: DQN, DQN+HER, DQN+BER, DQN+BER+HER, n = 12, 16, seeds 0-1, 2,000 epochs (sized to

@@ -40,6 +40,7 @@ from collections import defaultdict
 from collections.abc import Callable
 from dataclasses import dataclass
 from importlib.metadata import version
+from unittest import mock
 
 import gymnasium
 import numpy as np
@@ -47,12 +48,14 @@ import torch
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 import ber_torchrl.envs.gym  # noqa: F401  (registers BitFlip-v0, SoftSnake-v0)
+from ber_torchrl import trials
 from ber_torchrl.config import AlgoConfig
 from ber_torchrl.envs import BitFlipEnv
 from ber_torchrl.envs.snake import SoftSnakeEnv
 from ber_torchrl.learners import make_learner
 from ber_torchrl.replay.factory import make_replay
-from ber_torchrl.trials import run_trial, trial_stats
+from ber_torchrl.training import run_epoch
+from ber_torchrl.trials import run_trial
 
 N_BITS = 8
 UPDATES_PER_EPOCH = 16
@@ -91,7 +94,7 @@ def markdown_table(header: list[str], rows: list[list[object]]) -> str:
     return "\n".join(lines)
 
 
-# -- this project's loop (the epoch body of ber_torchrl.training.train) -----------------
+# -- this project's loop (training.run_epoch, timed in place) -------------------------------
 
 
 class Phases:
@@ -100,11 +103,16 @@ class Phases:
     def __init__(self) -> None:
         self.seconds: dict[str, float] = defaultdict(float)
 
-    def time(self, name: str, fn: Callable, *args):
-        start = time.perf_counter()
-        out = fn(*args)
-        self.seconds[name] += time.perf_counter() - start
-        return out
+    def timed(self, name: str, fn: Callable) -> Callable:
+        """``fn``, its time added to ``seconds[name]`` at each call."""
+
+        def call(*args, **kwargs):
+            start = time.perf_counter()
+            out = fn(*args, **kwargs)
+            self.seconds[name] += time.perf_counter() - start
+            return out
+
+        return call
 
 
 def algo_config(base: str) -> AlgoConfig:
@@ -122,33 +130,30 @@ def algo_config(base: str) -> AlgoConfig:
 
 
 def run_ours(env, base: str, task_name: str, episodes: int, seed: int) -> dict[str, float]:
-    """``episodes`` epochs of Algorithm 1 with uniform replay, as ``training.train`` runs them."""
+    """``episodes`` epochs of Algorithm 1 with uniform replay: ``training.run_epoch``, the
+    loop's own epoch, with its trials, replay and learner calls timed in place."""
     torch.manual_seed(seed)
     env.set_seed(seed)
     algo = algo_config(base)
     learner = make_learner(env, algo, episodes)
     replay = make_replay(env, algo, task_name, seed, learner.advantage)
-    phases, steps, updates = Phases(), 0, 0
+    phases, steps = Phases(), 0
+    replay.extend = phases.timed("replay extend", replay.extend)
+    replay.sample = phases.timed("replay sample", replay.sample)
+    learner.update = phases.timed("learner.update", learner.update)
     start = time.perf_counter()
-    for epoch in range(episodes):
-        with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
-            trajectory = phases.time("trial (run_trial)", run_trial, env, learner.explore_policy)
-            phases.time("replay extend", replay.extend, trajectory)
-            steps += int(trial_stats(trajectory)["length"].sum())
-        if epoch >= algo.warmup_epochs:
-            for _ in range(algo.updates_per_epoch):
-                batch = phases.time("replay sample", replay.sample)
-                losses = phases.time("learner.update", learner.update, batch)
-                updates += 1
-            # training.train averages the loss terms once per epoch
-            {key: value.item() for key, value in losses.items()}
-        learner.end_epoch()
+    with mock.patch.object(trials, "run_trial", phases.timed("trial (run_trial)", run_trial)):
+        for epoch in range(episodes):
+            _, figures, _ = run_epoch(
+                epoch, env, learner, replay, algo.warmup_epochs, algo.updates_per_epoch
+            )
+            steps += figures["env_steps"]
     wall = time.perf_counter() - start
     return {
         "wall_s": wall,
         "epochs": episodes,
         "steps": steps,
-        "updates": updates,
+        "updates": learner.updates,
         **phases.seconds,
     }
 

@@ -22,6 +22,7 @@ import numpy as np
 import torch
 from omegaconf import OmegaConf
 from tensordict import TensorDictBase
+from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from ber_torchrl.checkpoint import (
@@ -85,6 +86,26 @@ def _optimise(
     return means
 
 
+def run_epoch(
+    epoch: int,
+    env: EnvBase,
+    learner: Learner,
+    replay: Replay,
+    warmup_epochs: int,
+    updates_per_epoch: int,
+) -> tuple[TensorDictBase, dict[str, float], dict[str, float]]:
+    """Epoch ``epoch`` (from 0) of Algorithm 1: the schedules (the replay's and the env's
+    curriculum, counted from 1), the trials, the updates. Returns the forward trial, the
+    trials' figures and the mean of each loss term."""
+    replay.set_epoch(epoch + 1)
+    env.set_epoch(epoch + 1)
+    check = partial(_check_finite, epoch, env=env)
+    trajectory, figures = epoch_trials(env, learner.explore_policy, replay, check)
+    losses = _optimise(epoch, learner, replay, warmup_epochs, updates_per_epoch)
+    learner.end_epoch()
+    return trajectory, figures, losses
+
+
 @contextmanager
 def _stop_requests() -> Iterator[list[int]]:
     """SIGINT/SIGTERM ask the loop to stop at the next epoch boundary (checkpointed)."""
@@ -142,18 +163,12 @@ def train(
     checkpointed = time.monotonic()
     with _stop_requests() as stop:
         for epoch in range(loop.epoch, config.epochs):
-            # Schedules count from 1, as Algorithm 1; each turns the epoch into its episodes.
-            replay.set_epoch(epoch + 1)
-            env.set_epoch(epoch + 1)  # the random-target curriculum
             if epoch in config.snapshot_epochs:
                 save_snapshot(run_dir, epoch, learner)
-            trajectory, figures = epoch_trials(
-                env, learner.explore_policy, replay, partial(_check_finite, epoch, env=env)
+            algo = config.algo
+            trajectory, figures, losses = run_epoch(
+                epoch, env, learner, replay, algo.warmup_epochs, algo.updates_per_epoch
             )
-            losses = _optimise(
-                epoch, learner, replay, config.algo.warmup_epochs, config.algo.updates_per_epoch
-            )
-            learner.end_epoch()
 
             loop.env_steps += figures.pop("env_steps")
             loop.successes = (loop.successes + [figures["success"]])[-WINDOW:]

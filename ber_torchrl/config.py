@@ -4,6 +4,9 @@ Hydra validates keys and types against these dataclasses when it composes the co
 misspelt key or a wrong type fails at start-up naming the key. Value checks that types
 cannot express (ranges, combinations) live in ``__post_init__`` and :func:`validate`, and
 raise :class:`ConfigError` whose message names the offending key.
+
+Longer than ~300 lines on purpose: it is the one home of every key (each with its one-line
+meaning), and splitting the schema would split Hydra's single ConfigStore registration.
 """
 
 from __future__ import annotations

@@ -53,7 +53,7 @@ def seed_everything(seed: int) -> None:
     np.random.seed(seed)
 
 
-def evaluate(config: Config, learner: Learner, episodes: int) -> dict[str, float]:
+def greedy_test(config: Config, learner: Learner, episodes: int) -> dict[str, float]:
     """Greedy test trials on fresh starts and goals (a seed stream apart from training)."""
     env = make_env(
         config.task, episodes, seed=config.seed + 1_000_003, device=config.device, evaluation=True
@@ -208,7 +208,7 @@ def train(
         "epochs_to_90": loop.epochs_to_90,
         "episodes_to_90": _episodes(loop.epochs_to_90, config.task.num_envs),
         "env_steps_to_90": loop.env_steps_to_90,
-        **(evaluate(config, learner, config.eval_episodes) if config.eval_episodes else {}),
+        **(greedy_test(config, learner, config.eval_episodes) if config.eval_episodes else {}),
     }
     logger.close(summary)
     return summary

@@ -11,6 +11,9 @@
 - ``snake_training.md`` / ``.csv``: the final training figures per (task, algo), and the
   episodes each took to a moving training success of 50 % and 90 % over 50 episodes;
 - ``report.rrd``: every PNG as an ``rr.Image`` under ``figures/<name>``.
+
+Over ~300 lines: one function per figure above, each short, and the figures share their
+run grouping and styling.
 """
 
 from __future__ import annotations

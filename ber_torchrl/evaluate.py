@@ -298,7 +298,35 @@ def evaluate_runs(
             )
     written.append(write_csv(out / "per_run.csv", per_run))
     written.append(write_csv(out / "per_target.csv", per_target))
+    for task in sorted({column.config.task.name for column, _ in results}):
+        task_results = [(c, stats) for c, stats in results if c.config.task.name == task]
+        rows = angle_rows(task_results, goals)
+        preamble = f"Test success (%) by the target's angle α (training task {task}).\n\n"
+        written.append(write_markdown(out / f"success_by_angle_{task}.md", rows, preamble))
+        written.append(write_csv(out / f"success_by_angle_{task}.csv", rows))
     return written
+
+
+#: Bins of the target angle α = atan2(y, x) ∈ [0, π] (degrees) for the success-by-angle table.
+ANGLE_BINS = (0, 30, 60, 90, 120, 150, 180)
+
+
+def angle_rows(results: list[tuple], goals: torch.Tensor) -> list[dict]:
+    """Success (%) per α bin (rows) and algorithm (columns, pooled over seeds): which
+    directions a controller reaches (a robot that cannot turn succeeds only near 0 and 180°)."""
+    alpha = np.degrees(np.arctan2(goals[:, 1].numpy(), goals[:, 0].numpy()))
+    bins = np.digitize(alpha, ANGLE_BINS[1:-1])
+    pooled: dict[str, list[np.ndarray]] = {}
+    for column, stats in results:
+        pooled.setdefault(column.algo, []).append(stats["success"])
+    rows = []
+    for k, (low, high) in enumerate(zip(ANGLE_BINS[:-1], ANGLE_BINS[1:], strict=True)):
+        row: dict = {"alpha (deg)": f"{low}-{high}", "targets": int((bins == k).sum())}
+        for algo in _ordered(pooled):
+            success = np.stack(pooled[algo])[:, bins == k]
+            row[algo] = f"{100 * success.mean():.0f}" if success.size else ""
+        rows.append(row)
+    return rows
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,6 +1,7 @@
 """The paper's test protocol (Table I) on tiny trained snake runs."""
 
 import csv
+import math
 import subprocess
 import sys
 
@@ -142,6 +143,25 @@ def test_runs_on_different_robots_are_refused(runs, tmp_path, config_factory):
     with pytest.raises(RunError, match="differ in their task settings"):
         evaluate_runs([runs["ddpg", 0], other], tmp_path / "out")
     assert not (tmp_path / "out").exists()
+
+
+def test_success_by_angle_pools_the_seeds_per_bin(evaluation):
+    rows = _rows(evaluation / "success_by_angle_fixed_target.csv")
+    targets = draw_test_targets(TARGETS, seed=3)
+    alpha = torch.rad2deg(torch.atan2(targets[:, 1], targets[:, 0]))
+    assert [int(row["targets"]) for row in rows] == [
+        int(((alpha >= low) & (alpha < low + 30)).sum()) for low in range(0, 180, 30)
+    ]
+    per_target = [row for row in _rows(evaluation / "per_target.csv") if row["algo"] == "ddpg"]
+    for row in rows:
+        low, high = map(float, row["alpha (deg)"].split("-"))
+        inside = [
+            float(t["success"])
+            for t in per_target
+            if low <= math.degrees(math.atan2(float(t["y"]), float(t["x"]))) < high
+        ]
+        if inside:
+            assert float(row["ddpg"]) == pytest.approx(100 * np.mean(inside), abs=0.5)
 
 
 def test_no_planner_leaves_the_column_out(runs, tmp_path):

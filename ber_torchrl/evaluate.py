@@ -11,7 +11,7 @@ seeds). Writes ``table1_<task>.md`` / ``.csv`` per training task, ``per_run.csv`
 the task, :class:`ber_torchrl.planner.GreedyPlanner` with the simulator as its model, on the
 same targets and robot (``--no-planner`` leaves it out).
 
-Slightly over ~300 lines: the command line, the protocol and its tables are one tool.
+Over ~300 lines: the command line, the protocol and its tables are one tool.
 """
 
 from __future__ import annotations

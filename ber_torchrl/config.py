@@ -4,6 +4,9 @@ Hydra validates keys and types against these dataclasses when it composes the co
 misspelt key or a wrong type fails at start-up naming the key. Value checks that types
 cannot express (ranges, combinations) live in ``__post_init__`` and :func:`validate`, and
 raise :class:`ConfigError` whose message names the offending key.
+
+Longer than ~300 lines on purpose: it is the one home of every key (each with its one-line
+meaning), and splitting the schema would split Hydra's single ConfigStore registration.
 """
 
 from __future__ import annotations
@@ -333,7 +336,7 @@ class AlgoConfig:
     updates_per_epoch: int = 16  # N of Algorithm 1
     buffer_size: int = 1_000_000
     tau: float = 0.05  # Polyak step of the target networks
-    warmup_epochs: int = 1  # epochs of data before the first update
+    warmup_epochs: int = 1  # epochs of data before the first update (PPO: all in its first batch)
     eps_start: float = 1.0  # DQN: ε of the ε-greedy policy, annealed linearly ...
     eps_end: float = 0.05
     eps_decay_epochs: int = 300  # ... over this many epochs

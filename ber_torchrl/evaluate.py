@@ -10,6 +10,8 @@ seeds). Writes ``table1_<task>.md`` / ``.csv`` per training task, ``per_run.csv`
 ``per_target.csv``. Beside the learners, each table has a ``planner`` column: the ceiling of
 the task, :class:`ber_torchrl.planner.GreedyPlanner` with the simulator as its model, on the
 same targets and robot (``--no-planner`` leaves it out).
+
+Over ~300 lines: the command line, the protocol and its tables are one tool.
 """
 
 from __future__ import annotations
@@ -51,10 +53,10 @@ from ber_torchrl.config import (
     SnakeTaskConfig,
     load_run_config,
 )
+from ber_torchrl.envs.factory import make_env
 from ber_torchrl.learners import Learner, make_learner
 from ber_torchrl.planner import GreedyPlanner
 from ber_torchrl.report.runs import RunError, finished_run_dirs, write_csv, write_markdown
-from ber_torchrl.tasks import make_env
 from ber_torchrl.trials import run_trial, trial_stats
 
 #: Table I's rows: (label, per-episode statistic, scale).
@@ -115,7 +117,7 @@ def load_controller(run_dir: Path) -> Controller:
     check_run_dir(run_dir)
     config = load_config(run_dir)
     env = make_env(config.task, 1, seed=config.seed, device=config.device, evaluation=True)
-    learner = make_learner(env, config.algo, config.task.action_space, config.epochs)
+    learner = make_learner(env, config.algo, config.epochs)
     controller = Controller(run_dir, config, env, learner)
     load_weights(controller, run_dir / CHECKPOINT_NAME)
     return controller

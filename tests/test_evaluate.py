@@ -11,6 +11,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from ber_torchrl.envs.factory import make_env
 from ber_torchrl.envs.snake import RING_RADII
 from ber_torchrl.evaluate import (
     METRICS,
@@ -25,7 +26,6 @@ from ber_torchrl.evaluate import (
 )
 from ber_torchrl.learners import make_learner
 from ber_torchrl.planner import GreedyPlanner
-from ber_torchrl.tasks import make_env
 from ber_torchrl.training import train
 from ber_torchrl.trials import run_trial, trial_stats
 
@@ -185,7 +185,7 @@ def test_figures_equal_a_direct_greedy_trial(runs, evaluation):
     run = runs["ber", 0]
     config = load_config(run)
     env = make_env(config.task, TARGETS, seed=0, evaluation=True)
-    learner = make_learner(env, config.algo, config.task.action_space, config.epochs)
+    learner = make_learner(env, config.algo, config.epochs)
     learner.loss.load_state_dict(torch.load(run / "checkpoint.pt", weights_only=False)["loss"])
     start = TensorDict({env.goal_key: draw_test_targets(TARGETS, seed=3)}, batch_size=[TARGETS])
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):

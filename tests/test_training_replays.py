@@ -7,12 +7,13 @@ import pytest
 import torch
 
 from ber_torchrl.envs import BitFlipEnv
+from ber_torchrl.envs.factory import make_env
 from ber_torchrl.learners import make_learner
 from ber_torchrl.replay.ber_replay import BERReplayBuffer
 from ber_torchrl.replay.factory import make_p_backward_schedule, make_replay
 from ber_torchrl.replay.her import GoalHERReplayBuffer
-from ber_torchrl.tasks import make_env
-from ber_torchrl.training import _collect, train
+from ber_torchrl.training import train
+from ber_torchrl.trials import epoch_trials
 
 
 def _rows(path):
@@ -23,22 +24,22 @@ def _rows(path):
 @pytest.mark.parametrize(
     "algo, kind, forward_kind",
     [
-        ("dqn", "ForwardOnlyReplay", "TensorDictReplayBuffer"),
-        ("her", "ForwardOnlyReplay", "GoalHERReplayBuffer"),
+        ("dqn", "ForwardReplay", "TensorDictReplayBuffer"),
+        ("her", "ForwardReplay", "GoalHERReplayBuffer"),
         ("ber", "BERReplayBuffer", "TensorDictReplayBuffer"),
         ("ber_her", "BERReplayBuffer", "GoalHERReplayBuffer"),
     ],
 )
 def test_algo_picks_its_replay(config_factory, algo, kind, forward_kind):
     config = config_factory(f"algo={algo}", "task.n_bits=3")
-    replay = make_replay(BitFlipEnv(3), config.algo, "bitflip", seed=0, learner=None)
+    replay = make_replay(BitFlipEnv(3), config.algo, "bitflip", seed=0)
     assert type(replay).__name__ == kind
     assert type(replay.forward_replay).__name__ == forward_kind
 
 
 def test_ber_her_forward_replay_relabels(config_factory):
     config = config_factory("algo=ber_her")
-    replay = make_replay(BitFlipEnv(3), config.algo, "bitflip", seed=0, learner=None)
+    replay = make_replay(BitFlipEnv(3), config.algo, "bitflip", seed=0)
     assert isinstance(replay, BERReplayBuffer)
     assert isinstance(replay.forward_replay, GoalHERReplayBuffer)
 
@@ -105,7 +106,7 @@ def test_unknown_schedule_is_named(config_factory):
 def test_an_8_env_runs_schedule_is_the_papers_per_episode_curve(config_factory):
     config = config_factory("algo=ber", "task=random_target", "task.num_envs=8", "epochs=1250")
     env = make_env(config.task, 8, seed=0, epochs=config.epochs)
-    replay = make_replay(env, config.algo, "random_target", seed=0, learner=None)
+    replay = make_replay(env, config.algo, "random_target", seed=0)
     for episodes in (8, 400, 2000, 2496, 2504, 10_000):
         replay.set_epoch(episodes // 8)  # the loop's epoch that ends at this episode
         assert replay.p_backward == 0.5 * math.exp(-0.002 * episodes) * (episodes <= 2500)
@@ -116,10 +117,10 @@ def test_backward_trials_follow_only_the_episodes_drawn_and_the_rest_are_stored_
 ):
     config = config_factory("algo=ber", "task.n_bits=16", "task.num_envs=4")
     env = make_env(config.task, 4, seed=0)
-    learner = make_learner(env, config.algo, "discrete", config.epochs)
-    replay = make_replay(env, config.algo, "bitflip", seed=0, learner=learner)
+    learner = make_learner(env, config.algo, config.epochs)
+    replay = make_replay(env, config.algo, "bitflip", seed=0)
     replay.backward_trial_rows = lambda: torch.tensor([True, False, False, True])
-    trajectory, figures = _collect(0, env, learner, replay)
+    trajectory, figures = epoch_trials(env, learner.explore_policy, replay)
     forward_goals = trajectory["desired_goal"][:, 0]
     stored = replay.forward_replay[:]
     starts = stored["state"][stored["step_count"].squeeze(-1) == 0]

@@ -21,9 +21,7 @@ def _env(action_space):
 def _learner_and_batch(base, action_space):
     torch.manual_seed(0)
     env = _env(action_space)
-    learner = make_learner(
-        env, AlgoConfig(name=base, base=base, hidden_sizes=[32]), action_space, 10
-    )
+    learner = make_learner(env, AlgoConfig(name=base, base=base, hidden_sizes=[32]), 10)
     with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
         trajectory = run_trial(env, learner.explore_policy)
     replay = TensorDictReplayBuffer(storage=LazyTensorStorage(1000), batch_size=16)
@@ -68,8 +66,8 @@ def test_ppo_takes_a_finite_step_on_its_on_policy_batch():
     torch.manual_seed(0)
     env = PointEnv((4,))
     algo = AlgoConfig(name="ppo", base="ppo", replay="on_policy", hidden_sizes=[32])
-    learner = make_learner(env, algo, "continuous", 10)
-    replay = make_replay(env, algo, "point", seed=0, learner=learner)
+    learner = make_learner(env, algo, 10)
+    replay = make_replay(env, algo, "point", seed=0, advantage=learner.advantage)
     with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
         replay.extend(run_trial(env, learner.explore_policy))
     batch = replay.sample()
@@ -79,12 +77,43 @@ def test_ppo_takes_a_finite_step_on_its_on_policy_batch():
     assert all(torch.isfinite(value) for value in losses.values())
 
 
+def test_ppos_warm_up_trials_join_its_first_batch_and_later_trials_replace_it():
+    from ber_torchrl.replay.factory import make_replay
+
+    torch.manual_seed(0)
+    env = PointEnv((4,))
+    algo = AlgoConfig(
+        name="ppo", base="ppo", replay="on_policy", hidden_sizes=[32], warmup_epochs=2
+    )
+    learner = make_learner(env, algo, 10)
+    replay = make_replay(env, algo, "point", seed=0, advantage=learner.advantage)
+    sizes = []
+    with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
+        trials = [run_trial(env, learner.explore_policy) for _ in range(4)]
+    for trial in trials[:3]:  # the warm-up's two epochs, then the first learning epoch
+        replay.extend(trial)
+        sizes.append(len(replay.forward_replay))
+    replay.sample()
+    replay.extend(trials[3])
+    lengths = [int(valid_transitions(trial).shape[0]) for trial in trials]
+    assert sizes == [sum(lengths[:1]), sum(lengths[:2]), sum(lengths[:3])]
+    assert len(replay.forward_replay) == lengths[3]
+
+
 def test_compiled_loss_takes_the_same_step_as_eager():
+    # Three steps each: the later losses and the parameters (networks and targets) show
+    # that the compiled loss's gradients move the networks as the eager loss's do.
     _, eager, batch = _learner_and_batch("dqn", "discrete")
     _, compiled, _ = _learner_and_batch("dqn", "discrete")
     compiled.compile = True
-    expected, got = eager.update(batch.clone()), compiled.update(batch.clone())
-    torch.testing.assert_close(got["loss"], expected["loss"])
+    for _ in range(3):
+        expected, got = eager.update(batch.clone()), compiled.update(batch.clone())
+        torch.testing.assert_close(got["loss"], expected["loss"])
+    untrained = _learner_and_batch("dqn", "discrete")[1].loss.state_dict()
+    moved = eager.loss.state_dict()
+    assert any(not torch.equal(moved[key], untrained[key]) for key in moved)
+    for key, value in compiled.loss.state_dict().items():
+        torch.testing.assert_close(value, moved[key], msg=key)
 
 
 def _snapshot(learner):

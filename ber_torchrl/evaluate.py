@@ -225,13 +225,23 @@ def table_rows(columns: dict, numeric: bool) -> list[dict]:
     return rows
 
 
+#: Task keys that shape training only; the test episodes do not depend on them.
+TRAINING_ONLY_KEYS = ("num_envs", "physics", "target")
+
+
+def _test_settings(config: Config) -> dict:
+    settings = OmegaConf.to_container(OmegaConf.structured(config.task))
+    return {key: value for key, value in settings.items() if key not in TRAINING_ONLY_KEYS}
+
+
 def _one_robot_per_task(configs: list[Config]) -> dict[str, Config]:
     """The config that the planner of each training task acts under; the runs of a task must
-    share its robot and task settings (else their columns would not be comparable)."""
+    share the settings of its test episodes (robot, dt, episode cap, reward), else their
+    columns would not be comparable."""
     per_task: dict[str, Config] = {}
     for config in configs:
         first = per_task.setdefault(config.task.name, config)
-        if OmegaConf.structured(first.task) != OmegaConf.structured(config.task):
+        if _test_settings(first) != _test_settings(config):
             raise RunError(
                 f"runs of task {config.task.name} differ in their task settings (robot, "
                 "episode cap, reward): evaluate them in separate calls"

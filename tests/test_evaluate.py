@@ -164,6 +164,20 @@ def test_success_by_angle_pools_the_seeds_per_bin(evaluation):
             assert float(row["ddpg"]) == pytest.approx(100 * np.mean(inside), abs=0.5)
 
 
+def test_runs_trained_with_other_batch_sizes_share_one_table(runs, tmp_path, config_factory):
+    other = train_run(
+        tmp_path / "wide",
+        config_factory,
+        "task=fixed_target",
+        "algo=ddpg",
+        "task.num_envs=2",
+        "seed=5",
+    )
+    evaluate_runs([runs["ddpg", 0], other], tmp_path / "out", targets=2, planner=False)
+    seeds = [row["seed"] for row in _rows(tmp_path / "out" / "per_run.csv")]
+    assert sorted(seeds) == ["0", "5"]
+
+
 def test_no_planner_leaves_the_column_out(runs, tmp_path):
     assert (
         main([str(runs["ppo", 0]), "--out", str(tmp_path), "--targets", "2", "--no-planner"]) == 0

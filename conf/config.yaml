@@ -26,6 +26,7 @@ hydra:
         algo=dqn|ddpg|td3|sac|ppo|her|ber|ber_her    the learner and its replay
         task=bitflip|fixed_target|random_target      the bit flip, or the snake robot
         seed=0   epochs=2000   task.n_bits=8   algo.base=auto|dqn|ddpg|td3|sac
+        task.num_envs=1   task.robot.wiring=per_actuator|per_section   (the snake)
         checkpoint_every=100   checkpoint_minutes=5   progress_seconds=60
         resume=<run dir>|auto   overwrite=true       continue a run, or start afresh over one
 

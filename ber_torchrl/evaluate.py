@@ -148,14 +148,20 @@ class PlannerColumn:
 
 
 def greedy_trial(config: Config, policy, targets: torch.Tensor) -> tuple[EnvBase, TensorDictBase]:
-    """One greedy episode per target, batched, from the paper's start (trials.run_trial);
-    ``policy`` builds from the env when it is a callable. Returns the env and the
-    ``[targets, T]`` trajectory."""
-    env = make_env(config.task, len(targets), seed=0, device=config.device, evaluation=True)
+    """One greedy episode per target, batched, from the paper's start (trials.run_trial), in
+    a test env of ``config``'s task. Returns the env and the ``[targets, T]`` trajectory."""
+    env = _test_env(config, len(targets))
+    return env, _run_to_targets(env, policy, targets)
+
+
+def _test_env(config: Config, count: int) -> EnvBase:
+    return make_env(config.task, count, seed=0, device=config.device, evaluation=True)
+
+
+def _run_to_targets(env: EnvBase, policy, targets: torch.Tensor) -> TensorDictBase:
     start = TensorDict({env.goal_key: targets.to(env.device)}, batch_size=env.batch_size)
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-        trajectory = run_trial(env, policy, start)
-    return env, trajectory
+        return run_trial(env, policy, start)
 
 
 def _per_target(env: EnvBase, trajectory: TensorDictBase) -> dict[str, np.ndarray]:
@@ -170,10 +176,10 @@ def evaluate_controller(controller: Controller, targets: torch.Tensor) -> dict[s
 
 def evaluate_planner(config: Config, targets: torch.Tensor) -> tuple[PlannerColumn, dict]:
     """The planner on ``config``'s robot and task: its column and per-target figures."""
-    env = make_env(config.task, len(targets), seed=0, device=config.device, evaluation=True)
-    planner = GreedyPlanner(env)
+    env = _test_env(config, len(targets))
+    planner = GreedyPlanner(env)  # the env it acts in is also its model
     started = time.perf_counter()
-    env, trajectory = greedy_trial(config, planner, targets)
+    trajectory = _run_to_targets(env, planner, targets)
     seconds = (time.perf_counter() - started) / len(targets)
     return PlannerColumn(config, len(planner.candidates), seconds), _per_target(env, trajectory)
 

@@ -39,7 +39,8 @@ from hydra import compose, initialize_config_dir
 
 import ber_torchrl.envs.gym  # noqa: F401  (registers BitFlip-v0)
 from ber_torchrl.config import register_configs, validate
-from ber_torchrl.training import WINDOW, train
+from ber_torchrl.runlog.window import EPISODE_WINDOW
+from ber_torchrl.training import train
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from training_throughput import (  # noqa: E402  (a sibling script)
@@ -57,12 +58,12 @@ def run_sb3_her(n_bits: int, seed: int, episodes: int, eps_decay: int) -> dict:
     """SB3 DQN + HER until the 50-episode success mean reaches 90 % or ``episodes`` run out."""
     from stable_baselines3 import HerReplayBuffer
 
-    window: deque[float] = deque(maxlen=WINDOW)
+    window: deque[float] = deque(maxlen=EPISODE_WINDOW)
     reached: dict = {}
 
     def on_episode(count: int, info: dict) -> bool:
         window.append(float(info["is_success"]))
-        if len(window) == WINDOW and sum(window) / WINDOW >= TARGET and not reached:
+        if len(window) == EPISODE_WINDOW and sum(window) / EPISODE_WINDOW >= TARGET and not reached:
             reached.update(
                 episodes=count,
                 all_episodes=count,
@@ -121,7 +122,7 @@ def run_ours(
     backward = 0
     for row in rows:
         backward += not math.isnan(float(row.get("backward_success") or "nan"))
-        if int(row["epoch"]) >= WINDOW - 1 and float(row["success_mean50"]) >= TARGET:
+        if int(row["epoch"]) >= EPISODE_WINDOW - 1 and float(row["success_mean50"]) >= TARGET:
             return {
                 "final": float(rows[-1]["success_mean50"]),
                 "episodes": int(row["epoch"]) + 1,

@@ -38,9 +38,8 @@ from ber_torchrl.learners import Learner, make_learner
 from ber_torchrl.replay.base import Replay
 from ber_torchrl.replay.factory import make_replay
 from ber_torchrl.runlog import RunLogger
+from ber_torchrl.runlog.window import window_epochs
 from ber_torchrl.trials import MASK_KEY, epoch_trials, run_trial, trial_stats
-
-WINDOW = 50  # epochs in the moving window of the paper's learning curves
 
 
 class NumericsError(RuntimeError):
@@ -159,6 +158,7 @@ def train(
         progress_seconds=config.progress_seconds,
     )
 
+    window = window_epochs(config.task.num_envs)
     started = time.perf_counter() - loop.wall_s
     checkpointed = time.monotonic()
     with _stop_requests() as stop:
@@ -171,9 +171,9 @@ def train(
             )
 
             loop.env_steps += figures.pop("env_steps")
-            loop.successes = (loop.successes + [figures["success"]])[-WINDOW:]
+            loop.successes = (loop.successes + [figures["success"]])[-window:]
             success_mean = float(np.mean(loop.successes))
-            if loop.epochs_to_90 is None and len(loop.successes) == WINDOW and success_mean >= 0.9:
+            if loop.epochs_to_90 is None and len(loop.successes) == window and success_mean >= 0.9:
                 loop.epochs_to_90, loop.env_steps_to_90 = epoch, loop.env_steps
             loop.epoch, loop.wall_s = epoch + 1, time.perf_counter() - started
             logger.log_epoch(

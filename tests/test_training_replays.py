@@ -146,7 +146,8 @@ def test_metrics_count_the_runs_episodes(tmp_path, config_factory):
 
 
 def test_summary_reports_episodes_and_env_steps_to_90_percent(tmp_path, config_factory):
-    # One bit and two steps: every episode succeeds, so the 50-epoch window fills at 90 %.
+    # One bit and two steps: every episode succeeds, so success is 1 from the start and the
+    # 50-episode window of two-episode epochs is full, at 90 %, after 25 epochs.
     config = config_factory(
         "task.n_bits=1",
         "task.max_steps=2",
@@ -158,8 +159,8 @@ def test_summary_reports_episodes_and_env_steps_to_90_percent(tmp_path, config_f
     )
     summary = train(config, tmp_path, "dqn")
     rows = _rows(tmp_path / "metrics.csv")
-    assert summary["epochs_to_90"] == 49 and summary["episodes_to_90"] == 100
-    assert summary["env_steps_to_90"] == int(rows[49]["env_steps"])
+    assert summary["epochs_to_90"] == 24 and summary["episodes_to_90"] == 50
+    assert summary["env_steps_to_90"] == int(rows[24]["env_steps"])
 
 
 @pytest.mark.parametrize("base", ["ddpg", "td3", "sac"])

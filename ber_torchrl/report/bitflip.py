@@ -14,11 +14,11 @@ from ber_torchrl.report.runs import (  # noqa: E402
     epochs_to_reach,
     find_runs,
     group_runs,
+    run_window,
     seed_curve,
     write_csv,
     write_markdown,
 )
-from ber_torchrl.training import WINDOW  # noqa: E402
 
 LEVEL = 0.9
 COLORS = {"dqn": "tab:orange", "her": "tab:green", "ber": "tab:blue", "ber_her": "tab:purple"}
@@ -27,9 +27,9 @@ COLORS = {"dqn": "tab:orange", "her": "tab:green", "ber": "tab:blue", "ber_her":
 def _table_rows(groups) -> list[dict]:
     rows = []
     for (n_bits, algo), runs in groups.items():
-        reached = [epochs_to_reach(run.metrics["success"], LEVEL, WINDOW) for run in runs]
+        reached = [epochs_to_reach(run.metrics["success"], LEVEL, run_window(run)) for run in runs]
         hit = [r for r in reached if r is not None]
-        final = np.mean([run.metrics["success"][-WINDOW:].mean() for run in runs])
+        final = np.mean([run.metrics["success"][-run_window(run) :].mean() for run in runs])
         evaluated = np.mean([run.summary.get("eval_success", np.nan) for run in runs])
         rows.append(
             {
@@ -58,7 +58,7 @@ def _plot(groups, out: Path) -> Path:
             for row, (column, label) in enumerate(
                 (("return", "return"), ("success", "success rate"))
             ):
-                mean, std = seed_curve(runs, column, WINDOW)
+                mean, std = seed_curve(runs, column, run_window(runs[0]))
                 ax = axes[row, col]
                 color = COLORS.get(algo)
                 ax.plot(mean, label=f"{algo} ({len(runs)} seeds)", color=color)
@@ -68,7 +68,7 @@ def _plot(groups, out: Path) -> Path:
                 ax.set_xlabel("epoch")
         axes[0, col].set_title(f"n = {n_bits}")
         axes[1, col].legend(fontsize=8)
-    fig.suptitle(f"Bit flip: {WINDOW}-epoch moving average, mean ± std over seeds")
+    fig.suptitle("Bit flip: 50-episode moving average, mean ± std over seeds")
     fig.tight_layout()
     path = out / "bitflip_curves.png"
     fig.savefig(path, dpi=110)
@@ -96,7 +96,7 @@ def _run_rows(groups) -> list[dict]:
             "n_bits": n_bits,
             "algo": algo,
             "seed": run.config.seed,
-            "epochs_to_90": epochs_to_reach(run.metrics["success"], LEVEL, WINDOW),
+            "epochs_to_90": epochs_to_reach(run.metrics["success"], LEVEL, run_window(run)),
             "env_steps": run.summary["env_steps"],
             "eval_success": run.summary.get("eval_success"),
             "wall_s": round(run.summary["wall_s"]),

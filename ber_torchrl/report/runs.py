@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from ber_torchrl.runlog.window import window_epochs
+
 
 class RunError(ValueError):
     """A directory that is not a finished run of the right task; the message says why."""
@@ -114,18 +116,20 @@ def epochs_to_reach(values: np.ndarray, level: float, window: int) -> int | None
     return int(hits[0]) + window - 1 if len(hits) else None
 
 
-#: The paper's moving window of training success, in episodes (Figs. 6 and 8).
-EPISODE_WINDOW = 50
+def episodes_per_epoch(run: Run) -> int:
+    return int(OmegaConf.select(run.config, "task.num_envs", default=1))
+
+
+def run_window(run: Run) -> int:
+    """The paper's 50-episode window of training success, in this run's epochs."""
+    return window_epochs(episodes_per_epoch(run))
 
 
 def episodes_to_reach(run: Run, level: float) -> int | None:
-    """Episodes until the moving training success over the last ``EPISODE_WINDOW`` episodes
-    first reaches ``level`` (None: never). An epoch holds ``task.num_envs`` episodes, so the
-    window is the ⌈50 / num_envs⌉ epochs that hold at least 50 episodes."""
-    per_epoch = int(OmegaConf.select(run.config, "task.num_envs", default=1))
-    window = math.ceil(EPISODE_WINDOW / per_epoch)
-    epoch = epochs_to_reach(run.metrics["success"], level, window)
-    return None if epoch is None else (epoch + 1) * per_epoch
+    """Episodes until the moving training success over the last 50 episodes first reaches
+    ``level`` (None: never)."""
+    epoch = epochs_to_reach(run.metrics["success"], level, run_window(run))
+    return None if epoch is None else (epoch + 1) * episodes_per_epoch(run)
 
 
 def seed_curve(runs: list[Run], column: str, window: int) -> tuple[np.ndarray, np.ndarray]:

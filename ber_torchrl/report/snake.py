@@ -41,15 +41,16 @@ from ber_torchrl.evaluate import (  # noqa: E402
 )
 from ber_torchrl.report.runs import (  # noqa: E402
     Run,
+    episodes_per_epoch,
     episodes_to_reach,
     find_runs,
     group_runs,
     note,
+    run_window,
     seed_curve,
     write_csv,
     write_markdown,
 )
-from ber_torchrl.training import WINDOW  # noqa: E402
 from ber_torchrl.trials import MASK_KEY  # noqa: E402
 
 CURVES = (  # (metrics.csv column, panel title), Figs. 6 and 8 (A)-(D)
@@ -82,15 +83,15 @@ def plot_curves(task: str, groups: dict[tuple, list[Run]], out: Path) -> Path:
         if run_task != task:
             continue
         for ax, (column, title) in zip(axes, CURVES, strict=True):
-            mean, std = seed_curve(runs, column, WINDOW)
-            epochs = np.arange(len(mean))
-            ax.plot(epochs, mean, label=f"{algo} ({len(runs)} seeds)")
-            ax.fill_between(epochs, mean - std, mean + std, alpha=0.25)
+            mean, std = seed_curve(runs, column, run_window(runs[0]))
+            episodes = (np.arange(len(mean)) + 1) * episodes_per_epoch(runs[0])
+            ax.plot(episodes, mean, label=f"{algo} ({len(runs)} seeds)")
+            ax.fill_between(episodes, mean - std, mean + std, alpha=0.25)
             ax.set_title(title)
-            ax.set_xlabel("epoch")
+            ax.set_xlabel("episode")
     axes[0].legend(fontsize=8)
     number = FIGURE_OF_TASK[task]
-    fig.suptitle(f"Fig. {number}, {task}: {WINDOW}-epoch moving average, mean ± std over seeds")
+    fig.suptitle(f"Fig. {number}, {task}: 50-episode moving average, mean ± std over seeds")
     return _save(fig, out / f"fig{number}_{task}.png")
 
 
@@ -110,7 +111,7 @@ def training_rows(groups: dict[tuple, list[Run]]) -> list[dict]:
         }
         for column, _ in CURVES:
             row[f"final_{column}_mean50"] = np.mean(
-                [run.metrics[column][-WINDOW:].mean() for run in runs]
+                [run.metrics[column][-run_window(run) :].mean() for run in runs]
             )
         for key in ("eval_success", "eval_return", "eval_velocity"):
             row[key] = np.mean([run.summary.get(key, np.nan) for run in runs])

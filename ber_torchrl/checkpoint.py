@@ -23,6 +23,8 @@ from ber_torchrl.learners import Learner
 from ber_torchrl.replay.base import Replay
 
 CHECKPOINT_NAME = "checkpoint.pt"
+#: A finished run's greedy policy alone (``python -m ber_torchrl.archive``): small enough for git.
+POLICY_NAME = "policy.pt"
 FORMAT = 1
 
 

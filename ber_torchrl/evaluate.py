@@ -45,7 +45,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from ber_torchrl.checkpoint import CHECKPOINT_NAME
+from ber_torchrl.checkpoint import CHECKPOINT_NAME, POLICY_NAME
 from ber_torchrl.config import (
     SNAKE_TASKS,
     Config,
@@ -99,27 +99,34 @@ def load_config(run_dir: Path) -> Config:
 
 
 def check_run_dir(path: Path) -> None:
-    """Raise RunError unless ``path`` holds a finished run (config, summary, checkpoint)."""
+    """Raise RunError unless ``path`` holds a finished run: config, summary and trained
+    networks (the checkpoint, or the archived policy alone)."""
     if not path.is_dir():
         raise RunError(f"{path}: not a directory")
     for name, why in (
         ("config.yaml", "not a run directory"),
         ("summary.json", "the run has not finished"),
-        (CHECKPOINT_NAME, "no trained networks"),
     ):
         if not (path / name).is_file():
             raise RunError(f"{path}: no {name} ({why})")
+    if not any((path / name).is_file() for name in (POLICY_NAME, CHECKPOINT_NAME)):
+        raise RunError(f"{path}: no {POLICY_NAME} or {CHECKPOINT_NAME} (no trained networks)")
 
 
 def load_controller(run_dir: Path) -> Controller:
-    """Rebuild a finished run's learner and load its final networks (``checkpoint.pt``)."""
+    """Rebuild a finished run's learner with its final policy: ``policy.pt`` where the run
+    was archived, else the networks of ``checkpoint.pt``."""
     run_dir = Path(run_dir)
     check_run_dir(run_dir)
     config = load_config(run_dir)
     env = make_env(config.task, 1, seed=config.seed, device=config.device, evaluation=True)
     learner = make_learner(env, config.algo, config.epochs)
     controller = Controller(run_dir, config, env, learner)
-    load_weights(controller, run_dir / CHECKPOINT_NAME)
+    if (run_dir / POLICY_NAME).is_file():
+        state = torch.load(run_dir / POLICY_NAME, weights_only=True)
+        controller.learner.policy.load_state_dict(state)
+    else:
+        load_weights(controller, run_dir / CHECKPOINT_NAME)
     return controller
 
 

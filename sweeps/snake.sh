@@ -1,15 +1,22 @@
 #!/usr/bin/env bash
-# The snake study (paper Sec. III-C, Figs. 6-9, Table I) at a reduced budget, resumable:
-# a finished run is skipped, a stopped one continues from its checkpoint (resume=auto).
+# The snake study (paper Sec. III-C, Figs. 6-9, Table I), resumable: a finished run is skipped,
+# a stopped one continues from its checkpoint (resume=auto).
 #
 #   EPOCHS=40 ENVS=16 SEEDS="0 1 2" TASKS="random_target fixed_target" ALGOS="ber ddpg her ppo" \
 #     SNAPSHOTS="[0,5,10,20]" CHECKPOINT_EVERY=5 OVERRIDES="task.robot.wiring=per_section" \
-#     bash sweeps/snake.sh [RUNS_DIR] [JOBS]
+#     ARCHIVE=docs/results/snake/mine/runs COMMIT=1 bash sweeps/snake.sh [RUNS_DIR] [JOBS]
 #
 # OVERRIDES: more train.py overrides for every run (space-separated), e.g. the earlier robot.
+# ARCHIVE:   keep each finished run's config, metrics, summary and final policy there
+#            (python -m ber_torchrl.archive); a run found there is not run again, so the
+#            study also continues on a machine without the run directories.
+# COMMIT=1:  commit each archived run (git), so that a study outlives its machine.
+# LAUNCHER:  a Hydra launcher (slurm: conf/hydra/launcher/slurm.yaml; submitit_local) that
+#            runs them as one multirun instead of JOBS local processes; hydra.launcher.*
+#            keys go in OVERRIDES. The runs are archived when the multirun returns.
 #
 # Each epoch collects ENVS episodes side by side (the paper: 1) and then takes the tuned number
-# of updates (conf/tuning/); the paper's 10,000 epochs do not fit this machine.
+# of updates (conf/tuning/); schedules count episodes (algo.ber.schedule.count).
 # Then: python -m ber_torchrl.evaluate RUNS_DIR --out docs/results/snake
 #       python -m ber_torchrl.report snake RUNS_DIR --out docs/results/snake
 set -euo pipefail
@@ -24,11 +31,52 @@ ALGOS=${ALGOS:-ber ddpg her ppo}
 export SNAPSHOTS=${SNAPSHOTS:-[0,5,10,20]}  # network snapshots for Fig. 7 (and the last epoch)
 export CHECKPOINT_EVERY=${CHECKPOINT_EVERY:-5}  # epochs between checkpoints (they hold the replays)
 export OVERRIDES=${OVERRIDES:-}
+export ARCHIVE=${ARCHIVE:-}
+export COMMIT=${COMMIT:-0}
+LAUNCHER=${LAUNCHER:-}
+echo "snake study: $TASKS × $ALGOS × seeds $SEEDS, $EPOCHS epochs × $ENVS episodes, into $RUNS${ARCHIVE:+, archived in $ARCHIVE}"
 
+# keep RUN_DIR ARCHIVE_DIR: archive a finished run and, with COMMIT=1, commit it.
+keep() {
+  python -m ber_torchrl.archive "$1" --into "$(dirname "$2")" > /dev/null
+  if [ "$COMMIT" = 1 ]; then
+    for _ in 1 2 3 4 5; do  # two runs may finish together: retry while the index is locked
+      git add -- "$2" && git commit -q -m "Snake study: ${2#"$ARCHIVE"/} archived" -- "$2" && return
+      sleep 2
+    done
+    echo "could not commit $2" >&2
+  fi
+}
+export -f keep
+
+if [ -n "$LAUNCHER" ]; then
+  join() { echo "$*" | tr ' ' ','; }
+  python train.py -m hydra/launcher="$LAUNCHER" task="$(join $TASKS)" algo="$(join $ALGOS)" \
+    seed="$(join $SEEDS)" epochs="$EPOCHS" task.num_envs="$ENVS" snapshot_epochs="$SNAPSHOTS" \
+    checkpoint_every="$CHECKPOINT_EVERY" resume=auto hydra.sweep.dir="$RUNS" \
+    'hydra.sweep.subdir=${task.name}/${algo.name}/seed${seed}' $OVERRIDES
+  if [ -n "$ARCHIVE" ]; then
+    for run in "$RUNS"/*/*/seed*; do [ -f "$run/summary.json" ] && keep "$run" "$ARCHIVE/${run#"$RUNS"/}"; done
+  fi
+  exit
+fi
+
+status=0
 for task in $TASKS; do for algo in $ALGOS; do for seed in $SEEDS; do
   echo "$task $algo $seed"
 done; done; done | xargs -P "$JOBS" -L 1 bash -c '
+  run="$0/$1/$2/seed$3"
+  if [ -n "$ARCHIVE" ] && [ -f "$ARCHIVE/$1/$2/seed$3/summary.json" ]; then
+    echo "archived already: $1 $2 seed=$3"; exit 0
+  fi
+  mkdir -p "$(dirname "$run")"; echo "start $1 $2 seed=$3 in $run"
   python train.py task="$1" algo="$2" seed="$3" epochs="$EPOCHS" task.num_envs="$ENVS" \
     snapshot_epochs="$SNAPSHOTS" checkpoint_every="$CHECKPOINT_EVERY" \
-    resume=auto hydra.run.dir="$0/$1/$2/seed$3" $OVERRIDES > /dev/null 2>&1 && echo "done $1 $2 seed=$3"
-' "$RUNS"
+    resume=auto hydra.run.dir="$run" $OVERRIDES > "$run.log" 2>&1 \
+    || { echo "failed $1 $2 seed=$3: see $run.log"; exit 1; }
+  if [ -n "$ARCHIVE" ]; then keep "$run" "$ARCHIVE/$1/$2/seed$3"; fi
+  echo "done $1 $2 seed=$3"
+' "$RUNS" || status=1  # a failed run does not stop the others
+if [ "$status" = 0 ]; then end=finished; else end="finished, with failed runs (above)"; fi
+echo "snake study: $end; runs in $RUNS${ARCHIVE:+, archived in $ARCHIVE}"
+exit "$status"

@@ -253,7 +253,9 @@ def test_a_run_of_another_task_is_refused(runs, tmp_path):
         evaluate_runs([directory], tmp_path / "out")
 
 
-@pytest.mark.parametrize("module", ["ber_torchrl.evaluate", "ber_torchrl.report"])
+@pytest.mark.parametrize(
+    "module", ["ber_torchrl.evaluate", "ber_torchrl.report", "ber_torchrl.archive"]
+)
 def test_help_answers_before_torch_loads(module):
     probe = (
         "import runpy, sys\n"

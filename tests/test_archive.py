@@ -1,0 +1,63 @@
+"""Archived runs (config, metrics, summary, final policy) stand in for the runs themselves."""
+
+import csv
+import shutil
+
+import pytest
+
+from ber_torchrl.archive import archive_runs, main
+from ber_torchrl.evaluate import evaluate_runs
+from tests.test_evaluate import train_run
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory, config_factory):
+    root = tmp_path_factory.mktemp("sweep")
+    for algo in ("ber", "ppo"):
+        train_run(root / "fixed_target" / algo, config_factory, "task=fixed_target", f"algo={algo}")
+    return root
+
+
+@pytest.fixture(scope="module")
+def archive(sweep, tmp_path_factory):
+    into = tmp_path_factory.mktemp("archive")
+    archive_runs([sweep], into)
+    return into
+
+
+def _per_target(directory):
+    with open(directory / "per_target.csv", newline="") as file:
+        return [{k: v for k, v in row.items() if k != "run"} for row in csv.DictReader(file)]
+
+
+def test_an_archive_keeps_the_sweeps_layout_and_no_checkpoint(archive):
+    for algo in ("ber", "ppo"):
+        files = sorted(p.name for p in (archive / "fixed_target" / algo).iterdir())
+        assert files == ["config.yaml", "metrics.csv", "policy.pt", "summary.json"]
+
+
+def test_an_archived_run_gives_the_runs_own_test_figures(sweep, archive, tmp_path):
+    evaluate_runs([sweep], tmp_path / "from_runs", targets=4, seed=1, planner=False)
+    evaluate_runs([archive], tmp_path / "from_archive", targets=4, seed=1, planner=False)
+    from_runs, from_archive = (
+        _per_target(tmp_path / "from_runs"),
+        _per_target(tmp_path / "from_archive"),
+    )
+    assert len(from_runs) == 8 and from_archive == from_runs
+
+
+def test_archiving_again_leaves_archived_runs_as_they_are(sweep, archive):
+    policy = archive / "fixed_target" / "ber" / "policy.pt"
+    before = policy.stat().st_mtime_ns
+    assert archive_runs([sweep], archive) == []
+    assert policy.stat().st_mtime_ns == before
+
+
+def test_an_unfinished_run_is_left_out_with_a_note(sweep, tmp_path, capsys):
+    unfinished = sweep.parent / "with_unfinished"
+    (unfinished / "going").mkdir(parents=True)
+    (unfinished / "going" / "config.yaml").write_text("task: {name: fixed_target}\n")
+    shutil.copytree(sweep / "fixed_target" / "ber", unfinished / "done")
+    assert main([str(unfinished), "--into", str(tmp_path / "a")]) == 0
+    assert "going: not finished, left out" in capsys.readouterr().err
+    assert sorted(p.name for p in (tmp_path / "a").iterdir()) == ["done"]

@@ -6,10 +6,12 @@ The test protocol of Sec. III-C: N targets drawn once from the whole half ring (
 ``--seed``, the same for every controller), one batched greedy trial per trained controller,
 then per algorithm the average velocity ΔL_0 / t_ep, average distance (mean ΔL_t / ΔL_0),
 average deflection (mean Δθ_r) and success rate, averaged over targets and seeds (± std over
-seeds). Writes ``table1_<task>.md`` / ``.csv`` per training task, ``per_run.csv`` and
-``per_target.csv``. Beside the learners, each table has a ``planner`` column: the ceiling of
-the task, :class:`ber_torchrl.planner.GreedyPlanner` with the simulator as its model, on the
-same targets and robot (``--no-planner`` leaves it out).
+seeds). Writes ``table1_<task>.md`` / ``.csv`` per training task, ``per_run.csv``,
+``per_target.csv``, success by target angle and ``statistics_<task>.md`` (95 % intervals of the
+success rates; BER against each baseline on the same targets, ``report.statistics``).
+Beside the learners, each table has a ``planner`` column: the ceiling of the task,
+:class:`ber_torchrl.planner.GreedyPlanner` with the simulator as its model, on the same
+targets and robot (``--no-planner`` leaves it out).
 
 Over ~300 lines: the command line, the protocol and its tables are one tool.
 """
@@ -56,7 +58,14 @@ from ber_torchrl.config import (
 from ber_torchrl.envs.factory import make_env
 from ber_torchrl.learners import Learner, make_learner
 from ber_torchrl.planner import GreedyPlanner
-from ber_torchrl.report.runs import RunError, finished_run_dirs, write_csv, write_markdown
+from ber_torchrl.report.runs import (
+    RunError,
+    finished_run_dirs,
+    markdown_table,
+    write_csv,
+    write_markdown,
+)
+from ber_torchrl.report.statistics import interval_rows, paired_rows
 from ber_torchrl.trials import run_trial, trial_stats
 
 #: Table I's rows: (label, per-episode statistic, scale).
@@ -329,7 +338,32 @@ def evaluate_runs(
         preamble = f"Test success (%) by the target's angle α (training task {task}).\n\n"
         written.append(write_markdown(out / f"success_by_angle_{task}.md", rows, preamble))
         written.append(write_csv(out / f"success_by_angle_{task}.csv", rows))
+        written += write_statistics(out, task, task_results)
     return written
+
+
+def write_statistics(out: Path, task: str, results: list[tuple]) -> list[Path]:
+    """``statistics_<task>.md``: each success rate's 95 % interval, then BER against each
+    baseline on the same (seed, target) pairs (``report.statistics``)."""
+    outcomes: dict[str, dict] = {}
+    for column, stats in results:
+        seed = "" if isinstance(column, PlannerColumn) else column.config.seed
+        outcomes.setdefault(column.algo, {})[seed] = stats
+    outcomes = {algo: outcomes[algo] for algo in _ordered(outcomes)}
+    intervals, pairs = interval_rows(outcomes), paired_rows(outcomes, "ber")
+    text = (
+        f"Test success on training task {task}, pooled over targets and seeds, with Wilson's "
+        f"95 % interval.\n\n{markdown_table(intervals)}"
+    )
+    if pairs:
+        text += (
+            "\nBER against each baseline on the same (seed, target) pairs: success by "
+            "McNemar's exact test, average velocity by a paired sign-flip permutation test "
+            f"(20,000 rounds, seed 0); p is two-sided.\n\n{markdown_table(pairs)}"
+        )
+    path = out / f"statistics_{task}.md"
+    path.write_text(text)
+    return [path]
 
 
 #: Bins of the target angle α = atan2(y, x) ∈ [0, π] (degrees) for the success-by-angle table.

@@ -279,3 +279,13 @@ def test_a_sweep_folder_with_an_unfinished_run_leaves_it_out_with_a_note(runs, t
     (sweep / "unfinished" / "summary.json").unlink()
     assert main([str(sweep), "--out", str(tmp_path / "out"), "--targets", "2"]) == 0
     assert f"note: {sweep / 'unfinished'}: not finished, left out" in capsys.readouterr().err
+
+
+def test_statistics_pool_seeds_and_pair_ber_with_each_baseline_on_shared_seeds(evaluation):
+    text = (evaluation / "statistics_fixed_target.md").read_text()
+    rows = [r for r in _rows(evaluation / "per_target.csv") if r["task"] == "fixed_target"]
+    ddpg = [r for r in rows if r["algo"] == "ddpg"]
+    successes = sum(float(r["success"]) == 1 for r in ddpg)
+    assert f"| ddpg | {2 * TARGETS} | {successes} |" in text  # both seeds pooled
+    assert f"| ber vs ddpg | {TARGETS} |" in text  # only seed 0 is shared
+    assert f"| ber vs ppo | {TARGETS} |" in text and "ber vs planner" not in text

@@ -147,9 +147,13 @@ def write_csv(path: Path, rows: list[dict]) -> Path:
     return path
 
 
-def write_markdown(path: Path, rows: list[dict], preamble: str = "") -> Path:
+def markdown_table(rows: list[dict]) -> str:
     header = list(rows[0])
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(str(row[key]) for key in header) + " |" for row in rows]
-    path.write_text(preamble + "\n".join(lines) + "\n")
+    return "\n".join(lines) + "\n"
+
+
+def write_markdown(path: Path, rows: list[dict], preamble: str = "") -> Path:
+    path.write_text(preamble + markdown_table(rows))
     return path

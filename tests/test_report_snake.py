@@ -144,3 +144,11 @@ def test_median_controller_by_success_then_return():
 def test_report_command_refuses_a_dir_without_runs(tmp_path, capsys):
     assert main(["snake", str(tmp_path), "--out", str(tmp_path / "out")]) == 2
     assert capsys.readouterr().err.startswith("error: no finished runs")
+
+
+def test_q_map_panels_are_labelled_by_the_episodes_before_them(report):
+    out, *_ = report
+    with (out / "fig7_fixed_target_seed0.csv").open() as f:
+        labels = [row["weights"] for row in csv.DictReader(f) if row["algo"] == "ber"]
+    # TINY: snapshots before epochs 0 and 1, two epochs of task.num_envs = 1 episode each
+    assert labels == ["episode 0", "episode 1", "episode 2 (final)"]

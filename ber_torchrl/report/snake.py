@@ -195,11 +195,14 @@ def q_max_map(
     return torch.cat(best).reshape(grid_y.shape).numpy()
 
 
-def _weights(run_dir: Path, epochs: int) -> list[tuple[str, Path]]:
-    """The snapshots (epoch order) and the final checkpoint, labelled for the columns."""
-    snapshots = sorted((run_dir / "snapshots").glob("epoch*.pt"))
-    labelled = [(f"epoch {int(path.stem[5:])}", path) for path in snapshots]
-    return labelled + [(f"epoch {epochs} (final)", run_dir / "checkpoint.pt")]
+def _weights(run: Run) -> list[tuple[str, Path]]:
+    """The snapshots (epoch order) and the final checkpoint, labelled by the episodes run
+    before them (the snapshot of epoch k is taken before it, after k·num_envs episodes)."""
+    per_epoch = episodes_per_epoch(run)
+    snapshots = sorted((run.path / "snapshots").glob("epoch*.pt"))
+    labelled = [(f"episode {int(path.stem[5:]) * per_epoch}", path) for path in snapshots]
+    final = int(run.config.epochs) * per_epoch
+    return labelled + [(f"episode {final} (final)", run.path / "checkpoint.pt")]
 
 
 def plot_q_maps(
@@ -217,7 +220,7 @@ def plot_q_maps(
             note(f"Fig. 7 ({task}): {algo}'s critic is not a Q(s, a); skipped")
             return None
         columns = []
-        for label, path in _weights(run.path, int(run.config.epochs)):
+        for label, path in _weights(run):
             load_weights(controller, path)
             columns.append((label, q_max_map(controller, xs, ys, action_grid)))
         rows[algo] = columns

@@ -36,19 +36,17 @@ from pathlib import Path
 import gymnasium
 import torch
 from hydra import compose, initialize_config_dir
-
-import ber_torchrl.envs.gym  # noqa: F401  (registers BitFlip-v0)
-from ber_torchrl.config import register_configs, validate
-from ber_torchrl.runlog.window import EPISODE_WINDOW
-from ber_torchrl.training import train
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from training_throughput import (  # noqa: E402  (a sibling script)
+from training_throughput import (  # a sibling script: benchmarks/ is on sys.path as its folder
     environment_header,
     make_sb3,
     markdown_table,
     sb3_episode_callback,
 )
+
+import ber_torchrl.envs.gym  # noqa: F401  (registers BitFlip-v0)
+from ber_torchrl.config import register_configs, validate
+from ber_torchrl.runlog.window import EPISODE_WINDOW
+from ber_torchrl.training import train
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGET = 0.9

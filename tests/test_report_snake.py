@@ -8,12 +8,12 @@ import pytest
 import torch
 
 from ber_torchrl.evaluate import load_controller, load_weights
+from ber_torchrl.learners.actor_critic import q_critics
 from ber_torchrl.report.__main__ import main
 from ber_torchrl.report.snake import (
     candidate_actions,
     com_paths,
     median_run,
-    q_critics,
     q_map_rows,
     q_max_map,
     report_snake,
@@ -85,7 +85,7 @@ def test_q_map_takes_the_max_over_candidates_and_the_actor(runs):
     xs, ys = np.array([-0.5, 0.5]), np.array([0.0])
     q_max = q_max_map(controller, xs, ys, action_grid=2)
     assert q_max.shape == (1, 2)
-    network, params = q_critics(controller)[0]
+    network, params = q_critics(controller.learner.loss)[0]
     env = controller.env
     state = torch.zeros(1, 8)
     state[0, 0] = state[0, 6] = 0.5
@@ -123,7 +123,7 @@ def test_q_map_numbers_are_written_beside_the_figure(report):
 
 
 def test_ppo_has_no_q_map(runs, report):
-    assert q_critics(load_controller(runs["ppo"])) is None
+    assert q_critics(load_controller(runs["ppo"]).learner.loss) is None
 
 
 def test_com_paths_start_at_the_origin_and_end_with_the_trial(runs):

@@ -109,3 +109,15 @@ def make_sac(env: EnvBase, algo: AlgoConfig) -> Learner:
     spec = env.full_action_spec_unbatched["action"]
     loss = SACLoss(actor, _critic(env, algo), num_qvalue_nets=2, action_spec=spec)
     return _learner(loss, actor, actor, algo)
+
+
+def q_critics(loss: LossModule) -> list[tuple[TensorDictSequential, object]] | None:
+    """The (network, parameters) of each Q(s, a) critic of an actor-critic loss: one for
+    DDPG, the ensemble for TD3 and SAC; None for a loss without one (PPO's critic is a state
+    value). Use as ``with params.to_module(network): network(td)``."""
+    if isinstance(loss, DDPGLoss):
+        return [(loss.value_network, loss.value_network_params)]
+    if isinstance(loss, TD3Loss | SACLoss):
+        params = loss.qvalue_network_params
+        return [(loss.qvalue_network, params[i]) for i in range(params.shape[0])]
+    return None

@@ -28,7 +28,6 @@ import numpy as np  # noqa: E402
 import rerun as rr  # noqa: E402
 import torch  # noqa: E402
 from tensordict import TensorDict  # noqa: E402
-from torchrl.objectives import DDPGLoss  # noqa: E402
 
 from ber_torchrl.config import SNAKE_TASKS  # noqa: E402
 from ber_torchrl.envs.snake import TASK_DEFAULTS  # noqa: E402
@@ -39,6 +38,7 @@ from ber_torchrl.evaluate import (  # noqa: E402
     load_controller,
     load_weights,
 )
+from ber_torchrl.learners.actor_critic import q_critics  # noqa: E402
 from ber_torchrl.report.runs import (  # noqa: E402
     Run,
     episodes_per_epoch,
@@ -138,18 +138,6 @@ def _mean_over_reached(episodes: list[int | None]) -> str:
 # -- Fig. 7: maximum Q-value maps -------------------------------------------------------
 
 
-def q_critics(controller: Controller) -> list | None:
-    """The (network, parameters) of each Q(s, a) critic (two for TD3/SAC), or None for a
-    learner without one (PPO's critic is a state value)."""
-    loss = controller.learner.loss
-    if isinstance(loss, DDPGLoss):
-        return [(loss.value_network, loss.value_network_params)]
-    if hasattr(loss, "qvalue_network"):
-        params = loss.qvalue_network_params
-        return [(loss.qvalue_network, params[i]) for i in range(params.shape[0])]
-    return None
-
-
 def candidate_actions(action_grid: int) -> torch.Tensor:
     """The actions Fig. 7 maximises over: an ``action_grid`` × ``action_grid`` grid of the
     biases (b_{a,1}, b_{a,2}) / b_m over [−1, 1]², each with both wave directions c = ±1."""
@@ -165,7 +153,7 @@ def q_max_map(
     """max_a Q(s ⊙ g, a) [len(ys), len(xs)] for the COM at each grid point, heading 0, at rest,
     zero history, target ``QMAP_TARGET``. The max runs over :func:`candidate_actions` and the
     actor's own action at that state; twin critics (TD3, SAC) give their minimum."""
-    env, critics = controller.env, q_critics(controller)
+    env, critics = controller.env, q_critics(controller.learner.loss)
     grid_x, grid_y = np.meshgrid(xs, ys)
     com = torch.tensor(np.stack([grid_x.ravel(), grid_y.ravel()], -1), dtype=torch.float32)
     state = make_state(com)  # at rest, heading 0
@@ -216,7 +204,7 @@ def plot_q_maps(
     rows = {}
     for algo, run in runs.items():
         controller = load_controller(run.path)
-        if q_critics(controller) is None:
+        if q_critics(controller.learner.loss) is None:
             note(f"Fig. 7 ({task}): {algo}'s critic is not a Q(s, a); skipped")
             return None
         columns = []

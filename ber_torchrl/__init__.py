@@ -1,1 +1,42 @@
-"""ber_torchrl: Back-stepping Experience Replay on TorchRL."""
+"""ber_torchrl: Back-stepping Experience Replay on TorchRL.
+
+What a user of BER needs, importable from the package itself::
+
+    from ber_torchrl import BERReplayBuffer, BitFlipEnv, make_backward_replay, make_schedule
+
+The names load on first use (PEP 562), so that ``python -m ber_torchrl.<tool> --help``
+answers before torch is imported.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+#: name -> the module that defines it
+_EXPORTS = {
+    "BitFlipEnv": "ber_torchrl.envs.bitflip",
+    "SoftSnakeEnv": "ber_torchrl.envs.snake",
+    "ReversibleEnv": "ber_torchrl.envs.reversible",
+    "check_reversible": "ber_torchrl.envs.reversible",
+    "make_env": "ber_torchrl.envs.factory",
+    "BackStep": "ber_torchrl.transforms.back_step",
+    "BERReplayBuffer": "ber_torchrl.replay.ber_replay",
+    "make_backward_replay": "ber_torchrl.replay.ber_replay",
+    "make_her_replay": "ber_torchrl.replay.her",
+    "make_schedule": "ber_torchrl.replay.schedules",
+    "Config": "ber_torchrl.config",
+    "train": "ber_torchrl.training",
+}
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name not in _EXPORTS:
+        raise AttributeError(f"module 'ber_torchrl' has no attribute {name!r}")
+    value = getattr(importlib.import_module(_EXPORTS[name]), name)
+    globals()[name] = value  # later lookups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -1,12 +1,15 @@
-"""The README's "BER with your own off-policy learner" example runs as printed."""
+"""The README's "BER with your own off-policy learner" example runs as printed, and the
+package exports what it imports."""
 
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 
 
-def test_the_ber_example_runs_and_samples_from_both_replays():
+def test_the_ber_example_trains_its_own_loss_on_minibatches_from_both_replays():
     text = README.read_text()
     section = text[text.index("## Using BER with your own off-policy learner") :]
     code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
@@ -16,3 +19,15 @@ def test_the_ber_example_runs_and_samples_from_both_replays():
     replay, batch = namespace["replay"], namespace["batch"]
     assert len(replay.forward_replay) and len(replay.backward_replay)
     assert batch.shape == (128,) and replay.backward_key in batch.keys(True)
+    assert namespace["optimiser"].state  # the loss took its steps on those minibatches
+
+
+def test_the_package_exports_load_on_first_use_without_torch_at_import():
+    probe = (
+        "import sys, ber_torchrl\n"
+        "before = 'torch' in sys.modules\n"
+        "names = [getattr(ber_torchrl, n).__name__ for n in ber_torchrl.__all__]\n"
+        "print(before, names == ber_torchrl.__all__)\n"
+    )
+    result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
+    assert result.stdout.split() == ["False", "True"], result.stderr[-1000:]

@@ -1,10 +1,11 @@
 """The snake study (paper Sec. III-C): Figs. 6-9 and the final training figures.
 
 - ``fig6_fixed_target.png`` / ``fig8_random_target.png``: return, success rate, average
-  distance and average deflection against epoch (50-epoch moving average, mean ± std over
-  seeds), one line per algorithm;
+  distance and average deflection against episodes (the paper's 50-episode moving average,
+  mean ± std over seeds), one line per algorithm;
 - ``fig7_<task>_seed<s>.png``: the maximum Q-value over COM positions around the target at
-  each snapshot epoch and at the end, BER against DDPG with the same seed, and in numbers
+  each snapshot (labelled by the episodes before it) and at the end, BER against DDPG with
+  the same seed, and in numbers
   (``.csv``: each panel's peak, its distance from the target, the value at the target);
 - ``fig9_<task>.png``: the COM paths of each algorithm's median controller to three targets,
   with x and y against time;

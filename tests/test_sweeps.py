@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+ARCHIVE = "docs/results/study/runs"  # where the paper's study keeps its runs, under the .gitignore
 TINY = (
     "task.max_steps=4 eval_episodes=1 rerun.enabled=false algo.warmup_epochs=0 "
     "algo.updates_per_epoch=2 algo.batch_size=8 algo.hidden_sizes=[16] progress_seconds=600"
@@ -22,7 +23,8 @@ def repo(tmp_path):
     copy = tmp_path / "repo"
     for name in ("sweeps", "conf"):
         shutil.copytree(ROOT / name, copy / name)
-    shutil.copy(ROOT / "train.py", copy)
+    for name in ("train.py", ".gitignore"):
+        shutil.copy(ROOT / name, copy)
     for command in (["init", "-q"], ["add", "."], ["commit", "-qm", "start"]):
         subprocess.run(["git", *command], cwd=copy, check=True, env=_git_env())
     return copy
@@ -49,7 +51,7 @@ def _study(repo: Path, runs: Path, launcher: str = "", overrides: str = TINY, rc
         "SEEDS": "0 1",
         "SNAPSHOTS": "[0]",
         "OVERRIDES": overrides,
-        "ARCHIVE": "archive",
+        "ARCHIVE": ARCHIVE,
         "COMMIT": "1",
         "LAUNCHER": launcher,
     }
@@ -67,7 +69,7 @@ def _study(repo: Path, runs: Path, launcher: str = "", overrides: str = TINY, rc
 
 def _committed(repo: Path) -> list[str]:
     listing = subprocess.run(
-        ["git", "ls-files", "archive"], cwd=repo, capture_output=True, text=True, check=True
+        ["git", "ls-files", ARCHIVE], cwd=repo, capture_output=True, text=True, check=True
     )
     return sorted(listing.stdout.split())
 
@@ -76,7 +78,7 @@ def test_each_finished_run_is_archived_and_committed(repo, tmp_path):
     output = _study(repo, tmp_path / "runs")
     assert output.count("done fixed_target ddpg") == 2
     assert _committed(repo) == [
-        f"archive/fixed_target/ddpg/seed{seed}/{name}"
+        f"{ARCHIVE}/fixed_target/ddpg/seed{seed}/{name}"
         for seed in (0, 1)
         for name in ("config.yaml", "metrics.csv", "policy.pt", "summary.json")
     ]

@@ -30,6 +30,12 @@ def test_defaults_compose_to_dqn_on_the_8_bit_game(config_factory):
     assert (config.algo.name, config.task.name, config.task.n_bits) == ("dqn", "bitflip", 8)
 
 
+def test_ber_td3_is_algo_ber_with_td3_as_its_learner(config_factory):
+    ber, ber_td3 = (config_factory(f"algo={a}", "task=random_target") for a in ("ber", "ber_td3"))
+    assert (ber_td3.algo.name, ber_td3.algo.base, ber_td3.algo.replay) == ("ber_td3", "td3", "ber")
+    assert ber_td3.algo.ber == ber.algo.ber and ber_td3.algo.policy_delay == 2
+
+
 def test_public_overrides_reach_the_config(config_factory):
     config = config_factory("seed=3", "epochs=7", "task.n_bits=5", "algo=dqn", "task=bitflip")
     assert (config.seed, config.epochs, config.task.n_bits) == (3, 7, 5)

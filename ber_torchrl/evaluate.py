@@ -34,6 +34,12 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--no-planner", action="store_true", help="leave out the planner (the task's ceiling)"
     )
+    parser.add_argument(
+        "--snapshot",
+        type=int,
+        metavar="EPOCH",
+        help="test the networks each run had before EPOCH (snapshots/), not its final ones",
+    )
     return parser
 
 
@@ -271,20 +277,34 @@ def _one_robot_per_task(configs: list[Config]) -> dict[str, Config]:
     return per_task
 
 
+def snapshot_path(run_dir: Path, epoch: int) -> Path:
+    return Path(run_dir) / "snapshots" / f"epoch{epoch:05d}.pt"
+
+
 def evaluate_runs(
-    paths: list[Path], out: Path, targets: int = 50, seed: int = 0, planner: bool = True
+    paths: list[Path],
+    out: Path,
+    targets: int = 50,
+    seed: int = 0,
+    planner: bool = True,
+    snapshot: int | None = None,
 ) -> list[Path]:
     """Run the test protocol on every run at or below ``paths`` (and the planner, per training
-    task); write the tables into ``out``."""
+    task); write the tables into ``out``. With ``snapshot``, each run is tested with its
+    networks from before that epoch (``snapshots/``) instead of its final ones."""
     run_dirs = finished_run_dirs(paths)
     for run_dir in run_dirs:  # every error before any work
         check_run_dir(run_dir)
+        if snapshot is not None and not snapshot_path(run_dir, snapshot).is_file():
+            raise RunError(f"{run_dir}: no {snapshot_path(run_dir, snapshot).name} in snapshots/")
     configs = [load_config(run_dir) for run_dir in run_dirs]
     per_task = _one_robot_per_task(configs)
     goals = draw_test_targets(targets, seed)
     results = []
     for run_dir in run_dirs:
         controller = load_controller(run_dir)
+        if snapshot is not None:
+            load_weights(controller, snapshot_path(run_dir, snapshot))
         results.append((controller, evaluate_controller(controller, goals)))
     if planner:
         results += [evaluate_planner(config, goals) for config in per_task.values()]
@@ -296,6 +316,8 @@ def evaluate_runs(
             f"Table I (training task {task}): {targets} test targets from the whole half ring "
             f"(seed {seed}), one greedy trial each; mean ± std over seeds.\n\n"
         )
+        if snapshot is not None:
+            preamble += f"The controllers as they were before epoch {snapshot} (snapshots).\n\n"
         for column, _ in results:
             if isinstance(column, PlannerColumn) and column.config.task.name == task:
                 preamble += (
@@ -395,7 +417,12 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--targets must be >= 1, got {args.targets}")
     try:
         written = evaluate_runs(
-            args.runs, args.out, args.targets, args.seed, planner=not args.no_planner
+            args.runs,
+            args.out,
+            args.targets,
+            args.seed,
+            planner=not args.no_planner,
+            snapshot=args.snapshot,
         )
     except RunError as error:
         print(f"error: {error}", file=sys.stderr)

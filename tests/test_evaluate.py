@@ -22,6 +22,7 @@ from ber_torchrl.evaluate import (
     greedy_trial,
     load_config,
     load_controller,
+    load_weights,
     main,
 )
 from ber_torchrl.learners import make_learner
@@ -289,3 +290,19 @@ def test_statistics_pool_seeds_and_pair_ber_with_each_baseline_on_shared_seeds(e
     assert f"| ddpg | {2 * TARGETS} | {successes} |" in text  # both seeds pooled
     assert f"| ber vs ddpg | {TARGETS} |" in text  # only seed 0 is shared
     assert f"| ber vs ppo | {TARGETS} |" in text and "ber vs planner" not in text
+
+
+def test_a_snapshot_is_tested_in_place_of_the_final_networks(runs, tmp_path):
+    run = runs["ddpg", 0]
+    evaluate_runs([run], tmp_path / "snap", targets=TARGETS, seed=3, planner=False, snapshot=0)
+    (row,) = _rows(tmp_path / "snap" / "per_run.csv")
+    controller = load_controller(run)
+    load_weights(controller, run / "snapshots" / "epoch00000.pt")
+    expected = evaluate_controller(controller, draw_test_targets(TARGETS, 3))
+    assert float(row["return"]) == pytest.approx(float(expected["return"].mean()), rel=1e-5)
+
+
+def test_a_missing_snapshot_is_refused_before_any_work(runs, tmp_path):
+    with pytest.raises(RunError, match="epoch00007.pt"):
+        evaluate_runs([runs["ddpg", 0]], tmp_path / "out", snapshot=7)
+    assert not (tmp_path / "out").exists()

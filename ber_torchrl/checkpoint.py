@@ -78,9 +78,14 @@ def save_checkpoint(
     return path
 
 
+def snapshot_path(run_dir: Path, epoch: int) -> Path:
+    """Where the snapshot taken before ``epoch`` lies: ``snapshots/epochNNNNN.pt``."""
+    return Path(run_dir) / "snapshots" / f"epoch{epoch:05d}.pt"
+
+
 def save_snapshot(run_dir: Path, epoch: int, learner: Learner) -> Path:
-    """The networks (and targets) as they are before ``epoch``: ``snapshots/epochNNNNN.pt``."""
-    path = Path(run_dir) / "snapshots" / f"epoch{epoch:05d}.pt"
+    """The networks (and targets) as they are before ``epoch`` (:func:`snapshot_path`)."""
+    path = snapshot_path(run_dir, epoch)
     path.parent.mkdir(exist_ok=True)
     tmp = path.with_suffix(".tmp")
     torch.save({"epoch": epoch, "loss": learner.loss.state_dict()}, tmp)

@@ -53,7 +53,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from ber_torchrl.checkpoint import CHECKPOINT_NAME, POLICY_NAME
+from ber_torchrl.checkpoint import CHECKPOINT_NAME, POLICY_NAME, snapshot_path
 from ber_torchrl.config import (
     SNAKE_TASKS,
     Config,
@@ -275,10 +275,6 @@ def _one_robot_per_task(configs: list[Config]) -> dict[str, Config]:
                 "episode cap, reward): evaluate them in separate calls"
             )
     return per_task
-
-
-def snapshot_path(run_dir: Path, epoch: int) -> Path:
-    return Path(run_dir) / "snapshots" / f"epoch{epoch:05d}.pt"
 
 
 def evaluate_runs(

@@ -129,14 +129,14 @@ def algo_config(base: str) -> AlgoConfig:
     )
 
 
-def run_ours(env, base: str, task_name: str, episodes: int, seed: int) -> dict[str, float]:
+def run_ours(env, base: str, episodes: int, seed: int) -> dict[str, float]:
     """``episodes`` epochs of Algorithm 1 with uniform replay: ``training.run_epoch``, the
     loop's own epoch, with its trials, replay and learner calls timed in place."""
     torch.manual_seed(seed)
     env.set_seed(seed)
     algo = algo_config(base)
     learner = make_learner(env, algo, episodes)
-    replay = make_replay(env, algo, task_name, seed, learner.advantage)
+    replay = make_replay(env, algo, seed, learner.advantage)
     phases, steps = Phases(), 0
     replay.extend = phases.timed("replay extend", replay.extend)
     replay.sample = phases.timed("replay sample", replay.sample)
@@ -242,11 +242,11 @@ def run_sb3(env_id: str, env_kwargs: dict, base: str, episodes: int, seed: int) 
 # -- gradient steps alone, from a filled buffer ------------------------------------------
 
 
-def updates_only_ours(env, base: str, task_name: str, fill: int, updates: int) -> float:
+def updates_only_ours(env, base: str, fill: int, updates: int) -> float:
     """Seconds per gradient step (replay sample + ``learner.update``) after ``fill`` trials."""
     algo = algo_config(base)
     learner = make_learner(env, algo, fill)
-    replay = make_replay(env, algo, task_name, 0, learner.advantage)
+    replay = make_replay(env, algo, 0, learner.advantage)
     with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
         for _ in range(fill):
             replay.extend(run_trial(env, learner.explore_policy))
@@ -278,7 +278,6 @@ class Case:
 
     name: str
     base: str  # dqn | ddpg
-    task_name: str
     make_env: Callable[[], object]  # the TorchRL env
     gym_id: str
     gym_kwargs: dict
@@ -286,13 +285,13 @@ class Case:
     fill: int  # trials in the buffer before timing gradient steps alone
 
     def ours(self, episodes: int, seed: int) -> dict:
-        return run_ours(self.make_env(), self.base, self.task_name, episodes, seed)
+        return run_ours(self.make_env(), self.base, episodes, seed)
 
     def sb3(self, episodes: int, seed: int) -> dict:
         return run_sb3(self.gym_id, self.gym_kwargs, self.base, episodes, seed)
 
     def ours_updates(self, updates: int) -> float:
-        return updates_only_ours(self.make_env(), self.base, self.task_name, self.fill, updates)
+        return updates_only_ours(self.make_env(), self.base, self.fill, updates)
 
     def sb3_updates(self, updates: int) -> float:
         return updates_only_sb3(self.gym_id, self.gym_kwargs, self.base, self.fill, updates)
@@ -303,7 +302,6 @@ def cases(args) -> list[Case]:
         Case(
             name=f"DQN, bit flip n={N_BITS}",
             base="dqn",
-            task_name="bitflip",
             make_env=lambda: BitFlipEnv(N_BITS),
             gym_id="BitFlip-v0",
             gym_kwargs={"n_bits": N_BITS},
@@ -317,7 +315,6 @@ def cases(args) -> list[Case]:
             Case(
                 name=f"DDPG, snake fixed target ({steps} periods/episode)",
                 base="ddpg",
-                task_name="snake",
                 make_env=lambda: SoftSnakeEnv(task="fixed_target", max_steps=steps),
                 gym_id="SoftSnake-v0",
                 gym_kwargs={"task": "fixed_target", "max_steps": steps},
@@ -398,7 +395,7 @@ def profile_dqn(episodes: int) -> str:
     profiler = cProfile.Profile()
     env = BitFlipEnv(N_BITS)
     profiler.enable()
-    run_ours(env, "dqn", "bitflip", episodes, 0)
+    run_ours(env, "dqn", episodes, 0)
     profiler.disable()
     stats = pstats.Stats(profiler)
     stats.sort_stats("tottime")

@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from torchrl.envs import EnvBase
 
-from ber_torchrl.config import Config
+from ber_torchrl.config import Config, saved_schedule_name
 from ber_torchrl.learners import Learner
 from ber_torchrl.replay.base import Replay
 
@@ -104,7 +104,7 @@ def read_checkpoint(run_dir: Path, config: Config) -> dict[str, Any]:
         raise CheckpointError(f"{path}: unreadable checkpoint ({type(error).__name__})") from None
     if not isinstance(state, dict) or state.get("format") != FORMAT:
         raise CheckpointError(f"{path}: not a ber_torchrl checkpoint of format {FORMAT}")
-    differences = _differences(state["identity"], run_identity(config))
+    differences = _differences(_saved_identity(state["identity"]), run_identity(config))
     if differences:
         raise CheckpointError(
             f"{path}: the checkpoint was made with other settings: {'; '.join(differences)}"
@@ -125,6 +125,13 @@ def restore_checkpoint(
     np.random.set_state(state["rng"]["numpy"])
     env.rng.set_state(state["rng"]["env"])
     return LoopState(**state["loop"])
+
+
+def _saved_identity(identity: dict[str, Any]) -> dict[str, Any]:
+    """A checkpoint's identity as it reads today (the schedule name, see saved_schedule_name)."""
+    schedule = identity["algo"]["ber"]["schedule"]
+    schedule["name"] = saved_schedule_name(schedule["name"], identity["task"]["name"])
+    return identity
 
 
 def _differences(saved: Any, current: Any, prefix: str = "") -> list[str]:

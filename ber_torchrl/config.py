@@ -23,7 +23,7 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 DISCRETE_BASES = ("dqn",)
 CONTINUOUS_BASES = ("ddpg", "td3", "sac", "ppo")
 REPLAYS = ("uniform", "her", "ber", "ber_her", "on_policy")
-SCHEDULE_NAMES = ("paper", "exponential", "step", "constant", "linear")
+SCHEDULE_NAMES = ("exponential", "step", "constant", "linear")
 HER_STRATEGIES = ("future", "final", "episode", "random")  # TorchRL's HERReplayBuffer
 #: Largest RK4 step found stable for the default robot (docs/results/snake/convergence.md).
 SNAKE_MAX_DT = 0.05
@@ -237,13 +237,14 @@ class SnakeTaskConfig(TaskConfig):
 class ScheduleConfig:
     """P_{t,b}, the probability of drawing a transition from R_b at the paper's epoch i.
 
-    ``paper`` is the paper's choice for the task: 1 until epoch 1,000 then 0 for the bit
-    flip (Sec. II-C), 0.5·exp(−0.002 i) until epoch 2,500 then 0 for the snake (Sec. III-C).
+    The default is the snake's (Sec. III-C): 0.5·exp(−0.002 i) until epoch 2,500, then 0;
+    ``conf/tuning/bitflip.yaml`` sets the bit flip's ``step`` (Sec. II-C: 1 until epoch
+    1,000, then 0). Unset fields keep the schedule's own defaults, which are these values.
     The paper's epoch is one episode; ``count=epochs`` counts the loop's epochs of
     ``task.num_envs`` episodes instead (the ablation's epoch-counted schedule).
     """
 
-    name: str = "paper"  # paper | exponential | step | constant | linear
+    name: str = "exponential"  # exponential | step | constant | linear
     p0: float | None = None  # starting probability (None: the schedule's default)
     p_end: float = 0.0  # final probability (linear)
     rate: float = 0.002  # exponential decay per epoch
@@ -505,6 +506,15 @@ def load_run_config(run_dir: str | Path) -> Config:
     return typed_config(OmegaConf.load(Path(run_dir) / "config.yaml"), f"{run_dir}/config.yaml")
 
 
+def saved_schedule_name(name: str, task_name: str) -> str:
+    """A saved ``algo.ber.schedule.name`` as it reads today. Runs saved before the paper's
+    per-task schedules moved into ``conf/`` wrote ``paper``, meaning the task's schedule:
+    ``step`` for the bit flip, ``exponential`` for the snake (both with their defaults)."""
+    if name != "paper":
+        return name
+    return "step" if task_name == "bitflip" else "exponential"
+
+
 def typed_config(raw: DictConfig, origin: str) -> Config:
     """A saved config (which carries no types: the schemas are merged under it, then
     :func:`validate` checks it); ``origin`` names it in errors."""
@@ -512,6 +522,9 @@ def typed_config(raw: DictConfig, origin: str) -> Config:
     task_name = OmegaConf.select(raw, "task.name")
     if task_name not in TASK_SCHEMAS:
         raise ConfigError(f"{origin}: task.name {task_name!r} is unknown")
+    schedule = OmegaConf.select(raw, "algo.ber.schedule.name")
+    if schedule is not None:
+        OmegaConf.update(raw, "algo.ber.schedule.name", saved_schedule_name(schedule, task_name))
     typed = {
         "task": OmegaConf.structured(TASK_SCHEMAS[task_name]),
         "algo": OmegaConf.structured(AlgoConfig),

@@ -142,7 +142,7 @@ def train(
         config.task, config.task.num_envs, config.seed, config.device, epochs=config.epochs
     )
     learner = make_learner(env, config.algo, config.epochs)
-    replay = make_replay(env, config.algo, config.task.name, config.seed, learner.advantage)
+    replay = make_replay(env, config.algo, config.seed, learner.advantage)
     loop = LoopState()
     if resume:
         loop = restore_checkpoint(read_checkpoint(run_dir, config), learner, replay, env)

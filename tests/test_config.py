@@ -7,8 +7,9 @@ import sys
 from pathlib import Path
 
 import pytest
+from omegaconf import OmegaConf
 
-from ber_torchrl.config import ConfigError
+from ber_torchrl.config import ConfigError, load_run_config
 from ber_torchrl.envs.physics import PneumaticParams
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -152,3 +153,16 @@ def test_help_names_the_main_keys_and_examples_but_no_internal_groups():
 def test_saved_config_has_no_defaults_list(tmp_path):
     assert _train("epochs=1", "task.n_bits=2", "eval_episodes=0", run_dir=tmp_path).returncode == 0
     assert not (tmp_path / "config.yaml").read_text().startswith("defaults")
+
+
+@pytest.mark.parametrize(
+    "task, meant",
+    [("bitflip", "step"), ("fixed_target", "exponential"), ("random_target", "exponential")],
+)
+def test_a_saved_paper_schedule_loads_as_the_schedule_it_meant_for_the_task(
+    tmp_path, config_factory, task, meant
+):
+    saved = OmegaConf.structured(config_factory("algo=ber", f"task={task}"))
+    saved.algo.ber.schedule.name = "paper"  # what runs wrote before the choice moved to conf/
+    (tmp_path / "config.yaml").write_text(OmegaConf.to_yaml(saved))
+    assert load_run_config(tmp_path).algo.ber.schedule.name == meant

@@ -3,6 +3,7 @@
 import csv
 import json
 import math
+import shutil
 import signal
 import subprocess
 import sys
@@ -11,6 +12,7 @@ from pathlib import Path
 
 import pytest
 import torch
+from omegaconf import OmegaConf
 
 from ber_torchrl import checkpoint
 from ber_torchrl.checkpoint import CheckpointError, LoopState, read_checkpoint
@@ -129,6 +131,21 @@ def test_resume_with_fewer_epochs_is_refused(tmp_path, finished_run):
     assert result.returncode == 2 and result.stderr.startswith("error: epochs: the run in")
 
 
+def test_a_run_saved_with_the_paper_schedule_name_resumes(tmp_path, finished_run):
+    """Runs saved before the schedules moved to conf/ named theirs ``paper``."""
+    run_dir = tmp_path / "old"
+    shutil.copytree(finished_run, run_dir)
+    saved = OmegaConf.load(run_dir / "config.yaml")
+    saved.algo.ber.schedule.name = "paper"
+    OmegaConf.save(saved, run_dir / "config.yaml")
+    state = torch.load(run_dir / "checkpoint.pt", weights_only=False)
+    state["identity"]["algo"]["ber"]["schedule"]["name"] = "paper"
+    torch.save(state, run_dir / "checkpoint.pt")
+    result = _train_cli(run_dir, f"resume={run_dir}", "epochs=45")
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert _metrics(run_dir)[:40] == _metrics(finished_run) and len(_metrics(run_dir)) == 45
+
+
 def test_resume_auto_over_a_run_without_checkpoint_says_it_starts_afresh(tmp_path):
     run_dir = tmp_path / "early"
     run_dir.mkdir()
@@ -184,7 +201,7 @@ def test_checkpoint_is_written_atomically(tmp_path, finished_run, config_factory
     (tmp_path / "checkpoint.pt").write_bytes((finished_run / "checkpoint.pt").read_bytes())
     env = make_env(config.task, config.task.num_envs, config.seed)
     learner = make_learner(env, config.algo, config.epochs)
-    replay = make_replay(env, config.algo, config.task.name, config.seed)
+    replay = make_replay(env, config.algo, config.seed)
 
     def dies_half_way(state, f):
         f.write(b"half a checkpoint")

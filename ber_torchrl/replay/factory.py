@@ -15,23 +15,17 @@ from ber_torchrl.replay.her import make_her_replay
 from ber_torchrl.replay.on_policy import OnPolicyReplay
 from ber_torchrl.replay.schedules import Constant, Schedule, make_schedule
 
-# "paper" schedules: Sec. II-C for the bit flip, Sec. III-C for the snake.
-PAPER_SCHEDULES = {"bitflip": "step"}
-PAPER_SCHEDULE_DEFAULT = "exponential"
 
-
-def make_p_backward_schedule(config: ScheduleConfig, task_name: str) -> Schedule:
+def make_p_backward_schedule(config: ScheduleConfig) -> Schedule:
     """P_{t,b} from ``algo.ber.schedule``; unset fields keep the schedule's defaults."""
-    name = config.name
-    if name == "paper":
-        name = PAPER_SCHEDULES.get(task_name, PAPER_SCHEDULE_DEFAULT)
     fields = {
         "exponential": {"p0": config.p0, "rate": config.rate, "horizon": config.horizon},
         "step": {"p0": config.p0, "horizon": config.horizon},
         "constant": {"p": config.p0},
         "linear": {"p0": config.p0, "p_end": config.p_end, "horizon": config.horizon},
     }
-    return make_schedule(name, **{k: v for k, v in fields[name].items() if v is not None})
+    set_fields = {k: v for k, v in fields[config.name].items() if v is not None}
+    return make_schedule(config.name, **set_fields)
 
 
 def _forward_replay(
@@ -53,7 +47,6 @@ def _forward_replay(
 def make_replay(
     env: ReversibleEnv,
     algo: AlgoConfig,
-    task_name: str,
     seed: int,
     advantage: TensorDictModuleBase | None = None,
 ) -> Replay:
@@ -72,7 +65,7 @@ def make_replay(
     forward = _forward_replay(env, algo, her, batch_size=None)
     check_reversible(env)
     ber = algo.ber
-    schedule = make_p_backward_schedule(ber.schedule, task_name)
+    schedule = make_p_backward_schedule(ber.schedule)
     trial_schedule = schedule if ber.p_trial is None else Constant(ber.p_trial)
     if not ber.backward_trials:
         trial_schedule = Constant(0.0)

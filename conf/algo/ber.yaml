@@ -1,5 +1,6 @@
 # BER (paper Algorithm 1) on the task's off-policy learner (algo.base: auto = DQN on discrete
-# tasks, DDPG on continuous ones). schedule.name=paper: the paper's P_{t,b} for the task.
+# tasks, DDPG on continuous ones). P_{t,b}: the snake's exponential decay (Sec. III-C);
+# conf/tuning/bitflip.yaml sets the bit flip's step (Sec. II-C).
 defaults:
   - /schema/algo@_here_
   - _self_
@@ -8,7 +9,7 @@ name: ber
 replay: ber
 ber:
   schedule:
-    name: paper
+    name: exponential  # 0.5·exp(−0.002 i) until episode 2,500, then 0
     count: episodes  # the paper's epoch is one episode, whatever task.num_envs
   backward_trials: true
   p_trial: null  # P_b; null = P_{t,b}

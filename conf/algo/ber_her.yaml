@@ -8,6 +8,3 @@ replay: ber_her
 her:
   ratio: 0.8
   strategy: future
-ber:
-  schedule:
-    name: paper

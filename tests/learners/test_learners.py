@@ -67,7 +67,7 @@ def test_ppo_takes_a_finite_step_on_its_on_policy_batch():
     env = PointEnv((4,))
     algo = AlgoConfig(name="ppo", base="ppo", replay="on_policy", hidden_sizes=[32])
     learner = make_learner(env, algo, 10)
-    replay = make_replay(env, algo, "point", seed=0, advantage=learner.advantage)
+    replay = make_replay(env, algo, seed=0, advantage=learner.advantage)
     with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
         replay.extend(run_trial(env, learner.explore_policy))
     batch = replay.sample()
@@ -86,7 +86,7 @@ def test_ppos_warm_up_trials_join_its_first_batch_and_later_trials_replace_it():
         name="ppo", base="ppo", replay="on_policy", hidden_sizes=[32], warmup_epochs=2
     )
     learner = make_learner(env, algo, 10)
-    replay = make_replay(env, algo, "point", seed=0, advantage=learner.advantage)
+    replay = make_replay(env, algo, seed=0, advantage=learner.advantage)
     sizes = []
     with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
         trials = [run_trial(env, learner.explore_policy) for _ in range(4)]

@@ -83,6 +83,12 @@ def snapshot_path(run_dir: Path, epoch: int) -> Path:
     return Path(run_dir) / "snapshots" / f"epoch{epoch:05d}.pt"
 
 
+def snapshot_epochs(run_dir: Path) -> list[int]:
+    """The epochs whose snapshots lie in ``run_dir`` (:func:`snapshot_path`), in order."""
+    paths = Path(run_dir).glob("snapshots/epoch*.pt")
+    return sorted(int(path.stem.removeprefix("epoch")) for path in paths)
+
+
 def save_snapshot(run_dir: Path, epoch: int, learner: Learner) -> Path:
     """The networks (and targets) as they are before ``epoch`` (:func:`snapshot_path`)."""
     path = snapshot_path(run_dir, epoch)

@@ -6,6 +6,7 @@ import sys
 
 import pytest
 
+from ber_torchrl.checkpoint import snapshot_epochs, snapshot_path
 from ber_torchrl.runlog.recording import recorded_entities
 from ber_torchrl.training import train
 
@@ -72,3 +73,10 @@ def test_progress_at_a_terminal_is_a_bar_on_stderr(tmp_path, capsys, config_fact
     train(config, tmp_path, "q")
     captured = capsys.readouterr()
     assert "2/2" in captured.err and "epoch/s" in captured.err and captured.out == ""
+
+
+def test_snapshots_are_found_by_the_epochs_they_were_taken_before(tmp_path, config_factory):
+    config = config_factory("epochs=3", "task.n_bits=2", "eval_episodes=0", "snapshot_epochs=[0,2]")
+    train(config, tmp_path, "test-run")
+    assert snapshot_epochs(tmp_path) == [0, 2]
+    assert all(snapshot_path(tmp_path, epoch).is_file() for epoch in (0, 2))

@@ -30,6 +30,7 @@ import rerun as rr  # noqa: E402
 import torch  # noqa: E402
 from tensordict import TensorDict  # noqa: E402
 
+from ber_torchrl.checkpoint import snapshot_epochs, snapshot_path  # noqa: E402
 from ber_torchrl.config import SNAKE_TASKS  # noqa: E402
 from ber_torchrl.envs.snake import TASK_DEFAULTS  # noqa: E402
 from ber_torchrl.envs.snake_state import make_state  # noqa: E402
@@ -188,8 +189,10 @@ def _weights(run: Run) -> list[tuple[str, Path]]:
     """The snapshots (epoch order) and the final checkpoint, labelled by the episodes run
     before them (the snapshot of epoch k is taken before it, after k·num_envs episodes)."""
     per_epoch = episodes_per_epoch(run)
-    snapshots = sorted((run.path / "snapshots").glob("epoch*.pt"))
-    labelled = [(f"episode {int(path.stem[5:]) * per_epoch}", path) for path in snapshots]
+    labelled = [
+        (f"episode {epoch * per_epoch}", snapshot_path(run.path, epoch))
+        for epoch in snapshot_epochs(run.path)
+    ]
     final = int(run.config.epochs) * per_epoch
     return labelled + [(f"episode {final} (final)", run.path / "checkpoint.pt")]
 

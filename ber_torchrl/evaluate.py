@@ -128,16 +128,19 @@ def check_run_dir(path: Path) -> None:
         raise RunError(f"{path}: no {POLICY_NAME} or {CHECKPOINT_NAME} (no trained networks)")
 
 
-def load_controller(run_dir: Path) -> Controller:
-    """Rebuild a finished run's learner with its final policy: ``policy.pt`` where the run
-    was archived, else the networks of ``checkpoint.pt``."""
+def load_controller(run_dir: Path, weights: Path | None = None) -> Controller:
+    """Rebuild a finished run's learner with the networks of ``weights`` (a checkpoint or
+    snapshot) or, by default, its final policy: ``policy.pt`` where the run was archived,
+    else the networks of ``checkpoint.pt``."""
     run_dir = Path(run_dir)
     check_run_dir(run_dir)
     config = load_config(run_dir)
     env = make_env(config.task, 1, seed=config.seed, device=config.device, evaluation=True)
     learner = make_learner(env, config.algo, config.epochs)
     controller = Controller(run_dir, config, env, learner)
-    if (run_dir / POLICY_NAME).is_file():
+    if weights is not None:
+        load_weights(controller, weights)
+    elif (run_dir / POLICY_NAME).is_file():
         state = torch.load(run_dir / POLICY_NAME, weights_only=True)
         controller.learner.policy.load_state_dict(state)
     else:
@@ -298,9 +301,8 @@ def evaluate_runs(
     goals = draw_test_targets(targets, seed)
     results = []
     for run_dir in run_dirs:
-        controller = load_controller(run_dir)
-        if snapshot is not None:
-            load_weights(controller, snapshot_path(run_dir, snapshot))
+        weights = None if snapshot is None else snapshot_path(run_dir, snapshot)
+        controller = load_controller(run_dir, weights)
         results.append((controller, evaluate_controller(controller, goals)))
     if planner:
         results += [evaluate_planner(config, goals) for config in per_task.values()]

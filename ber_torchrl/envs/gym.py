@@ -22,6 +22,17 @@ entries (SB3's ``MultiInputPolicy`` concatenates them).
 SB3's ``check_env`` looks for ``compute_reward`` on the env it is given, which gymnasium's
 wrappers no longer forward: check ``gymnasium.make(...).unwrapped``. Training through the
 wrappers works (SB3 reaches ``compute_reward`` with ``get_wrapper_attr``).
+
+``render_mode``: ``None`` (default), ``"rgb_array"`` (``render()`` returns an RGB ``uint8``
+frame drawn with numpy: the bit flip's bits above its goal bits; the snake's body, target
+and start in a fixed frame around the start) or ``"human"`` (the same frame in a matplotlib
+window, redrawn at every reset and step). Any other mode, or ``"human"`` where no display is
+found, is refused when the env is made, not at its first frame.
+
+Reset rule: as under gymnasium's order enforcing, ``step`` before the first ``reset`` or
+after the episode ended (terminated or truncated) raises :class:`ResetNeeded`, also on the
+unwrapped env: stepping on would silently continue an episode that a library has already
+counted as over. Reset after each end, as SB3 and gymnasium's vector envs do.
 """
 
 from __future__ import annotations
@@ -34,33 +45,55 @@ import torch
 from gymnasium import spaces
 from tensordict import TensorDict, TensorDictBase
 
+from ber_torchrl.envs import render
 from ber_torchrl.envs.bitflip import BitFlipEnv
+from ber_torchrl.envs.physics.pneumatic import PneumaticParams
 from ber_torchrl.envs.reversible import ReversibleEnv
 from ber_torchrl.envs.snake import SoftSnakeEnv
-from ber_torchrl.envs.snake_state import STATE_DIM, with_com
+from ber_torchrl.envs.snake_state import STATE_DIM, start_com, with_com
 
 BITFLIP_ID = "BitFlip-v0"
 SOFT_SNAKE_ID = "SoftSnake-v0"
+RENDER_MODES = ("human", "rgb_array")
+
+
+class ResetNeeded(gymnasium.error.ResetNeeded, RuntimeError):
+    """gymnasium's ``ResetNeeded``; also a ``RuntimeError``, what step-before-reset raised
+    before this rule, so that code catching that still does."""
 
 
 class TorchRLGoalEnv(gymnasium.Env):
     """A gymnasium goal env stepping an unbatched TorchRL :class:`ReversibleEnv`.
 
-    Subclasses set the spaces and say how an action enters the env (:meth:`_action`) and
-    how the tensordict becomes the observation (:meth:`_observation`).
-    ``info["is_success"]`` says whether the goal is reached (SB3 logs it).
+    Subclasses set the spaces and say how an action enters the env (:meth:`_action`), how
+    the tensordict becomes the observation (:meth:`_observation`) and the frame
+    (:meth:`_draw`). ``info["is_success"]`` says whether the goal is reached (SB3 logs it).
     """
 
-    metadata: dict[str, Any] = {"render_modes": []}
+    env_id = "TorchRLGoalEnv"  # the registered id, for messages
+    metadata: dict[str, Any] = {"render_modes": list(RENDER_MODES), "render_fps": 4}
 
-    def __init__(self, torchrl_env: ReversibleEnv) -> None:
+    def __init__(self, torchrl_env: ReversibleEnv, render_mode: str | None = None) -> None:
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise gymnasium.error.UnsupportedMode(
+                f"{self.env_id}: render_mode={render_mode!r} is not supported; "
+                f"use one of {[None, *RENDER_MODES]}"
+            )
+        if render_mode == "human":
+            render.check_human_rendering(self.env_id)
+        self.render_mode = render_mode
         self.torchrl_env = torchrl_env
         self._td: TensorDictBase | None = None  # the TorchRL env's current tensordict
+        self._ended: str | None = None  # "terminated" or "truncated" once the episode is over
+        self._window: render.Window | None = None
 
     def _action(self, action: Any) -> torch.Tensor:
         raise NotImplementedError
 
     def _observation(self, td: TensorDictBase) -> np.ndarray:
+        raise NotImplementedError
+
+    def _draw(self, td: TensorDictBase) -> np.ndarray:
         raise NotImplementedError
 
     def _goal(self, value: torch.Tensor) -> np.ndarray:
@@ -92,15 +125,55 @@ class TorchRLGoalEnv(gymnasium.Env):
         if options:
             given = TensorDict({k: torch.as_tensor(np.asarray(v)) for k, v in options.items()})
         self._td = self.torchrl_env._reset(given)
+        self._ended = None
+        if self.render_mode == "human":
+            self.render()
         return self._obs(), self._info(False)
 
     def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        """One step of the TorchRL env; refused (:class:`ResetNeeded`) before the first reset
+        and after the episode ended, whose last state the TorchRL env would otherwise carry
+        on from."""
         if self._td is None:
-            raise RuntimeError("call reset() before step()")
+            raise ResetNeeded(f"{self.env_id}: step() before the first reset(); call reset() first")
+        if self._ended is not None:
+            raise ResetNeeded(
+                f"{self.env_id}: step() after the episode ended ({self._ended}); call reset() first"
+            )
         self._td["action"] = self._action(action)
         td = self._td = self.torchrl_env._step(self._td)
         terminated, truncated = bool(td["terminated"]), bool(td["truncated"])
+        self._ended = "terminated" if terminated else "truncated" if truncated else None
+        if self.render_mode == "human":
+            self.render()
         return self._obs(), float(td["reward"]), terminated, truncated, self._info(terminated)
+
+    def render(self) -> np.ndarray | None:
+        """The current frame: returned (RGB ``uint8``) for ``"rgb_array"``, shown in a window
+        for ``"human"``; without a render mode, a warning and ``None``, as gymnasium's envs."""
+        if self.render_mode is None:
+            gymnasium.logger.warn(
+                f"{self.env_id}: render() without a render_mode; make the env with "
+                "render_mode='rgb_array' or 'human'"
+            )
+            return None
+        if self._td is None:
+            raise ResetNeeded(
+                f"{self.env_id}: render() before the first reset(); call reset() first"
+            )
+        image = self._draw(self._td)
+        if self.render_mode == "rgb_array":
+            return image
+        if self._window is None:
+            self._window = render.Window(self.env_id, self.metadata["render_fps"])
+        self._window.show(image)
+        return None
+
+    def close(self) -> None:
+        """Close the "human" window, if any (safe to call twice)."""
+        if self._window is not None:
+            self._window.close()
+            self._window = None
 
 
 class BitFlipGymEnv(TorchRLGoalEnv):
@@ -109,10 +182,19 @@ class BitFlipGymEnv(TorchRLGoalEnv):
     Action ``Discrete(n)``: the bit to flip. Observation ``Dict`` of three
     ``MultiBinary(n)`` entries. Reward −1 until the goal is reached, 0 on the step that
     reaches it (then ``terminated``); ``truncated`` after ``max_steps`` (default n).
+
+    Frame: a row of squares for the current bits above a row for the goal bits, a bit set
+    dark (blue, green), a bit clear pale grey; ``cell_px`` square, ``gap_px`` apart.
     """
 
-    def __init__(self, n_bits: int = 8, max_steps: int | None = None) -> None:
-        super().__init__(BitFlipEnv(n_bits, max_steps=max_steps))
+    env_id = BITFLIP_ID
+    cell_px, gap_px = 32, 4
+    colours = {"state": (30, 70, 160), "goal": (40, 140, 60), "clear": (215, 215, 215)}
+
+    def __init__(
+        self, n_bits: int = 8, max_steps: int | None = None, render_mode: str | None = None
+    ) -> None:
+        super().__init__(BitFlipEnv(n_bits, max_steps=max_steps), render_mode)
         bits = spaces.MultiBinary(n_bits)
         self.observation_space = spaces.Dict(
             {"observation": bits, "achieved_goal": bits, "desired_goal": bits}
@@ -124,6 +206,18 @@ class BitFlipGymEnv(TorchRLGoalEnv):
 
     def _observation(self, td: TensorDictBase) -> np.ndarray:
         return td[self.torchrl_env.state_key].numpy().astype(np.int8)
+
+    def _draw(self, td: TensorDictBase) -> np.ndarray:
+        env, pitch = self.torchrl_env, self.cell_px + self.gap_px
+        rows = {"state": td[env.state_key].numpy(), "goal": td[env.goal_key].numpy()}
+        image = render.canvas(2 * pitch + self.gap_px, env.n_bits * pitch + self.gap_px)
+        for row, (name, bits) in enumerate(rows.items()):
+            top = self.gap_px + row * pitch
+            for i, bit in enumerate(bits):
+                left = self.gap_px + i * pitch
+                colour = self.colours[name] if bit else self.colours["clear"]
+                image[top : top + self.cell_px, left : left + self.cell_px] = colour
+        return image
 
     def compute_reward(
         self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any = None
@@ -151,11 +245,26 @@ class SoftSnakeGymEnv(TorchRLGoalEnv):
     reward (Eq. 13-14) depends on the heading and the start COM as well as on the achieved
     goal. ``info["state"]`` carries the raw next state and :meth:`compute_reward` reads it
     there (SB3's HER passes each transition's info); without it, it raises ``ValueError``.
+
+    Frame (``frame_px`` square, x to the right, y up): the body (dark blue, its head a dot),
+    the target (red, of the success radius, at least 4 px) and the start COM (grey), in a
+    frame centred on the start, 1.25 × the larger of the target distance and the body length
+    to each edge: fixed through an episode, so the robot is seen moving. ``render_fps``: one
+    period T per step, real time.
     """
 
-    def __init__(self, **kwargs: Any) -> None:
+    env_id = SOFT_SNAKE_ID
+    metadata: dict[str, Any] = {
+        "render_modes": list(RENDER_MODES),
+        "render_fps": 1.0 / PneumaticParams().period,
+    }
+    frame_px = 400
+    colours = {"body": (30, 70, 160), "target": (215, 40, 40), "start": (150, 150, 150)}
+
+    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
         kwargs.pop("batch_size", None)
-        super().__init__(SoftSnakeEnv(**kwargs))
+        super().__init__(SoftSnakeEnv(**kwargs), render_mode)
+        self.metadata = {**self.metadata, "render_fps": 1.0 / self.torchrl_env.params.period}
         width = STATE_DIM + 2 * self.torchrl_env.history_length
         self.observation_space = spaces.Dict(
             {
@@ -172,6 +281,26 @@ class SoftSnakeGymEnv(TorchRLGoalEnv):
     def _observation(self, td: TensorDictBase) -> np.ndarray:
         env = self.torchrl_env
         return torch.cat([td[env.state_key], td[env.history_key]], -1).numpy().astype(np.float32)
+
+    def _draw(self, td: TensorDictBase) -> np.ndarray:
+        env, size = self.torchrl_env, self.frame_px
+        start = start_com(td[env.state_key]).numpy()
+        target = td[env.goal_key].numpy()
+        half_width = 1.25 * max(float(np.hypot(*(target - start))), env.params.body.length)
+        scale = (size - 1) / (2 * half_width)
+
+        def pixels(xy: np.ndarray) -> np.ndarray:
+            return render.world_to_pixels(xy, start, half_width, size)
+
+        image = render.canvas(size, size)
+        target_px = max(env.success_radius * scale, 4.0)
+        render.draw_disc(image, pixels(target), target_px, self.colours["target"])
+        body = pixels(env.body_polyline(td).numpy())
+        render.draw_polyline(image, body, self.colours["body"], radius=1)
+        render.draw_disc(image, body[-1], 4, self.colours["body"])  # the head (tail first)
+        # the start last: at t = 0 the body lies over it
+        render.draw_disc(image, pixels(start), 3, self.colours["start"])
+        return image
 
     def _info(self, success: bool) -> dict[str, Any]:
         state = self._td[self.torchrl_env.state_key].numpy().astype(np.float32)

@@ -1,4 +1,8 @@
-"""Gymnasium registrations: env checkers, rewards equal to the TorchRL env's, seeding, SB3."""
+"""Gymnasium registrations: env checkers, rewards equal to the TorchRL env's, seeding, SB3,
+render modes and the reset rule."""
+
+import sys
+import warnings
 
 import gymnasium
 import numpy as np
@@ -9,7 +13,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import ber_torchrl.envs.gym  # noqa: F401  (registers the envs)
-from ber_torchrl.envs import BitFlipEnv
+from ber_torchrl.envs import BitFlipEnv, render
+from ber_torchrl.envs.gym import BitFlipGymEnv, SoftSnakeGymEnv
 from ber_torchrl.envs.snake import STATE_DIM, SoftSnakeEnv
 
 
@@ -207,3 +212,204 @@ def test_snake_same_seed_same_targets():
 def test_snake_sb3_env_checker_passes():
     env_checker = pytest.importorskip("stable_baselines3.common.env_checker")
     env_checker.check_env(_snake().unwrapped)
+
+
+# -- render modes ------------------------------------------------------------------------
+
+BITFLIP_COLOURS = BitFlipGymEnv.colours
+
+
+def _cell(image, row, bit):
+    """The colour at the centre of the bit flip frame's cell (row 0: state, 1: goal)."""
+    pitch = BitFlipGymEnv.cell_px + BitFlipGymEnv.gap_px
+    centre = BitFlipGymEnv.gap_px + BitFlipGymEnv.cell_px // 2
+    return tuple(image[centre + row * pitch, centre + bit * pitch])
+
+
+def _is(image, colour):
+    return (image == np.array(colour, np.uint8)).all(-1)
+
+
+@pytest.mark.parametrize("env_id", ["BitFlip-v0", "SoftSnake-v0"])
+@pytest.mark.parametrize("render_mode", [None, "rgb_array"])
+def test_make_accepts_render_mode(env_id, render_mode):
+    env = gymnasium.make(env_id, render_mode=render_mode)
+    assert env.render_mode == render_mode == env.unwrapped.render_mode
+
+
+def test_bitflip_rgb_array_render_shows_state_and_goal():
+    env = _make(n_bits=4, render_mode="rgb_array")
+    env.reset(options={"state": [0, 0, 1, 0], "desired_goal": [0, 1, 1, 0]})
+    image = env.render()
+    assert image.dtype == np.uint8 and image.shape == (2 * 36 + 4, 4 * 36 + 4, 3)
+    state, goal, clear = (BITFLIP_COLOURS[k] for k in ("state", "goal", "clear"))
+    assert [_cell(image, 0, i) for i in range(4)] == [clear, clear, state, clear]
+    assert [_cell(image, 1, i) for i in range(4)] == [clear, goal, goal, clear]
+    env.step(0)  # flips bit 0 of the state, and nothing else
+    flipped = env.render()
+    assert _cell(flipped, 0, 0) == state
+    changed = np.argwhere((flipped != image).any(-1))
+    pitch = BitFlipGymEnv.cell_px + BitFlipGymEnv.gap_px
+    assert changed.max(0).tolist() < [pitch, pitch]  # only the first cell of the first row
+
+
+def test_snake_rgb_array_render_shows_body_target_and_start():
+    env = _snake(render_mode="rgb_array").unwrapped
+    env.reset(seed=0)
+    image = env.render()
+    assert image.dtype == np.uint8 and image.shape == (400, 400, 3)
+    colours = SoftSnakeGymEnv.colours
+    # fixed_target (0, 0.5) m from the start (0, 0), body 0.5 m: 0.625 m from centre to edge
+    scale = 399 / (2 * 0.625)
+
+    def pixel(xy):
+        return np.rint([199.5 - xy[..., 1] * scale, 199.5 + xy[..., 0] * scale]).astype(int).T
+
+    target = np.argwhere(_is(image, colours["target"])).mean(0)
+    np.testing.assert_allclose(target, pixel(np.array([0.0, 0.5])), atol=1)
+    assert _is(image, colours["start"])[199:201, 199:201].all()
+    for _ in range(2):
+        nodes = pixel(env.torchrl_env.body_polyline(env._td).numpy())
+        on_body = _is(image, colours["body"]) | _is(image, colours["start"])
+        assert on_body[nodes[:, 0], nodes[:, 1]].all()
+        assert _is(image, colours["body"]).sum() < 20 * len(nodes)  # a line, not a blot
+        env.step(SNAKE_ACTIONS[0])
+        moved = env.render()
+        assert not np.array_equal(moved, image)
+        image = moved
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_snake_render_frame_holds_random_targets(seed):
+    env = _snake(task="random_target", evaluation=True, render_mode="rgb_array")
+    env.reset(seed=seed)
+    target = _is(env.render(), SoftSnakeGymEnv.colours["target"])
+    assert target.sum() >= 40  # the whole ≥ 4 px disc, not cut at an edge
+    assert not (target[0].any() or target[-1].any() or target[:, 0].any() or target[:, -1].any())
+
+
+@pytest.mark.parametrize("env_id", ["BitFlip-v0", "SoftSnake-v0"])
+def test_rgb_array_render_passes_gymnasium_render_checker(env_id):
+    from gymnasium.utils.passive_env_checker import env_render_passive_checker
+
+    env = gymnasium.make(env_id, render_mode="rgb_array").unwrapped
+    env.reset(seed=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # gymnasium's checker only warns
+        env_render_passive_checker(env)
+
+
+@pytest.mark.parametrize("render_mode", ["ansi", "foo", "rgb_array_list_x"])
+def test_unknown_render_mode_is_refused(render_mode):
+    message = rf"render_mode='{render_mode}'.*\[None, 'human', 'rgb_array'\]"
+    with pytest.raises(gymnasium.error.UnsupportedMode, match=message):
+        BitFlipGymEnv(render_mode=render_mode)
+    with pytest.warns(UserWarning), pytest.raises(gymnasium.error.UnsupportedMode, match=message):
+        gymnasium.make("SoftSnake-v0", render_mode=render_mode)
+
+
+@pytest.mark.parametrize("env_id", ["BitFlip-v0", "SoftSnake-v0"])
+def test_human_render_without_a_display_is_refused(monkeypatch, env_id):
+    monkeypatch.setattr(sys, "platform", "linux")
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    with pytest.raises(gymnasium.error.UnsupportedMode, match="render_mode='human'.*no display"):
+        gymnasium.make(env_id, render_mode="human")  # at construction: no reset, no render
+
+
+def test_human_render_with_a_file_only_backend_is_refused(monkeypatch):
+    monkeypatch.setenv("DISPLAY", ":0")
+    monkeypatch.setattr(render, "_matplotlib_backend", lambda: "agg")
+    with pytest.raises(gymnasium.error.UnsupportedMode, match="interactive matplotlib backend"):
+        BitFlipGymEnv(render_mode="human")
+
+
+def test_human_render_shows_each_frame_in_a_window(monkeypatch):
+    monkeypatch.setenv("DISPLAY", ":0")
+    monkeypatch.setattr(render, "_matplotlib_backend", lambda: "tkagg")
+    shown = []
+    monkeypatch.setattr(render.Window, "show", lambda self, image: shown.append(image))
+    env = _make(n_bits=4, render_mode="human")
+    frames = _make(n_bits=4, render_mode="rgb_array")
+    for e in (env, frames):
+        e.reset(seed=1)
+    expected = [frames.render()]
+    env.step(2)
+    frames.step(2)
+    expected.append(frames.render())
+    assert env.render() is None and len(shown) == 3  # reset, step, render
+    for image, frame in zip(shown, [*expected, expected[-1]], strict=True):
+        np.testing.assert_array_equal(image, frame)
+    env.close()
+    env.close()
+
+
+def test_render_without_a_render_mode_warns_and_returns_none():
+    env = _make().unwrapped
+    env.reset(seed=0)
+    with pytest.warns(UserWarning, match="without a render_mode"):
+        assert env.render() is None
+
+
+def test_render_before_reset_is_refused():
+    with pytest.raises(gymnasium.error.ResetNeeded, match="reset"):
+        _make(render_mode="rgb_array").unwrapped.render()
+
+
+# -- the reset rule ----------------------------------------------------------------------
+
+
+def _ended_episode(env_id, ending):
+    """A made env whose episode just ended by ``ending`` ("terminated" or "truncated")."""
+    if env_id == "SoftSnake-v0":
+        env = _snake(max_steps=1)
+        env.reset(seed=0)
+        outcome = env.step(SNAKE_ACTIONS[0])
+    else:
+        env = _make(n_bits=2, max_steps=1)
+        goal = [1, 0] if ending == "terminated" else [1, 1]
+        env.reset(options={"state": [0, 0], "desired_goal": goal})
+        outcome = env.step(0)
+    assert outcome[2:4] == (ending == "terminated", ending == "truncated")
+    return env
+
+
+ENDINGS = [("BitFlip-v0", "terminated"), ("BitFlip-v0", "truncated"), ("SoftSnake-v0", "truncated")]
+
+
+@pytest.mark.parametrize(("env_id", "ending"), ENDINGS)
+@pytest.mark.parametrize("unwrapped", [False, True])
+def test_step_after_termination_without_reset_is_refused(env_id, ending, unwrapped):
+    env = _ended_episode(env_id, ending)
+    env = env.unwrapped if unwrapped else env
+    message = rf"^{env_id}: step\(\) after the episode ended \({ending}\); call reset\(\) first$"
+    with pytest.raises(gymnasium.error.ResetNeeded, match=message):
+        env.step(env.action_space.sample())
+    with pytest.raises(gymnasium.error.ResetNeeded):  # still refused: nothing was stepped
+        env.step(env.action_space.sample())
+
+
+@pytest.mark.parametrize("env_id", ["BitFlip-v0", "SoftSnake-v0"])
+def test_step_before_reset_is_refused_with_reset_needed(env_id):
+    env = gymnasium.make(env_id)
+    for target in (env, env.unwrapped):  # gymnasium's OrderEnforcing, and the env itself
+        with pytest.raises(gymnasium.error.ResetNeeded, match="before"):
+            target.step(env.action_space.sample())
+
+
+@pytest.mark.parametrize(("env_id", "ending"), ENDINGS)
+def test_reset_after_the_end_allows_stepping_again(env_id, ending):
+    env = _ended_episode(env_id, ending)  # SB3's DummyVecEnv resets as soon as an episode ends
+    env.reset()
+    _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+    assert isinstance(terminated, bool) and isinstance(truncated, bool)
+
+
+def test_gymnasium_vector_env_autoreset_steps_past_episode_ends():
+    envs = gymnasium.vector.SyncVectorEnv([lambda: _make(n_bits=3) for _ in range(2)])
+    envs.reset(seed=0)
+    ends = 0
+    for _ in range(20):  # episodes of at most 3 steps: several ends, each followed by a reset
+        _, _, terminated, truncated, _ = envs.step(envs.action_space.sample())
+        ends += int((terminated | truncated).sum())
+    assert ends >= 4

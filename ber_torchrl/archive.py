@@ -17,9 +17,35 @@ import shutil
 import sys
 from pathlib import Path
 
+DESCRIPTION = """\
+Keep what the tables of finished runs need, small enough to commit.
+
+Reads finished runs: run directories (config.yaml, metrics.csv, summary.json and
+checkpoint.pt), or folders holding them such as a sweep's output, where runs not
+finished yet are left out with a note. For each run it writes the directory
+INTO/<the run's path below the folder given> holding config.yaml, metrics.csv,
+summary.json and policy.pt (the final greedy policy's weights: a few hundred kB
+against the checkpoint's tens of MB). python -m ber_torchrl.evaluate and
+python -m ber_torchrl.report read an archived run as they read the run itself,
+so Table I and Figs. 6, 8 and 9 can be rebuilt from the archive alone; Fig. 7
+needs the runs' snapshots, which are not archived. A run already in the archive
+is left as it is, so the command can be repeated while a study goes on. A run
+whose summary.json is damaged stops the command with a one-line error (exit
+status 2) before anything is archived."""
+
+EXAMPLES = """\
+example:
+  python -m ber_torchrl.archive runs/paper_budget \\
+      --into docs/results/snake/paper_budget/runs"""
+
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m ber_torchrl.archive", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="python -m ber_torchrl.archive",
+        description=DESCRIPTION,
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("runs", nargs="+", type=Path, help="run or sweep directories")
     parser.add_argument("--into", type=Path, required=True, help="the archive directory")
     return parser
@@ -31,7 +57,7 @@ if __name__ == "__main__":
 import torch  # noqa: E402
 
 from ber_torchrl.checkpoint import POLICY_NAME  # noqa: E402
-from ber_torchrl.evaluate import load_controller  # noqa: E402
+from ber_torchrl.evaluate import check_run_dir, load_controller  # noqa: E402
 from ber_torchrl.report.runs import RunError, finished_run_dirs  # noqa: E402
 
 COPIED = ("config.yaml", "metrics.csv", "summary.json")
@@ -50,14 +76,19 @@ def archive_run(run_dir: Path, into: Path) -> bool:
 
 
 def archive_runs(paths: list[Path], into: Path) -> list[Path]:
-    """Archive the finished runs under ``paths``; the archive directories newly written."""
-    written = []
-    for path in paths:
-        for run_dir in finished_run_dirs([path]):
-            target = into / (run_dir.relative_to(path) if run_dir != path else run_dir.name)
-            if archive_run(run_dir, target):
-                written.append(target)
-    return written
+    """Archive the finished runs under ``paths``; the archive directories newly written.
+    Every run is checked before any is archived."""
+    pairs = [
+        (run_dir, into / (run_dir.relative_to(path) if run_dir != path else run_dir.name))
+        for path in paths
+        for run_dir in finished_run_dirs([path])
+    ]
+    for run_dir, _ in pairs:
+        check_run_dir(run_dir)
+        for name in COPIED:
+            if not (run_dir / name).is_file():
+                raise RunError(f"{run_dir}: no {name} (nothing to archive)")
+    return [target for run_dir, target in pairs if archive_run(run_dir, target)]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -11,10 +11,11 @@ seeds). Writes ``table1_<task>.md`` / ``.csv`` per training task, ``per_run.csv`
 success rates; BER against each baseline on the same targets, ``report.statistics``).
 Beside the learners, each table has a ``planner`` column: the ceiling of the task,
 :class:`ber_torchrl.planner.GreedyPlanner` with the simulator as its model, on the same
-targets and robot (``--no-planner`` leaves it out).
-
-Over ~300 lines: the command line, the protocol and its tables are one tool.
+targets and robot (``--no-planner`` leaves it out). ``--help`` says all this for users
+(``DESCRIPTION``).
 """
+
+# Over ~300 lines: the command line, the protocol and its tables are one tool.
 
 from __future__ import annotations
 
@@ -24,13 +25,46 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+DESCRIPTION = """\
+Test trained soft-snake controllers by the paper's protocol (Sec. III-C) and
+write its Table I.
+
+Reads finished snake runs: run directories (config.yaml, summary.json, and
+checkpoint.pt or an archived policy.pt), or folders holding them such as a
+sweep's output, where runs not finished yet are left out with a note. Every
+controller gets one greedy episode to each of the same test targets, drawn once
+from the whole half ring (--targets, --seed); so does the planner, a greedy
+search through the simulator that marks the task's ceiling (--no-planner leaves
+it out). Bit-flip runs are reported by python -m ber_torchrl.report instead.
+
+Writes into --out, per training task: table1_<task>.md and .csv (average
+velocity, distance, deflection and success rate per algorithm, mean ± std over
+seeds), success_by_angle_<task>.md and .csv, and statistics_<task>.md (95 %
+intervals of the success rates, BER against each baseline); and per_run.csv and
+per_target.csv over all runs. A run whose summary.json is damaged, or a named
+run that has not finished, stops the command with a one-line error (exit status
+2) before anything is written."""
+
+EXAMPLES = """\
+examples:
+  python -m ber_torchrl.evaluate runs/paper_budget --out evaluation
+  python -m ber_torchrl.evaluate docs/results/snake/paper_budget/runs \\
+      --out evaluation --targets 50 --seed 0"""
+
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m ber_torchrl.evaluate", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="python -m ber_torchrl.evaluate",
+        description=DESCRIPTION,
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("runs", nargs="+", type=Path, help="snake run or sweep directories")
-    parser.add_argument("--out", type=Path, default=Path("evaluation"), help="output directory")
+    parser.add_argument(
+        "--out", type=Path, default=Path("evaluation"), help="output directory (default evaluation)"
+    )
     parser.add_argument("--targets", type=int, default=50, help="test targets (default 50)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the test targets")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the test targets (default 0)")
     parser.add_argument(
         "--no-planner", action="store_true", help="leave out the planner (the task's ceiling)"
     )
@@ -68,6 +102,7 @@ from ber_torchrl.report.runs import (
     RunError,
     finished_run_dirs,
     markdown_table,
+    read_summary,
     write_csv,
     write_markdown,
 )
@@ -114,8 +149,9 @@ def load_config(run_dir: Path) -> Config:
 
 
 def check_run_dir(path: Path) -> None:
-    """Raise RunError unless ``path`` holds a finished run: config, summary and trained
-    networks (the checkpoint, or the archived policy alone)."""
+    """Raise RunError unless ``path`` holds a finished run: config, a summary that passes
+    :func:`ber_torchrl.report.runs.read_summary` and trained networks (the checkpoint, or the
+    archived policy alone)."""
     if not path.is_dir():
         raise RunError(f"{path}: not a directory")
     for name, why in (
@@ -126,6 +162,7 @@ def check_run_dir(path: Path) -> None:
             raise RunError(f"{path}: no {name} ({why})")
     if not any((path / name).is_file() for name in (POLICY_NAME, CHECKPOINT_NAME)):
         raise RunError(f"{path}: no {POLICY_NAME} or {CHECKPOINT_NAME} (no trained networks)")
+    read_summary(path)
 
 
 def load_controller(run_dir: Path, weights: Path | None = None) -> Controller:

@@ -1,20 +1,27 @@
 """Archived runs (config, metrics, summary, final policy) stand in for the runs themselves."""
 
 import csv
+import json
 import shutil
+from pathlib import Path
 
 import pytest
 
 from ber_torchrl.archive import archive_runs, main
-from ber_torchrl.evaluate import evaluate_runs
-from tests.test_evaluate import train_run
+from ber_torchrl.evaluate import check_run_dir, evaluate_runs
+from ber_torchrl.report.runs import load_run, read_summary
+from tests.test_evaluate import NEAR, copy_run, train_run
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
 def sweep(tmp_path_factory, config_factory):
     root = tmp_path_factory.mktemp("sweep")
     for algo in ("ber", "ppo"):
-        train_run(root / "fixed_target" / algo, config_factory, "task=fixed_target", f"algo={algo}")
+        train_run(
+            root / "fixed_target" / algo, config_factory, "task=fixed_target", NEAR, f"algo={algo}"
+        )
     return root
 
 
@@ -61,3 +68,28 @@ def test_an_unfinished_run_is_left_out_with_a_note(sweep, tmp_path, capsys):
     assert main([str(unfinished), "--into", str(tmp_path / "a")]) == 0
     assert "going: not finished, left out" in capsys.readouterr().err
     assert sorted(p.name for p in (tmp_path / "a").iterdir()) == ["done"]
+
+
+def test_a_damaged_summary_archives_no_run(sweep, tmp_path, capsys):
+    folder = tmp_path / "sweep"
+    copy_run(sweep / "fixed_target" / "ber", folder / "good")
+    damaged = copy_run(sweep / "fixed_target" / "ppo", folder / "zz_damaged")  # checked last
+    summary = json.loads((damaged / "summary.json").read_text())
+    del summary["env_steps"]
+    (damaged / "summary.json").write_text(json.dumps(summary))
+    assert main([str(folder), "--into", str(tmp_path / "a")]) == 2
+    err = capsys.readouterr().err
+    assert err == (
+        f"error: {damaged}/summary.json: env_steps is missing; "
+        "the run's summary is damaged — rerun or remove it\n"
+    )
+    assert not (tmp_path / "a").exists()
+
+
+def test_every_archived_run_in_the_repository_passes_the_checks():
+    """Archived by older versions too: each loads for evaluate and for report."""
+    runs = sorted(path.parent for path in (ROOT / "docs" / "results").rglob("summary.json"))
+    assert len(runs) >= 40
+    for run in runs:
+        check_run_dir(run)  # evaluate's and archive's check
+        assert load_run(run).summary == read_summary(run)  # report's loader

@@ -1,9 +1,11 @@
 """The paper's test protocol (Table I) on tiny trained snake runs."""
 
 import csv
+import json
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -27,9 +29,12 @@ from ber_torchrl.evaluate import (
 )
 from ber_torchrl.learners import make_learner
 from ber_torchrl.planner import GreedyPlanner
+from ber_torchrl.report.runs import SUMMARY_FIELDS, read_summary
 from ber_torchrl.training import train
 from ber_torchrl.trials import run_trial, trial_stats
 
+#: A fixed target the robot reaches within TINY's 4 periods (the default 0.5 m is refused).
+NEAR = "task.target=[0,0.1]"
 TINY = (
     "epochs=2",
     "task.max_steps=4",
@@ -42,6 +47,7 @@ TINY = (
     "algo.hidden_sizes=[16]",
 )
 TARGETS = 4
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def train_run(directory, config_factory, *overrides):
@@ -59,6 +65,7 @@ def runs(tmp_path_factory, config_factory):
             root / f"{algo}{seed}",
             config_factory,
             "task=fixed_target",
+            NEAR,
             f"algo={algo}",
             f"seed={seed}",
         )
@@ -80,7 +87,7 @@ def _rows(path):
 
 def test_saved_config_rebuilds_the_typed_config(runs, config_factory):
     config = load_config(runs["ber", 0])
-    assert config == config_factory(*TINY, "task=fixed_target", "algo=ber", "seed=0")
+    assert config == config_factory(*TINY, "task=fixed_target", NEAR, "algo=ber", "seed=0")
 
 
 def test_test_targets_are_drawn_once_from_the_whole_half_ring():
@@ -138,6 +145,7 @@ def test_runs_on_different_robots_are_refused(runs, tmp_path, config_factory):
         tmp_path / "per_section",
         config_factory,
         "task=fixed_target",
+        NEAR,
         "algo=ddpg",
         "task.robot.wiring=per_section",
     )
@@ -170,6 +178,7 @@ def test_runs_trained_with_other_batch_sizes_share_one_table(runs, tmp_path, con
         tmp_path / "wide",
         config_factory,
         "task=fixed_target",
+        NEAR,
         "algo=ddpg",
         "task.num_envs=2",
         "seed=5",
@@ -249,18 +258,26 @@ def test_a_run_of_another_task_is_refused(runs, tmp_path):
     directory.mkdir()
     for name in ("summary.json", "checkpoint.pt"):
         (directory / name).write_bytes((runs["ber", 0] / name).read_bytes())
-    (directory / "config.yaml").write_text("task: {name: bitflip}\nalgo: {name: dqn}\n")
+    config = (runs["ber", 0] / "config.yaml").read_text()
+    assert "name: fixed_target" in config
+    (directory / "config.yaml").write_text(config.replace("name: fixed_target", "name: bitflip"))
     with pytest.raises(RunError, match="not a snake task"):
         evaluate_runs([directory], tmp_path / "out")
 
 
 @pytest.mark.parametrize(
-    "module", ["ber_torchrl.evaluate", "ber_torchrl.report", "ber_torchrl.archive"]
+    ("module", "args"),
+    [
+        ("ber_torchrl.evaluate", []),
+        ("ber_torchrl.report", []),
+        ("ber_torchrl.report", ["snake"]),
+        ("ber_torchrl.archive", []),
+    ],
 )
-def test_help_answers_before_torch_loads(module):
+def test_help_answers_before_torch_loads(module, args):
     probe = (
         "import runpy, sys\n"
-        f"sys.argv = ['{module}', '--help']\n"
+        f"sys.argv = ['{module}', *{args!r}, '--help']\n"
         "try:\n"
         f"    runpy.run_module('{module}', run_name='__main__')\n"
         "except SystemExit:\n"
@@ -306,3 +323,142 @@ def test_a_missing_snapshot_is_refused_before_any_work(runs, tmp_path):
     with pytest.raises(RunError, match="epoch00007.pt"):
         evaluate_runs([runs["ddpg", 0]], tmp_path / "out", snapshot=7)
     assert not (tmp_path / "out").exists()
+
+
+def copy_run(run, to):
+    """The files of ``run`` (not its snapshots) in a new directory ``to``."""
+    to.mkdir(parents=True)
+    for path in run.iterdir():
+        if path.is_file():
+            (to / path.name).write_bytes(path.read_bytes())
+    return to
+
+
+def _edited(summary_path, **fields):
+    """The text of summary.json with ``fields`` set (removed where their value is DROP)."""
+    summary = json.loads(summary_path.read_text())
+    for key, value in fields.items():
+        if value is DROP:
+            del summary[key]
+        else:
+            summary[key] = value
+    return json.dumps(summary)
+
+
+DROP = object()
+#: Damaged summaries, each as (what summary.json holds, given the good one's path; the message).
+DAMAGED_SUMMARIES = {
+    "not JSON": (lambda path: "{not json", "summary.json: not valid JSON ("),
+    "empty": (lambda path: "", "summary.json: not valid JSON ("),
+    "a list": (lambda path: "[1, 2]", "summary.json: holds a list, not an object of fields"),
+    "no fields": (lambda path: "{}", "summary.json: epochs is missing"),
+    "no epochs_to_90": (
+        lambda path: _edited(path, epochs_to_90=DROP),
+        "summary.json: epochs_to_90 is missing",
+    ),
+    "no eval_success": (  # the run's config.yaml asks for test episodes
+        lambda path: _edited(path, eval_success=DROP),
+        "summary.json: eval_success is missing",
+    ),
+    "a string for a number": (
+        lambda path: _edited(path, wall_s="12"),
+        'summary.json: wall_s is "12" (a string), not a number',
+    ),
+    "a float for an integer": (
+        lambda path: _edited(path, env_steps=8.5),
+        "summary.json: env_steps is 8.5, not an integer",
+    ),
+    "a boolean for an integer": (
+        lambda path: _edited(path, episodes_to_90=True),
+        "summary.json: episodes_to_90 is true, not an integer or null",
+    ),
+    "null for a number": (
+        lambda path: _edited(path, final_success_mean50=None),
+        "summary.json: final_success_mean50 is null, not a number",
+    ),
+    "an env's figure not a number": (
+        lambda path: _edited(path, eval_distance=[0.5]),
+        "summary.json: eval_distance is a list, not a number",
+    ),
+    "epochs not the config's": (
+        lambda path: _edited(path, epochs=3),
+        "summary.json: epochs is 3 but config.yaml says 2",
+    ),
+}
+
+
+@pytest.mark.parametrize("kind", DAMAGED_SUMMARIES)
+def test_a_damaged_summary_is_refused_in_one_line_before_any_table(runs, tmp_path, capsys, kind):
+    damage, message = DAMAGED_SUMMARIES[kind]
+    run = copy_run(runs["ber", 0], tmp_path / "sweep" / "damaged")
+    copy_run(runs["ddpg", 0], tmp_path / "sweep" / "good")
+    (run / "summary.json").write_text(damage(run / "summary.json"))
+    for named in (run, run.parent):  # the run itself, or the folder that holds it
+        out = tmp_path / f"out_{named.name}"
+        assert main([str(named), "--out", str(out), "--targets", "2"]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"error: {run}/{message}") and err.count("\n") == 1
+        assert err.rstrip().endswith("the run's summary is damaged — rerun or remove it")
+        assert not out.exists()
+
+
+def test_metrics_of_other_epochs_than_the_summary_are_refused(runs, tmp_path, capsys):
+    run = copy_run(runs["ber", 0], tmp_path / "run")
+    lines = (run / "metrics.csv").read_text().splitlines(keepends=True)
+    (run / "metrics.csv").write_text("".join(lines[:-1]))  # epoch 1 lost
+    assert main([str(run), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err == f"error: {run}/metrics.csv: 1 rows but summary.json says 2 epochs; " + (
+        "the run's outputs disagree — rerun or remove it\n"
+    )
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_summary_as_train_writes_it_is_read_back(runs, tmp_path):
+    summary = json.loads((runs["ber", 0] / "summary.json").read_text())
+    assert read_summary(runs["ber", 0]) == summary
+    assert set(SUMMARY_FIELDS) <= set(summary)  # the fields checked are the fields written
+    # A run that never reached 90 % has nulls; a float may be written as an integer.
+    run = copy_run(runs["ber", 0], tmp_path / "run")
+    never = {"epochs_to_90": None, "episodes_to_90": None, "env_steps_to_90": None}
+    (run / "summary.json").write_text(_edited(run / "summary.json", wall_s=3, **never))
+    assert read_summary(run)["epochs_to_90"] is None
+
+
+def test_a_run_without_test_episodes_needs_no_eval_fields(runs, tmp_path):
+    run = copy_run(runs["ber", 0], tmp_path / "untested")
+    summary = json.loads((run / "summary.json").read_text())
+    (run / "summary.json").write_text(
+        json.dumps({key: value for key, value in summary.items() if "eval_" not in key})
+    )
+    with pytest.raises(RunError, match="eval_return is missing"):
+        read_summary(run)
+    config = (run / "config.yaml").read_text()
+    assert "eval_episodes: 1\n" in config
+    (run / "config.yaml").write_text(config.replace("eval_episodes: 1\n", "eval_episodes: 0\n"))
+    assert "eval_success" not in read_summary(run)
+
+
+#: What each tool's --help must name: (command after python -m, files it writes).
+HELP = {
+    "evaluate": (["ber_torchrl.evaluate"], ["table1_<task>.md", "per_run.csv"]),
+    "archive": (["ber_torchrl.archive"], ["policy.pt"]),
+    "report": (["ber_torchrl.report"], ["bitflip_curves.png", "snake_training.md"]),
+    "report bitflip": (["ber_torchrl.report", "bitflip"], ["bitflip_table.md"]),
+    "report snake": (["ber_torchrl.report", "snake"], ["fig6_fixed_target.png", "report.rrd"]),
+}
+
+
+@pytest.mark.parametrize("tool", HELP)
+def test_help_is_for_users(tool):
+    command, writes = HELP[tool]
+    result = subprocess.run(
+        [sys.executable, "-m", *command, "--help"], capture_output=True, text=True, cwd=ROOT
+    )
+    text = result.stdout
+    assert result.returncode == 0 and text.startswith(f"usage: python -m {' '.join(command)}")
+    for markup in ("``", ":class:", ":func:", ":mod:", "Over ~300 lines"):
+        assert markup not in text
+    assert "finished" in text and "runs" in text  # what it reads
+    assert all(name in text for name in writes)  # what it writes
+    assert f"  python -m {' '.join(command)} " in text  # an example

@@ -1,12 +1,14 @@
 """The bit-flip report: moving windows, epochs to 90 %, and the files it writes."""
 
 import csv
+import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
-from ber_torchrl.report.__main__ import main
+from ber_torchrl.report.__main__ import _parser, main
 from ber_torchrl.report.runs import Run, episodes_to_reach, epochs_to_reach, moving_average
 from ber_torchrl.training import train
 from tests.fakes import drawn_figures
@@ -84,9 +86,39 @@ def test_report_of_runs_of_another_task_is_a_one_line_error(runs, tmp_path, caps
     assert capsys.readouterr().err.splitlines()[-1].startswith("error: no finished bitflip runs")
 
 
-def test_corrupted_summary_is_a_one_line_error(runs, tmp_path, capsys):
+@pytest.mark.parametrize(
+    ("summary", "message"),
+    [
+        ("{not json", "not valid JSON ("),
+        ("[1, 2]", "holds a list, not an object of fields"),
+        ("{}", "epochs is missing"),
+        ('{"epochs": "4"}', 'epochs is "4" (a string), not an integer'),
+    ],
+)
+def test_corrupted_summary_is_a_one_line_error(runs, tmp_path, capsys, summary, message):
     run = _copy(runs / "dqn0", tmp_path / "corrupt")
-    (run / "summary.json").write_text("{not json")
+    (run / "summary.json").write_text(summary)
     assert main(["bitflip", str(run), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
-    assert err.startswith(f"error: {run}: unreadable summary.json") and err.count("\n") == 1
+    assert err.startswith(f"error: {run}/summary.json: {message}") and err.count("\n") == 1
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_summary_of_other_epochs_than_the_config_is_refused(runs, tmp_path, capsys):
+    run = _copy(runs / "dqn0", tmp_path / "other_epochs")
+    summary = json.loads((run / "summary.json").read_text())
+    (run / "summary.json").write_text(json.dumps({**summary, "epochs": 5}))
+    assert main(["bitflip", str(runs), str(run), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err == (
+        f"error: {run}/summary.json: epochs is 5 but config.yaml says 4; "
+        "the run's summary is damaged — rerun or remove it\n"
+    )
+    assert not (tmp_path / "out").exists()
+
+
+def test_out_may_come_before_or_after_the_study():
+    for argv in (["--out", "x", "bitflip", "r"], ["bitflip", "r", "--out", "x"]):
+        args = _parser().parse_args(argv)
+        assert (args.study, args.runs, args.out) == ("bitflip", [Path("r")], Path("x"))
+    assert _parser().parse_args(["snake", "r"]).out == Path("report")

@@ -20,7 +20,7 @@ from ber_torchrl.report.snake import (
 )
 from ber_torchrl.runlog.recording import recorded_entities
 from tests.fakes import drawn_figures
-from tests.test_evaluate import train_run
+from tests.test_evaluate import NEAR, copy_run, train_run
 
 FIGURES = ("fig6_fixed_target", "fig7_fixed_target_seed0", "fig9_fixed_target")
 
@@ -29,7 +29,7 @@ FIGURES = ("fig6_fixed_target", "fig7_fixed_target_seed0", "fig9_fixed_target")
 def runs(tmp_path_factory, config_factory):
     root = tmp_path_factory.mktemp("sweep")
     return {
-        algo: train_run(root / algo, config_factory, "task=fixed_target", f"algo={algo}")
+        algo: train_run(root / algo, config_factory, "task=fixed_target", NEAR, f"algo={algo}")
         for algo in ("ber", "ddpg", "ppo")
     }
 
@@ -152,3 +152,15 @@ def test_q_map_panels_are_labelled_by_the_episodes_before_them(report):
         labels = [row["weights"] for row in csv.DictReader(f) if row["algo"] == "ber"]
     # TINY: snapshots before epochs 0 and 1, two epochs of task.num_envs = 1 episode each
     assert labels == ["episode 0", "episode 1", "episode 2 (final)"]
+
+
+def test_report_command_refuses_a_damaged_summary_before_any_figure(runs, tmp_path, capsys):
+    run = copy_run(runs["ber"], tmp_path / "damaged")
+    (run / "summary.json").write_text('{"epochs": 2, "env_steps": []}')
+    assert main(["snake", str(runs["ddpg"]), str(run), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err == (
+        f"error: {run}/summary.json: env_steps is a list, not an integer; "
+        "the run's summary is damaged — rerun or remove it\n"
+    )
+    assert not (tmp_path / "out").exists()

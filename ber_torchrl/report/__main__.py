@@ -1,4 +1,8 @@
-"""python -m ber_torchrl.report bitflip|snake <run dirs> [--out DIR]: figures and tables."""
+"""python -m ber_torchrl.report bitflip|snake <run dirs> [--out DIR]: figures and tables.
+
+The figures themselves are made in ``report/bitflip.py`` and ``report/snake.py``; this module
+is their command line, which answers ``--help`` before torch loads (``DESCRIPTIONS``).
+"""
 
 from __future__ import annotations
 
@@ -6,15 +10,79 @@ import argparse
 import sys
 from pathlib import Path
 
-REPORTS = ("bitflip", "snake")
+DESCRIPTION = """\
+Draw the paper's figures and tables from finished training runs.
+
+Reads finished runs: run directories (config.yaml, metrics.csv, summary.json),
+archived or not, or folders holding them such as a sweep's output, where runs
+not finished yet are left out with a note, and so are runs of the other study.
+Writes PNG figures and markdown/CSV tables into --out: for bitflip
+bitflip_curves.png and bitflip_table.md, for snake fig6_fixed_target.png to
+fig9_<task>.png and snake_training.md, among others; the help of each study
+(python -m ber_torchrl.report snake --help) lists its files. A run whose
+summary.json is damaged stops the command with a one-line error (exit status 2)
+before anything is written."""
+
+#: study: (one line for the list of studies, what its --help says, its examples)
+STUDIES = {
+    "bitflip": (
+        "the bit-flip study (Fig. 2): learning curves and epochs to 90 %",
+        """\
+The bit-flip study (the paper's Fig. 2) from finished bit-flip runs (run
+directories or folders holding them), grouped by the number of bits n and the
+algorithm.
+
+Writes into --out: bitflip_curves.png (return and success rate against epochs,
+50-episode moving average, mean ± std over seeds), bitflip_table.md and .csv
+(per n and algorithm: the epochs to a moving success of 90 %, the test success,
+the time taken) and bitflip_runs.csv (the same figures run by run).""",
+        "python -m ber_torchrl.report bitflip runs/bitflip --out docs/results/bitflip",
+    ),
+    "snake": (
+        "the soft-snake study (Figs. 6-9): curves, Q-maps, paths, training table",
+        """\
+The soft-snake study (the paper's Figs. 6-9) from finished snake runs (run
+directories or folders holding them), grouped by training task and algorithm.
+
+Writes into --out: fig6_fixed_target.png and fig8_random_target.png (return,
+success rate, distance and deflection against episodes, mean ± std over seeds),
+fig7_<task>_seed<s>.png and .csv (the greatest Q-value over positions around
+the target at each network snapshot, BER against DDPG), fig9_<task>.png (the
+paths of each algorithm's median controller to three targets),
+snake_training.md and .csv (the final training figures, and the episodes to a
+moving training success of 50 % and 90 %) and report.rrd (every figure as a
+Rerun image). Table I itself comes from python -m ber_torchrl.evaluate.""",
+        "python -m ber_torchrl.report snake docs/results/snake/paper_budget/runs --out report",
+    ),
+}
+
+
+def _parser() -> argparse.ArgumentParser:
+    examples = "\n".join(f"  {example}" for *_, example in STUDIES.values())
+    parser = argparse.ArgumentParser(
+        prog="python -m ber_torchrl.report",
+        description=DESCRIPTION,
+        epilog=f"examples:\n{examples}",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    out = {"type": Path, "help": "output directory (default report)"}
+    parser.add_argument("--out", default=Path("report"), **out)  # also before the study
+    studies = parser.add_subparsers(dest="study", required=True, metavar="study")
+    for name, (summary, description, example) in STUDIES.items():
+        study = studies.add_parser(
+            name,
+            help=summary.replace("%", "%%"),  # argparse formats help with %
+            description=description,
+            epilog=f"example:\n  {example}",
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
+        study.add_argument("runs", nargs="+", type=Path, help="run or sweep directories")
+        study.add_argument("--out", default=argparse.SUPPRESS, **out)  # else the one above
+    return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m ber_torchrl.report", description=__doc__)
-    parser.add_argument("study", choices=REPORTS)
-    parser.add_argument("runs", nargs="+", type=Path, help="run or sweep directories")
-    parser.add_argument("--out", type=Path, default=Path("report"), help="output directory")
-    args = parser.parse_args(argv)  # before torch loads, so --help answers at once
+    args = _parser().parse_args(argv)  # before torch loads, so --help answers at once
     from ber_torchrl.report.bitflip import report_bitflip
     from ber_torchrl.report.runs import RunError
     from ber_torchrl.report.snake import report_snake

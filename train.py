@@ -1,12 +1,12 @@
 """Train one run: python train.py algo=<algo> task=<task> seed=<seed> epochs=<epochs>.
 
-Hydra composes ``conf/`` into a typed config (``ber_torchrl/config.py``), checked before
-anything is made (``ber_torchrl/launch.py``); outputs go to the Hydra run directory:
-config.yaml (the typed config), metrics.csv, summary.json, run.rrd and checkpoint.pt.
-``resume=<run dir>`` continues a stopped run there with its own config.yaml; ``resume=auto``
-continues the run in the job's own directory if it has a checkpoint and skips it if it
-finished (resumed sweeps). Exit codes: 0 done, 2 bad input, 3 non-finite numbers, 130/143
-stopped by SIGINT/SIGTERM (checkpointed).
+Hydra composes ``conf/`` into a typed config (``ber_torchrl/config.py``). Every job of the
+command line is checked before Hydra makes any directory (``ber_torchrl/command_line.py``),
+and a run owns its directory for its lifetime (``ber_torchrl/run_directory.py``). Outputs go
+to the Hydra run directory: config.yaml (the typed config), metrics.csv, summary.json,
+run.rrd and checkpoint.pt. ``resume=<run dir>`` continues a stopped run there with its own
+config.yaml; ``resume=auto`` continues the run in the job's own directory if it has a
+checkpoint and skips it if it finished (resumed sweeps). Exit codes: ``launch.Exit``.
 """
 
 from __future__ import annotations
@@ -14,15 +14,26 @@ from __future__ import annotations
 import json
 import logging
 import sys
+import traceback
 from pathlib import Path
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.errors import HydraException
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
 from ber_torchrl import launch
 from ber_torchrl.config import ConfigError, register_configs
+from ber_torchrl.launch import Exit
+from ber_torchrl.run_directory import (
+    LOCK_NAME,
+    SUMMARY_NAME,
+    RunDirInUse,
+    RunLock,
+    check_not_in_use,
+)
 
 
 def _run_dir(resume: str | None, default: str) -> str:
@@ -37,12 +48,18 @@ OmegaConf.register_new_resolver("run_dir", _run_dir)
 def _with_run_groups(argv: list[str]) -> list[str]:
     """``resume=<dir>`` alone composes the run's own algo and task groups (from its
     config.yaml), so that overrides of their keys given with it compose too."""
-    resume = [a.split("=", 1)[1] for a in argv if a.startswith("resume=")]
+    try:
+        overrides = OverridesParser.create().parse_overrides(
+            [a for a in argv[1:] if not a.startswith("-")]
+        )
+    except HydraException:
+        return argv  # the command-line check names the bad override
+    resume = [str(o.value()) for o in overrides if o.key_or_group == "resume"]
     saved = Path(resume[-1]) / "config.yaml" if resume else None
     if saved is None or not saved.is_file():
         return argv
     names = OmegaConf.load(saved)
-    given = {a.split("=", 1)[0] for a in argv}
+    given = {o.key_or_group for o in overrides}
     return argv + [f"{g}={names[g].name}" for g in launch.GROUPS if g not in given]
 
 
@@ -50,44 +67,67 @@ def _with_run_groups(argv: list[str]) -> list[str]:
 def main(cfg: DictConfig) -> dict:
     hydra_config = HydraConfig.get()
     run_dir = Path(hydra_config.runtime.output_dir)
+    lock = RunLock(run_dir)
     try:
-        plan = launch.prepare(cfg, hydra_config.overrides.task, run_dir)
-    except ConfigError as error:
-        launch.fail(str(error))
-    config = plan.config
-    if plan.plan == "finished":
-        summary = json.loads((run_dir / "summary.json").read_text())
-        print(f"{run_dir}: finished already, nothing to do ({launch.describe(config)})")
-        return summary
-    return _train(plan, sweep=hydra_config.mode == RunMode.MULTIRUN)
+        try:
+            lock.acquire()  # before anything is read or written
+        except RunDirInUse as error:
+            launch.fail(str(error), Exit.IN_USE)
+        if lock.took_over:
+            print(f"note: {run_dir} was locked by {lock.took_over}, no longer running; taken over")
+        try:
+            plan = launch.prepare(cfg, hydra_config.overrides.task, run_dir)
+        except ConfigError as error:
+            launch.fail(str(error), getattr(error, "exit_code", Exit.BAD_INPUT))
+        if plan.plan == "finished":
+            summary = json.loads((run_dir / SUMMARY_NAME).read_text())
+            print(f"{run_dir}: finished already, nothing to do ({launch.describe(plan.config)})")
+            return summary
+        return _train(plan, sweep=hydra_config.mode == RunMode.MULTIRUN)
+    finally:
+        lock.release()
+        _remove_if_made_and_empty()
 
 
 def _train(plan: launch.Launch, sweep: bool) -> dict:
-    from ber_torchrl.checkpoint import CheckpointError, read_checkpoint  # torch loads here
-    from ber_torchrl.training import NumericsError, train
+    from ber_torchrl.checkpoint import CheckpointError  # torch loads here
+    from ber_torchrl.run_directory import clear_run_files
+    from ber_torchrl.training import NumericsError, OutOfMemory, WriteFailed, train
 
     logging.getLogger("torchrl").setLevel(logging.WARNING)  # its INFO lines break the bar
     config, run_dir = plan.config, plan.run_dir
-    from_epoch = 0
+    resumed = plan.plan == "resume"
+    if plan.plan == "restart":
+        removed, kept = clear_run_files(run_dir)
+        why = "overwrite=true" if config.overwrite else "it had no checkpoint to resume"
+        also = f"; kept {', '.join(kept)} (not the run's)" if kept else ""
+        print(f"note: {why}: removed the earlier run's {', '.join(removed)} from {run_dir}{also}")
+    run_name = f"{config.task.name}-{config.algo.name}-seed{config.seed}"
     try:
-        if plan.plan == "resume":
-            from_epoch = read_checkpoint(run_dir, config)["loop"]["epoch"]
-            (run_dir / "summary.json").unlink(missing_ok=True)  # a finished run extended
-        elif plan.plan == "restart":
-            removed = launch.clear_run_files(run_dir)
-            why = "overwrite=true" if config.overwrite else "it had no checkpoint to resume"
-            print(f"note: {why}: removed the earlier run's {', '.join(removed)} from {run_dir}")
-        print(launch.start_line(config, run_dir, from_epoch), flush=True)
-        run_name = f"{config.task.name}-{config.algo.name}-seed{config.seed}"
         result = train(
-            config, run_dir, run_name, resume=plan.plan == "resume", bar=False if sweep else None
+            config,
+            run_dir,
+            run_name,
+            resume=resumed,
+            bar=False if sweep else None,
+            starting=lambda epoch: print(launch.start_line(config, run_dir, epoch), flush=True),
         )
     except CheckpointError as error:
         launch.fail(str(error))
     except NumericsError as error:
-        where = run_dir / "checkpoint.pt"
-        last = f"the last checkpoint is {where}" if where.is_file() else "no checkpoint yet"
-        launch.fail(f"{error}; {last}", code=3)
+        launch.fail(f"{error}; {' '.join(getattr(error, '__notes__', []))}", Exit.NON_FINITE)
+    except WriteFailed as error:
+        launch.fail(str(error), Exit.WRITE_FAILED)
+    except OutOfMemory as error:
+        launch.fail(str(error), Exit.OUT_OF_MEMORY)
+    except Exception as error:  # a bug: its traceback, then what is on disk
+        traceback.print_exc()
+        notes = " ".join(getattr(error, "__notes__", []))
+        launch.fail(
+            f"unexpected {type(error).__name__} in the run (a bug: please report it with the "
+            f"traceback above); {notes}",
+            Exit.BUG,
+        )
     if "stopped_at_epoch" in result:
         print(launch.stop_line(result["stopped_at_epoch"], run_dir), flush=True)
         sys.exit(128 + result["signal"])
@@ -95,16 +135,36 @@ def _train(plan: launch.Launch, sweep: bool) -> dict:
     return result
 
 
+def _remove_if_made_and_empty() -> bool:
+    """Take away the run directory Hydra made for this run if nothing was written into it
+    (a lock file no process holds, left by a Ctrl-C as the lock was taken, is nothing)."""
+    made = launch.NewRunDir.path
+    if made is None or not made.is_dir():
+        return True
+    if [p.name for p in made.iterdir()] == [LOCK_NAME]:
+        try:
+            check_not_in_use(made)
+        except RunDirInUse:
+            return False
+        (made / LOCK_NAME).unlink(missing_ok=True)
+    if not any(made.iterdir()):
+        made.rmdir()
+    return not made.exists()
+
+
 if __name__ == "__main__":
+    from ber_torchrl.command_line import check_command_line
+
     try:
         sys.argv = _with_run_groups(sys.argv)
+        try:
+            check_command_line(sys.argv[1:])
+        except ConfigError as error:
+            launch.fail(str(error), getattr(error, "exit_code", Exit.BAD_INPUT))
         main()
     except KeyboardInterrupt:  # outside the loop, which stops at an epoch's end instead
-        made = launch.CheckFirst.new_run_dir
-        if made is not None and made.is_dir() and not any(made.iterdir()):
-            made.rmdir()
-        if made is None or not made.exists():
+        if _remove_if_made_and_empty():
             print("stopped during start-up; nothing was written", file=sys.stderr)
         else:
-            print(f"stopped; {made} keeps what was written", file=sys.stderr)
+            print(f"stopped; {launch.NewRunDir.path} keeps what was written", file=sys.stderr)
         sys.exit(130)

@@ -3,13 +3,14 @@
 A checkpoint holds the networks and their targets (the loss module), the exploration state,
 the optimiser, every replay buffer's filled slots (R_f, R_b, HER) with its writer and sampler
 state, the BER schedule's epoch and generator, the RNG states (torch, NumPy, env) and the
-loop's counters. It is written to a temporary file and renamed over the old one, so a crash
-never leaves a half-written checkpoint as the latest.
+loop's counters. It is written to a temporary file and renamed over the old one
+(``run_directory.write_atomically``), so a crash or a full disk never leaves a half-written
+checkpoint as the latest. Reading one checks every part before anything is restored, and a
+part that does not fit the run is refused naming it, before the run directory changes.
 """
 
 from __future__ import annotations
 
-import os
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,11 +22,21 @@ from torchrl.envs import EnvBase
 from ber_torchrl.config import Config, saved_schedule_name
 from ber_torchrl.learners import Learner
 from ber_torchrl.replay.base import Replay
+from ber_torchrl.run_directory import (
+    CHECKPOINT_NAME,
+    SNAPSHOT_DIR,
+    snapshot_name,
+    write_atomically,
+)
 
-CHECKPOINT_NAME = "checkpoint.pt"
 #: A finished run's greedy policy alone (``python -m ber_torchrl.archive``): small enough for git.
 POLICY_NAME = "policy.pt"
 FORMAT = 1
+#: The parts of a checkpoint (:func:`save_checkpoint`); ``learner_updates`` is missing from
+#: checkpoints written before it was added (0 updates then).
+PARTS = ("format", "identity", "loop", "loss", "explore_policy", "optimizer", "replay", "rng")
+OPTIONAL_PARTS = ("learner_updates",)
+RNG_PARTS = ("torch", "numpy", "env")
 
 
 class CheckpointError(RuntimeError):
@@ -42,6 +53,7 @@ class LoopState:
     epochs_to_90: int | None = None
     env_steps_to_90: int | None = None  # env steps (forward and backward) by then
     wall_s: float = 0.0
+    recording_id: str = ""  # the run's Rerun recording id ("": the run name, as runs before)
 
 
 def run_identity(config: Config) -> dict[str, Any]:
@@ -68,24 +80,17 @@ def save_checkpoint(
             "env": env.rng.get_state(),
         },
     }
-    path = Path(run_dir) / CHECKPOINT_NAME
-    tmp = path.with_suffix(".tmp")
-    with tmp.open("wb") as f:
-        torch.save(state, f)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-    return path
+    return write_atomically(Path(run_dir) / CHECKPOINT_NAME, lambda f: torch.save(state, f))
 
 
 def snapshot_path(run_dir: Path, epoch: int) -> Path:
     """Where the snapshot taken before ``epoch`` lies: ``snapshots/epochNNNNN.pt``."""
-    return Path(run_dir) / "snapshots" / f"epoch{epoch:05d}.pt"
+    return Path(run_dir) / SNAPSHOT_DIR / snapshot_name(epoch)
 
 
 def snapshot_epochs(run_dir: Path) -> list[int]:
     """The epochs whose snapshots lie in ``run_dir`` (:func:`snapshot_path`), in order."""
-    paths = Path(run_dir).glob("snapshots/epoch*.pt")
+    paths = (Path(run_dir) / SNAPSHOT_DIR).glob("epoch*.pt")
     return sorted(int(path.stem.removeprefix("epoch")) for path in paths)
 
 
@@ -93,10 +98,8 @@ def save_snapshot(run_dir: Path, epoch: int, learner: Learner) -> Path:
     """The networks (and targets) as they are before ``epoch`` (:func:`snapshot_path`)."""
     path = snapshot_path(run_dir, epoch)
     path.parent.mkdir(exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    torch.save({"epoch": epoch, "loss": learner.loss.state_dict()}, tmp)
-    os.replace(tmp, path)
-    return path
+    state = {"epoch": epoch, "loss": learner.loss.state_dict()}
+    return write_atomically(path, lambda f: torch.save(state, f))
 
 
 def read_checkpoint(run_dir: Path, config: Config) -> dict[str, Any]:
@@ -110,7 +113,12 @@ def read_checkpoint(run_dir: Path, config: Config) -> dict[str, Any]:
         raise CheckpointError(f"{path}: unreadable checkpoint ({type(error).__name__})") from None
     if not isinstance(state, dict) or state.get("format") != FORMAT:
         raise CheckpointError(f"{path}: not a ber_torchrl checkpoint of format {FORMAT}")
-    differences = _differences(_saved_identity(state["identity"]), run_identity(config))
+    _check_parts(path, state)
+    try:
+        saved = _saved_identity(state["identity"])
+    except (KeyError, TypeError, AttributeError):
+        raise _damaged(path, "the checkpoint's `identity` is not a run's settings") from None
+    differences = _differences(saved, run_identity(config))
     if differences:
         raise CheckpointError(
             f"{path}: the checkpoint was made with other settings: {'; '.join(differences)}"
@@ -118,19 +126,52 @@ def read_checkpoint(run_dir: Path, config: Config) -> dict[str, Any]:
     return state
 
 
+def _damaged(path: Path, what: str) -> CheckpointError:
+    return CheckpointError(f"{path}: {what}; it was written by another version or damaged")
+
+
+def _check_parts(path: Path, state: dict[str, Any]) -> None:
+    """Every part of :data:`PARTS` there, and nothing else; the same for the RNG states."""
+    missing = [part for part in PARTS if part not in state]
+    if missing:
+        raise _damaged(path, f"the checkpoint has no `{missing[0]}`")
+    extra = sorted(set(state) - set(PARTS) - set(OPTIONAL_PARTS))
+    if extra:
+        raise _damaged(path, f"the checkpoint has an unknown part `{extra[0]}`")
+    rng = state["rng"]
+    if not isinstance(rng, dict) or sorted(rng) != sorted(RNG_PARTS):
+        raise _damaged(path, f"the checkpoint's `rng` is not the states of {', '.join(RNG_PARTS)}")
+
+
 def restore_checkpoint(
-    state: dict[str, Any], learner: Learner, replay: Replay, env: EnvBase
+    state: dict[str, Any], learner: Learner, replay: Replay, env: EnvBase, path: Path
 ) -> LoopState:
-    """Put a checked checkpoint's state into freshly built learner, replay and env."""
-    learner.loss.load_state_dict(state["loss"])
-    learner.explore_policy.load_state_dict(state["explore_policy"])
-    learner.optimizer.load_state_dict(state["optimizer"])
+    """Put a checked checkpoint's state into freshly built learner, replay and env; raise
+    :class:`CheckpointError` naming the part of ``path`` that does not fit them."""
+    steps = (
+        ("loss", lambda: learner.loss.load_state_dict(state["loss"])),
+        ("explore_policy", lambda: learner.explore_policy.load_state_dict(state["explore_policy"])),
+        ("optimizer", lambda: learner.optimizer.load_state_dict(state["optimizer"])),
+        ("replay", lambda: replay.load_state_dict(state["replay"])),
+        ("rng", lambda: _restore_rng(state["rng"], env)),
+        ("loop", lambda: LoopState(**state["loop"])),
+    )
+    for part, restore in steps:
+        try:
+            loop = restore()
+        except (KeyError, TypeError, ValueError, RuntimeError, IndexError, AttributeError) as error:
+            reason = (str(error).strip().splitlines() or [type(error).__name__])[0][:200]
+            raise _damaged(
+                path, f"the checkpoint's `{part}` does not fit this run ({reason})"
+            ) from None
     learner.updates = state.get("learner_updates", 0)
-    replay.load_state_dict(state["replay"])
-    torch.set_rng_state(state["rng"]["torch"])
-    np.random.set_state(state["rng"]["numpy"])
-    env.rng.set_state(state["rng"]["env"])
-    return LoopState(**state["loop"])
+    return loop
+
+
+def _restore_rng(rng: dict[str, Any], env: EnvBase) -> None:
+    torch.set_rng_state(rng["torch"])
+    np.random.set_state(rng["numpy"])
+    env.rng.set_state(rng["env"])
 
 
 def _saved_identity(identity: dict[str, Any]) -> dict[str, Any]:

@@ -28,6 +28,11 @@ HER_STRATEGIES = ("future", "final", "episode", "random")  # TorchRL's HERReplay
 #: Largest RK4 step found stable for the default robot (docs/results/snake/convergence.md).
 SNAKE_MAX_DT = 0.05
 FIXED_TARGET = (0.0, 0.5)  # fixed_target's default target (m), paper Sec. III-C-2
+#: The default robot's top speed over the ground (m/s): 32.43 mm/s, the fastest constant-bias
+#: gait of docs/results/snake/steering.md (``python -m ber_torchrl.studies.snake_steering``).
+#: A target farther from the start (the origin) than this speed carries the robot in an
+#: episode, ``task.max_steps`` periods, cannot be reached.
+SNAKE_TOP_SPEED = 0.0325
 #: NumPy takes seeds below 2^32; the evaluation stream is seeded at seed + 1,000,003.
 MAX_SEED = 2**32 - 1_000_004
 SCHEDULE_COUNTS = ("episodes", "epochs")
@@ -227,6 +232,26 @@ class SnakeTaskConfig(TaskConfig):
             self.success_radius > 0,
             "task.success_radius",
             f"must be > 0, got {self.success_radius}",
+        )
+        if self.name == "fixed_target":
+            self._check_target_reachable()
+
+    def _check_target_reachable(self) -> None:
+        """The fixed target lies beyond the goal radius and within an episode's crawl."""
+        distance = math.hypot(*self.target)
+        reach = SNAKE_TOP_SPEED * self.max_steps * self.robot.period
+        _require(
+            distance <= reach,
+            "task.target",
+            f"{self.target} is {distance:.3g} m from the start, beyond the {reach:.3g} m the robot "
+            f"crawls in an episode (task.max_steps={self.max_steps} periods of "
+            f"{self.robot.period:g} s at its top speed of {1000 * SNAKE_TOP_SPEED:g} mm/s)",
+        )
+        _require(
+            distance > self.success_radius,
+            "task.target",
+            f"{self.target} is within the goal radius task.success_radius={self.success_radius} m "
+            "of the start (the origin): every episode would succeed at its first step",
         )
 
 

@@ -1,10 +1,11 @@
 """What train.py settles before any work, and what it tells its user about the run.
 
-Hydra makes the run directory before it calls the task function, so :class:`CheckFirst`
-(``hydra.callbacks`` in ``conf/config.yaml``) runs :func:`prepare` on the composed config
-before that happens: a bad value leaves no directory behind. The task function runs
-:func:`prepare` again on its job's own config (a sweep composes each job separately). Nothing
-here imports torch, so these checks take no more than Hydra's own start-up.
+:func:`prepare` checks a composed config and plans the run in its directory: start afresh,
+restart over a run that never checkpointed, resume, or nothing (finished). It runs twice:
+on every job of the command line before Hydra makes a directory
+(``command_line.check_command_line``), and in the task function again once the run holds its
+directory's lock (``run_directory.RunLock``). Nothing here imports torch, so these checks take
+no more than Hydra's own start-up.
 """
 
 from __future__ import annotations
@@ -12,9 +13,12 @@ from __future__ import annotations
 import copy
 import json
 import os
+import re
+import shlex
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
+from enum import IntEnum
 from pathlib import Path
 from typing import Any
 
@@ -22,10 +26,29 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf, open_dict, read_write
 
 from ber_torchrl.config import Config, ConfigError, typed_config, validate
+from ber_torchrl.run_directory import (
+    CHECKPOINT_NAME,
+    CONFIG_NAME,
+    LOCK_NAME,
+    RUN_FILES,
+    SUMMARY_NAME,
+    RunDirInUse,
+    check_not_in_use,
+)
 
-#: Every file a run writes into its directory (what ``overwrite=true`` removes).
-RUN_FILES = ("config.yaml", "metrics.csv", "summary.json", "checkpoint.pt")
-RUN_PATTERNS = ("run*.rrd", "*.tmp", "snapshots/epoch*.pt", "snapshots/*.tmp")
+
+class Exit(IntEnum):
+    """train.py's exit codes (the README's table lists each); a stop by signal N is 128 + N."""
+
+    DONE = 0  # finished, or finished already
+    BAD_INPUT = 2  # a value, a key or a directory refused before any work
+    NON_FINITE = 3  # a NaN or inf in the run
+    IN_USE = 4  # the run directory belongs to another live run
+    WRITE_FAILED = 5  # a write failed (disk full, quota, permissions); earlier files intact
+    OUT_OF_MEMORY = 6  # a buffer or batch could not be allocated
+    BUG = 70  # an unexpected exception: its traceback, after a checkpoint where possible
+
+
 #: What a resumed run may change: how it runs, not what it learns.
 RESUMABLE_KEYS = (
     "epochs",
@@ -43,6 +66,14 @@ GROUPS = ("algo", "task")
 
 class LaunchError(ConfigError):
     """The command cannot run as given; the message names the key or the directory."""
+
+    exit_code = Exit.BAD_INPUT
+
+
+class InUseError(LaunchError):
+    """The run directory is another live run's (:class:`run_directory.RunLock`)."""
+
+    exit_code = Exit.IN_USE
 
 
 @dataclass
@@ -68,7 +99,7 @@ def _plain(value: Any) -> Any:
 def resumed_config(run_dir: Path, cfg: DictConfig, overrides: Sequence[str]) -> Config:
     """The run's own ``config.yaml`` with the command line's overrides, each checked: only
     :data:`RESUMABLE_KEYS` may change, and ``epochs`` may grow (extend the run), not shrink."""
-    saved = OmegaConf.load(run_dir / "config.yaml")
+    saved = OmegaConf.load(run_dir / CONFIG_NAME)
     for key in _override_keys(overrides):
         path = f"{key}.name" if key in GROUPS else key
         old, new = _plain(OmegaConf.select(saved, path)), _plain(OmegaConf.select(cfg, path))
@@ -87,12 +118,12 @@ def resumed_config(run_dir: Path, cfg: DictConfig, overrides: Sequence[str]) -> 
         OmegaConf.update(saved, path, new, force_add=True)
     with open_dict(saved):
         saved.resume, saved.overwrite = cfg.resume, False
-    return typed_config(saved, f"{run_dir}/config.yaml")
+    return typed_config(saved, f"{run_dir}/{CONFIG_NAME}")
 
 
 def _finished_epochs(run_dir: Path) -> int | None:
     """The epochs of the finished run in ``run_dir`` (its summary.json), or None."""
-    path = run_dir / "summary.json"
+    path = run_dir / SUMMARY_NAME
     if not path.is_file():
         return None
     try:
@@ -101,8 +132,20 @@ def _finished_epochs(run_dir: Path) -> int | None:
         raise LaunchError(f"{path}: unreadable; move it away to resume the run") from None
 
 
+def _check_path(run_dir: Path) -> None:
+    """No part of the path is longer than the file system allows (before any stat of it)."""
+    existing = next(p for p in run_dir.absolute().parents if p.exists())
+    longest = os.pathconf(existing, "PC_NAME_MAX")
+    for part in run_dir.parts:
+        if len(os.fsencode(part)) > longest:
+            raise LaunchError(
+                f"hydra.run.dir: {run_dir} cannot be made (a name longer than {longest} bytes)"
+            )
+
+
 def _check_writable(run_dir: Path) -> None:
-    existing = next(p for p in (run_dir, *run_dir.parents) if p.exists())
+    """A directory that can be made: its nearest existing parent is a writable directory."""
+    existing = next(p for p in (run_dir, *run_dir.absolute().parents) if p.exists())
     if not (existing.is_dir() and os.access(existing, os.W_OK)):
         raise LaunchError(
             f"hydra.run.dir: {run_dir} cannot be made ({existing} is not a writable directory)"
@@ -114,8 +157,13 @@ def prepare(cfg: DictConfig, overrides: Sequence[str], run_dir: Path) -> Launch:
     ``run_dir``; raise :class:`ConfigError` naming the key or the directory."""
     run_dir = Path(run_dir)
     config = validate(cfg)
+    _check_path(run_dir)
+    try:
+        check_not_in_use(run_dir)
+    except RunDirInUse as error:
+        raise InUseError(str(error)) from None
     resume = config.resume
-    if resume not in (None, "auto") and not (run_dir / "checkpoint.pt").is_file():
+    if resume not in (None, "auto") and not (run_dir / CHECKPOINT_NAME).is_file():
         raise LaunchError(f"resume: {resume} holds no checkpoint.pt to resume from")
     started = any(p.exists() for n in RUN_FILES for p in [run_dir / n])
     if not started:
@@ -123,60 +171,33 @@ def prepare(cfg: DictConfig, overrides: Sequence[str], run_dir: Path) -> Launch:
         return Launch(config, run_dir, "fresh")
     if resume is None:
         if not config.overwrite:
-            kind = "finished" if (run_dir / "summary.json").is_file() else "stopped"
+            kind = "finished" if (run_dir / SUMMARY_NAME).is_file() else "stopped"
             raise LaunchError(
                 f"{run_dir} already holds a {kind} run; pass resume=auto to continue it or "
                 "overwrite=true to start afresh"
             )
         return Launch(config, run_dir, "restart")
-    if not (run_dir / "checkpoint.pt").is_file():
+    if not (run_dir / CHECKPOINT_NAME).is_file():
         return Launch(config, run_dir, "restart")  # killed before its first checkpoint
-    if (run_dir / "config.yaml").is_file():
+    if (run_dir / CONFIG_NAME).is_file():
         config = resumed_config(run_dir, cfg, overrides)
     finished = _finished_epochs(run_dir)
     plan = "finished" if finished is not None and finished >= config.epochs else "resume"
     return Launch(config, run_dir, plan)
 
 
-def clear_run_files(run_dir: Path) -> list[str]:
-    """Remove the files a run writes (and nothing else) from ``run_dir``; return their names."""
-    paths = [run_dir / n for n in RUN_FILES] + [p for g in RUN_PATTERNS for p in run_dir.glob(g)]
-    removed = []
-    for path in paths:
-        if path.is_file():
-            path.unlink()
-            removed.append(str(path.relative_to(run_dir)))
-    snapshots = run_dir / "snapshots"
-    if snapshots.is_dir() and not any(snapshots.iterdir()):
-        snapshots.rmdir()
-    return removed
+class NewRunDir(Callback):
+    """Remembers the run directory Hydra is about to make (None if it exists already), so
+    that a Ctrl-C during start-up can take it away again while it is empty."""
 
-
-class CheckFirst(Callback):
-    """Runs :func:`prepare` before Hydra makes a directory; a bad value exits with code 2.
-
-    ``new_run_dir`` is the directory Hydra is about to make (None if it exists already), so
-    that a Ctrl-C during start-up can take it away again while it is empty.
-    """
-
-    new_run_dir: Path | None = None
+    path: Path | None = None
 
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
         run_dir = Path(str(OmegaConf.select(config, "hydra.run.dir")))
-        CheckFirst.new_run_dir = None if run_dir.exists() else run_dir
-        try:
-            prepare(_task_config(config), config.hydra.overrides.task, run_dir)
-        except ConfigError as error:
-            fail(str(error))
-
-    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
-        try:
-            validate(_task_config(config))  # each job is planned in its own directory
-        except ConfigError as error:
-            fail(str(error))
+        NewRunDir.path = None if run_dir.exists() else run_dir
 
 
-def _task_config(config: DictConfig) -> DictConfig:
+def task_config(config: DictConfig) -> DictConfig:
     """The config without its ``hydra`` node, as the task function receives it."""
     task = copy.deepcopy(config)
     with read_write(task), open_dict(task):
@@ -184,10 +205,10 @@ def _task_config(config: DictConfig) -> DictConfig:
     return task
 
 
-def fail(message: str, code: int = 2) -> None:
-    """One line on stderr, then exit (2: a user error before any work)."""
+def fail(message: str, code: int = Exit.BAD_INPUT) -> None:
+    """One line on stderr, then exit with ``code`` (:class:`Exit`)."""
     print(f"error: {message}", file=sys.stderr)
-    sys.exit(code)
+    sys.exit(int(code))
 
 
 # -- what the run tells its user ------------------------------------------------------
@@ -212,12 +233,32 @@ def end_line(summary: dict[str, Any], run_dir: Path) -> str:
         figures.append(f"90 % at epoch {summary['epochs_to_90']}")
     if "eval_success" in summary:
         figures.append(f"test success {summary['eval_success']:.2f}")
-    files = sorted(p.name for p in run_dir.iterdir() if p.suffix != ".tmp")
+    files = sorted(p.name for p in run_dir.iterdir() if p.suffix != ".tmp" and p.name != LOCK_NAME)
     return f"done: {', '.join(figures)}; files in {run_dir}: {', '.join(files)}"
 
 
+#: A path Hydra's override grammar reads back unquoted as the same string: ASCII letters,
+#: digits and ``_./\:@%+~-`` only, with a ``/`` (so never a number, bool or null).
+_PLAIN_PATH = re.compile(r"[\w./\\:@%+~-]*/[\w./\\:@%+~-]*", re.ASCII)
+
+
+def override_argument(key: str, value: str) -> str:
+    """``key=value`` as one shell word that Hydra reads back as the string ``value``: quoted
+    for Hydra where its grammar needs it (a space, a non-ASCII letter, a comma), then for the
+    shell."""
+    if not _PLAIN_PATH.fullmatch(value):
+        value = "'" + value.replace("'", "\\'") + "'"
+    word = f"{key}={value}"
+    if word == shlex.quote(word) or any(c in word for c in '"$`\\!'):
+        return shlex.quote(word)
+    return f'"{word}"'  # the shell keeps Hydra's single quotes inside double quotes
+
+
+def resume_command(run_dir: Path) -> str:
+    """The command that continues the run in ``run_dir``, safe to paste into a shell."""
+    return f"python train.py {override_argument('resume', str(run_dir))}"
+
+
 def stop_line(epoch: int, run_dir: Path) -> str:
-    return (
-        f"stopped at epoch {epoch}, checkpoint written; continue with "
-        f"`python train.py resume={run_dir}`"
-    )
+    command = resume_command(run_dir)
+    return f"stopped at epoch {epoch}, checkpoint written; continue with `{command}`"

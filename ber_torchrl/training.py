@@ -10,9 +10,12 @@ is checkpointed at an epoch boundary; ``resume`` continues it from there.
 
 from __future__ import annotations
 
+import errno
+import json
 import signal
 import time
-from collections.abc import Iterator
+import uuid
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from functools import partial
 from pathlib import Path
@@ -37,6 +40,12 @@ from ber_torchrl.envs.factory import make_env
 from ber_torchrl.learners import Learner, make_learner
 from ber_torchrl.replay.base import Replay
 from ber_torchrl.replay.factory import make_replay
+from ber_torchrl.run_directory import (
+    CHECKPOINT_NAME,
+    CONFIG_NAME,
+    SUMMARY_NAME,
+    write_text_atomically,
+)
 from ber_torchrl.runlog import RunLogger
 from ber_torchrl.runlog.window import window_epochs
 from ber_torchrl.trials import MASK_KEY, epoch_trials, run_trial, trial_stats
@@ -128,14 +137,24 @@ def train(
     run_name: str = "run",
     resume: bool = False,
     bar: bool | None = None,
+    starting: Callable[[int], None] | None = None,
 ) -> dict[str, Any]:
     """Train as ``config`` says, writing metrics, recording and summary into ``run_dir``.
 
-    With ``resume``, continue from ``run_dir``'s checkpoint (checked against ``config``
-    before anything is written). Progress shows as a bar at a terminal, else as a line every
-    ``config.progress_seconds`` (``bar=False``: lines always, as in a sweep). Returns the
-    summary, or ``{"stopped_at_epoch": i, "signal": number}`` when a stop was requested.
+    With ``resume``, continue from ``run_dir``'s checkpoint. The checkpoint is read, checked
+    against ``config`` and restored before anything in ``run_dir`` changes, and a resumed
+    run's ``config.yaml`` and ``summary.json`` change only once its first checkpoint is
+    written: a resume or extension that fails before that leaves the run as it was (its
+    ``metrics.csv`` cut back, its new recording piece removed). Progress shows as a bar at a
+    terminal, else as a line every ``config.progress_seconds`` (``bar=False``: lines always,
+    as in a sweep); ``starting`` is told the first epoch once the run is restored. Returns
+    the summary, or ``{"stopped_at_epoch": i, "signal": number}`` when a stop was requested.
+    Raises :class:`NumericsError`, :class:`WriteFailed`,
+    :class:`OutOfMemory`, ``CheckpointError`` (before anything is written), or an unexpected
+    exception after a checkpoint where the state is between epochs (its notes name the last
+    checkpoint).
     """
+    run_dir = Path(run_dir)
     torch.set_num_threads(config.threads)
     seed_everything(config.seed)
     env = make_env(
@@ -143,75 +162,192 @@ def train(
     )
     learner = make_learner(env, config.algo, config.epochs)
     replay = make_replay(env, config.algo, config.seed, learner.advantage)
-    loop = LoopState()
+    run = _Run(config, run_dir, learner, replay, env)
     if resume:
-        loop = restore_checkpoint(read_checkpoint(run_dir, config), learner, replay, env)
-    Path(run_dir).mkdir(parents=True, exist_ok=True)
-    (Path(run_dir) / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.structured(config)))
-    logger = RunLogger(
-        run_dir,
-        config.epochs,
-        run_name,
-        rerun_enabled=config.rerun.enabled,
-        show_progress=bar,
-        start_epoch=loop.epoch,
-        progress_seconds=config.progress_seconds,
-    )
-
-    window = window_epochs(config.task.num_envs)
-    started = time.perf_counter() - loop.wall_s
-    checkpointed = time.monotonic()
-    with _stop_requests() as stop:
-        for epoch in range(loop.epoch, config.epochs):
-            if epoch in config.snapshot_epochs:
-                save_snapshot(run_dir, epoch, learner)
-            algo = config.algo
-            trajectory, figures, losses = run_epoch(
-                epoch, env, learner, replay, algo.warmup_epochs, algo.updates_per_epoch
+        path = run_dir / CHECKPOINT_NAME
+        run.loop = restore_checkpoint(read_checkpoint(run_dir, config), learner, replay, env, path)
+        run.checkpoint_epoch = run.loop.epoch
+        run.started -= run.loop.wall_s
+    else:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        run.loop.recording_id = f"{run_name}-{uuid.uuid4().hex[:8]}"
+        run.commit()
+    loop = run.loop
+    if starting is not None:
+        starting(loop.epoch)
+    try:
+        with _stop_requests() as stop:
+            run.logger = RunLogger(
+                run_dir,
+                config.epochs,
+                run_name,
+                recording_id=loop.recording_id or run_name,
+                rerun_enabled=config.rerun.enabled,
+                show_progress=bar,
+                start_epoch=loop.epoch,
+                progress_seconds=config.progress_seconds,
             )
+            for epoch in range(loop.epoch, config.epochs):
+                run.epoch(epoch)
+                if stop:
+                    if run.checkpoint_epoch != loop.epoch:
+                        run.save_checkpoint()
+                    run.logger.close()
+                    return {"stopped_at_epoch": loop.epoch, "signal": stop[0]}
+        run.save_checkpoint()
+        summary = {
+            "epochs": loop.epoch,
+            "env_steps": loop.env_steps,
+            "wall_s": loop.wall_s,
+            "final_success_mean50": float(np.mean(loop.successes)),
+            "epochs_to_90": loop.epochs_to_90,
+            "episodes_to_90": _episodes(loop.epochs_to_90, config.task.num_envs),
+            "env_steps_to_90": loop.env_steps_to_90,
+            **(greedy_test(config, learner, config.eval_episodes) if config.eval_episodes else {}),
+        }
+        write_text_atomically(run_dir / SUMMARY_NAME, json.dumps(summary, indent=2) + "\n")
+        run.logger.close(summary)
+        return summary
+    except BaseException as error:
+        raise run.failed(error) from None
 
-            loop.env_steps += figures.pop("env_steps")
-            loop.successes = (loop.successes + [figures["success"]])[-window:]
-            success_mean = float(np.mean(loop.successes))
-            if loop.epochs_to_90 is None and len(loop.successes) == window and success_mean >= 0.9:
-                loop.epochs_to_90, loop.env_steps_to_90 = epoch, loop.env_steps
-            loop.epoch, loop.wall_s = epoch + 1, time.perf_counter() - started
-            logger.log_epoch(
-                {
-                    "epoch": epoch,
-                    "episodes": _episodes(epoch, config.task.num_envs),
-                    "env_steps": loop.env_steps,
-                    "return": figures.pop("return"),
-                    "success": figures.pop("success"),
-                    "success_mean50": success_mean,
-                    "wall_s": loop.wall_s,
-                    **losses,
-                    **figures,
-                }
+
+class WriteFailed(RuntimeError):
+    """A write into the run directory failed (disk full, quota, permissions); the message
+    names the file and says what on disk is intact."""
+
+
+class OutOfMemory(RuntimeError):
+    """A buffer or batch could not be allocated; the message names the sizes to lower."""
+
+
+#: OSError numbers of a write that the disk or the user refused, not a bug.
+_WRITE_ERRNOS = {
+    errno.ENOSPC,
+    errno.EDQUOT,
+    errno.EFBIG,
+    errno.EROFS,
+    errno.EACCES,
+    errno.EPERM,
+    errno.EIO,
+}
+
+
+class _Run:
+    """One run's state between epochs: the loop counters, the last checkpoint on disk, and
+    whether the directory's config and summary are this run's yet (:meth:`commit`)."""
+
+    def __init__(self, config: Config, run_dir: Path, learner: Learner, replay: Replay, env):
+        self.config, self.run_dir = config, run_dir
+        self.learner, self.replay, self.env = learner, replay, env
+        self.loop = LoopState()
+        self.logger: RunLogger | None = None
+        self.checkpoint_epoch: int | None = None  # the epoch of the checkpoint on disk
+        self.committed = False  # config.yaml is this run's, and summary.json no longer stale
+        self.at_boundary = True  # the state is between epochs: a checkpoint may be taken
+        self.window = window_epochs(config.task.num_envs)
+        self.started = time.perf_counter()
+        self.checkpointed = time.monotonic()
+
+    def commit(self) -> None:
+        """Write this run's config.yaml and drop a summary it has outgrown."""
+        yaml = OmegaConf.to_yaml(OmegaConf.structured(self.config))
+        write_text_atomically(self.run_dir / CONFIG_NAME, yaml)
+        (self.run_dir / SUMMARY_NAME).unlink(missing_ok=True)
+        self.committed = True
+
+    def save_checkpoint(self) -> None:
+        loop = self.loop
+        save_checkpoint(self.run_dir, self.config, loop, self.learner, self.replay, self.env)
+        self.checkpoint_epoch, self.checkpointed = loop.epoch, time.monotonic()
+        if not self.committed:
+            self.commit()
+
+    def epoch(self, epoch: int) -> None:
+        """Run epoch ``epoch``, log it, and checkpoint when it is due."""
+        config, loop, logger = self.config, self.loop, self.logger
+        if epoch in config.snapshot_epochs:
+            save_snapshot(self.run_dir, epoch, self.learner)
+        self.at_boundary = False
+        algo = config.algo
+        trajectory, figures, losses = run_epoch(
+            epoch, self.env, self.learner, self.replay, algo.warmup_epochs, algo.updates_per_epoch
+        )
+        loop.env_steps += figures.pop("env_steps")
+        loop.successes = (loop.successes + [figures["success"]])[-self.window :]
+        success_mean = float(np.mean(loop.successes))
+        full = len(loop.successes) == self.window
+        if loop.epochs_to_90 is None and full and success_mean >= 0.9:
+            loop.epochs_to_90, loop.env_steps_to_90 = epoch, loop.env_steps
+        loop.epoch, loop.wall_s = epoch + 1, time.perf_counter() - self.started
+        self.at_boundary = True
+        logger.log_epoch(
+            {
+                "epoch": epoch,
+                "episodes": _episodes(epoch, config.task.num_envs),
+                "env_steps": loop.env_steps,
+                "return": figures.pop("return"),
+                "success": figures.pop("success"),
+                "success_mean50": success_mean,
+                "wall_s": loop.wall_s,
+                **losses,
+                **figures,
+            }
+        )
+        if epoch % config.rerun.episode_every == 0 or epoch == config.epochs - 1:
+            log_episode(logger, epoch, trajectory, self.env)
+        due = time.monotonic() - self.checkpointed >= 60 * config.checkpoint_minutes
+        if due or loop.epoch % config.checkpoint_every == 0:
+            self.save_checkpoint()
+
+    def failed(self, error: BaseException) -> BaseException:
+        """What to raise for ``error``: the run's own kinds of failure, or ``error`` itself
+        (a bug, or a stop) after a checkpoint where the state allows one. A resumed run that
+        fails before its first checkpoint is rolled back (:meth:`RunLogger.discard`)."""
+        if self.logger is not None:
+            if self.committed:
+                self.logger.close()
+            else:
+                self.logger.discard()
+        last = self._last_checkpoint()
+        if isinstance(error, OSError) and error.errno in _WRITE_ERRNOS:
+            where = error.filename or "a file of the run"
+            intact = "summary.json and config.yaml are as they were; " if not self.committed else ""
+            return WriteFailed(
+                f"could not write {where}: {error.strerror}; its temporary file is removed, "
+                f"{intact}{last}"
             )
-            if epoch % config.rerun.episode_every == 0 or epoch == config.epochs - 1:
-                log_episode(logger, epoch, trajectory, env)
-            due = time.monotonic() - checkpointed >= 60 * config.checkpoint_minutes
-            if stop or due or loop.epoch % config.checkpoint_every == 0:
-                save_checkpoint(run_dir, config, loop, learner, replay, env)
-                checkpointed = time.monotonic()
-            if stop:
-                logger.close()
-                return {"stopped_at_epoch": loop.epoch, "signal": stop[0]}
+        if _is_out_of_memory(error):
+            algo = self.config.algo
+            return OutOfMemory(
+                f"out of memory at epoch {self.loop.epoch} (algo.buffer_size={algo.buffer_size}, "
+                f"algo.batch_size={algo.batch_size}, task.num_envs={self.config.task.num_envs}): "
+                f"lower them; {last}"
+            )
+        if isinstance(error, Exception):
+            # a NaN's state is not worth keeping; a bug's, between epochs, is
+            boundary = self.at_boundary and self.checkpoint_epoch != self.loop.epoch
+            if boundary and not isinstance(error, NumericsError):
+                try:
+                    self.save_checkpoint()
+                    last = self._last_checkpoint()
+                except Exception:  # the bug's own traceback matters more
+                    pass
+            error.add_note(last)
+        return error
 
-    save_checkpoint(run_dir, config, loop, learner, replay, env)
-    summary = {
-        "epochs": loop.epoch,
-        "env_steps": loop.env_steps,
-        "wall_s": loop.wall_s,
-        "final_success_mean50": float(np.mean(loop.successes)),
-        "epochs_to_90": loop.epochs_to_90,
-        "episodes_to_90": _episodes(loop.epochs_to_90, config.task.num_envs),
-        "env_steps_to_90": loop.env_steps_to_90,
-        **(greedy_test(config, learner, config.eval_episodes) if config.eval_episodes else {}),
-    }
-    logger.close(summary)
-    return summary
+    def _last_checkpoint(self) -> str:
+        if self.checkpoint_epoch is None:
+            return "no checkpoint yet"
+        path = self.run_dir / CHECKPOINT_NAME
+        return f"the last checkpoint, {path}, is at epoch {self.checkpoint_epoch}"
+
+
+def _is_out_of_memory(error: BaseException) -> bool:
+    """torch's CPU and CUDA allocation failures, and Python's own."""
+    if isinstance(error, MemoryError | torch.OutOfMemoryError):
+        return True
+    return isinstance(error, RuntimeError) and "can't allocate memory" in str(error)
 
 
 def _episodes(epoch: int | None, num_envs: int) -> int | None:

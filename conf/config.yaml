@@ -11,8 +11,8 @@ defaults:
 hydra:
   output_subdir: null
   callbacks:
-    check_first:  # every value checked before Hydra makes the run directory
-      _target_: ber_torchrl.launch.CheckFirst
+    new_run_dir:  # a Ctrl-C during start-up takes away the directory Hydra made
+      _target_: ber_torchrl.launch.NewRunDir
   help:
     app_name: train.py
     template: |-
@@ -34,8 +34,9 @@ hydra:
         python train.py algo=ber task=bitflip task.n_bits=12 seed=1
         python train.py resume=outputs/bitflip/ber/seed1_<time>   # after Ctrl-C, continue
 
-      Ctrl-C (or SIGTERM) stops at the end of the epoch with a checkpoint (exit 130/143);
-      bad values stop before any work with one line naming the key (exit 2).
+      Ctrl-C (or SIGTERM) stops at the end of the epoch with a checkpoint (exit 130/143).
+      A bad value, key or directory stops before any work with one line naming it (exit 2);
+      a directory another run is using, with its PID (exit 4). All exit codes: the README.
       Hydra's own options: python train.py --hydra-help; the composed config: --cfg job.
   run:
     # resume=<run dir> continues in that directory; otherwise a new one per run

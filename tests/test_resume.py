@@ -1,14 +1,13 @@
 """Nothing lost, nothing silent: checkpoints, resume, determinism and guarded numerics."""
 
-import csv
 import json
 import math
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 import torch
@@ -20,34 +19,13 @@ from ber_torchrl.envs.factory import make_env
 from ber_torchrl.learners import make_learner
 from ber_torchrl.replay.factory import make_replay
 from ber_torchrl.training import NumericsError, train
-
-ROOT = Path(__file__).resolve().parents[1]
-RUN = ["task.n_bits=3", "epochs=40", "checkpoint_every=5", "eval_episodes=5", "threads=1"]
-
-
-def _train_cli(run_dir, *overrides, wait=True):
-    command = [sys.executable, "train.py", *overrides, f"hydra.run.dir={run_dir}"]
-    if not wait:
-        return subprocess.Popen(
-            command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-        )
-    return subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=300)
-
-
-def _metrics(run_dir):
-    """metrics.csv without the wall clock, the one column that may differ."""
-    with (run_dir / "metrics.csv").open() as f:
-        return [{k: v for k, v in row.items() if k != "wall_s"} for row in csv.DictReader(f)]
-
-
-def _snapshot(run_dir):
-    return {p.name: p.read_bytes() for p in sorted(run_dir.iterdir()) if p.is_file()}
+from tests.cli import ROOT, RUN, files, metrics, train_cli
 
 
 @pytest.fixture(scope="module")
 def finished_run(tmp_path_factory):
     run_dir = tmp_path_factory.mktemp("finished")
-    result = _train_cli(run_dir, "algo=ber", *RUN)
+    result = train_cli(run_dir, "algo=ber", *RUN)
     assert result.returncode == 0, result.stderr[-2000:]
     return run_dir
 
@@ -59,75 +37,67 @@ def test_killed_run_resumed_from_its_directory_alone_ends_as_the_uninterrupted_r
     reference = finished_run
     if algo != "ber":
         reference = tmp_path / "reference"
-        assert _train_cli(reference, f"algo={algo}", *RUN).returncode == 0
+        assert train_cli(reference, f"algo={algo}", *RUN).returncode == 0
     run_dir = tmp_path / "killed"
-    process = _train_cli(run_dir, f"algo={algo}", *RUN, wait=False)
-    metrics = run_dir / "metrics.csv"
-    while not (metrics.is_file() and len(metrics.read_text().splitlines()) > 22):
+    process = train_cli(run_dir, f"algo={algo}", *RUN, wait=False)
+    rows = run_dir / "metrics.csv"
+    while not (rows.is_file() and len(rows.read_text().splitlines()) > 22):
         assert process.poll() is None, "the run ended before it could be killed"
         time.sleep(0.05)
     process.kill()
     process.wait()
     assert not (run_dir / "summary.json").exists()
-    result = _train_cli(run_dir, f"resume={run_dir}")
+    result = train_cli(run_dir, f"resume={run_dir}")
     assert result.returncode == 0, result.stderr[-2000:]
-    assert result.stdout.startswith(f"train: {algo} on bitflip, seed 0, epochs ")
-    resumed = _metrics(run_dir)
+    took_over, start = result.stdout.splitlines()[:2]
+    owner = f"PID {process.pid} on {socket.gethostname()}"
+    assert took_over == f"note: {run_dir} was locked by {owner}, no longer running; taken over"
+    assert start.startswith(f"train: {algo} on bitflip, seed 0, epochs ")
+    resumed = metrics(run_dir)
     assert [int(row["epoch"]) for row in resumed] == list(range(40))  # each epoch once
-    assert resumed == _metrics(reference)
+    assert resumed == metrics(reference)
 
 
-def test_same_config_and_seed_give_identical_metrics(tmp_path, config_factory):
+def test_same_config_and_seed_give_identicalmetrics(tmp_path, config_factory):
     config = config_factory("algo=ber_her", *RUN[:2], "eval_episodes=0", "rerun.enabled=false")
     train(config, tmp_path / "a")
     train(config, tmp_path / "b")
-    assert _metrics(tmp_path / "a") == _metrics(tmp_path / "b")
+    assert metrics(tmp_path / "a") == metrics(tmp_path / "b")
 
 
 def test_finished_run_directory_is_refused_without_resume_or_overwrite(finished_run):
-    before = _snapshot(finished_run)
-    result = _train_cli(finished_run, "algo=ber", *RUN)
+    before = files(finished_run)
+    result = train_cli(finished_run, "algo=ber", *RUN)
     assert result.returncode == 2 and "already holds a finished run" in result.stderr
-    assert _snapshot(finished_run) == before
+    assert files(finished_run) == before
 
 
 def test_resume_of_a_finished_run_does_nothing(finished_run):
-    before = _snapshot(finished_run)
-    result = _train_cli(finished_run, "algo=ber", *RUN, "resume=auto")
+    before = files(finished_run)
+    result = train_cli(finished_run, "algo=ber", *RUN, "resume=auto")
     assert result.returncode == 0 and "finished already" in result.stdout
-    assert _snapshot(finished_run) == before
-
-
-def test_overwrite_starts_afresh_without_the_old_runs_files(tmp_path):
-    run_dir = tmp_path / "run"
-    first = _train_cli(run_dir, *RUN[:1], "epochs=3", "eval_episodes=0", "snapshot_epochs=[2]")
-    assert first.returncode == 0 and (run_dir / "snapshots" / "epoch00002.pt").is_file()
-    (run_dir / "notes.txt").write_text("mine")
-    result = _train_cli(run_dir, *RUN[:1], "epochs=2", "eval_episodes=0", "overwrite=true")
-    assert result.returncode == 0 and len(_metrics(run_dir)) == 2
-    assert not (run_dir / "snapshots" / "epoch00002.pt").exists()
-    assert (run_dir / "notes.txt").read_text() == "mine"  # not a file the project writes
+    assert files(finished_run) == before
 
 
 def test_resume_refuses_an_override_that_changes_the_run(tmp_path, finished_run):
     run_dir = _stopped_copy(tmp_path, finished_run)
-    before = _snapshot(run_dir)
-    result = _train_cli(run_dir, f"resume={run_dir}", "algo.lr=0.5")
+    before = files(run_dir)
+    result = train_cli(run_dir, f"resume={run_dir}", "algo.lr=0.5")
     assert result.returncode == 2 and result.stderr.startswith("error: algo.lr: the run in")
-    assert _snapshot(run_dir) == before
+    assert files(run_dir) == before
 
 
 def test_resume_with_more_epochs_extends_the_run_and_its_summary(tmp_path, finished_run):
     run_dir = _stopped_copy(tmp_path, finished_run, keep_summary=True)
-    result = _train_cli(run_dir, f"resume={run_dir}", "epochs=45")
+    result = train_cli(run_dir, f"resume={run_dir}", "epochs=45")
     assert result.returncode == 0, result.stderr[-2000:]
-    assert [int(row["epoch"]) for row in _metrics(run_dir)] == list(range(45))
+    assert [int(row["epoch"]) for row in metrics(run_dir)] == list(range(45))
     assert json.loads((run_dir / "summary.json").read_text())["epochs"] == 45
 
 
 def test_resume_with_fewer_epochs_is_refused(tmp_path, finished_run):
     run_dir = _stopped_copy(tmp_path, finished_run, keep_summary=True)
-    result = _train_cli(run_dir, f"resume={run_dir}", "epochs=20")
+    result = train_cli(run_dir, f"resume={run_dir}", "epochs=20")
     assert result.returncode == 2 and result.stderr.startswith("error: epochs: the run in")
 
 
@@ -141,9 +111,9 @@ def test_a_run_saved_with_the_paper_schedule_name_resumes(tmp_path, finished_run
     state = torch.load(run_dir / "checkpoint.pt", weights_only=False)
     state["identity"]["algo"]["ber"]["schedule"]["name"] = "paper"
     torch.save(state, run_dir / "checkpoint.pt")
-    result = _train_cli(run_dir, f"resume={run_dir}", "epochs=45")
+    result = train_cli(run_dir, f"resume={run_dir}", "epochs=45")
     assert result.returncode == 0, result.stderr[-2000:]
-    assert _metrics(run_dir)[:40] == _metrics(finished_run) and len(_metrics(run_dir)) == 45
+    assert metrics(run_dir)[:40] == metrics(finished_run) and len(metrics(run_dir)) == 45
 
 
 def test_resume_auto_over_a_run_without_checkpoint_says_it_starts_afresh(tmp_path):
@@ -151,7 +121,7 @@ def test_resume_auto_over_a_run_without_checkpoint_says_it_starts_afresh(tmp_pat
     run_dir.mkdir()
     (run_dir / "metrics.csv").write_text("epoch\n0\n")
     (run_dir / "run.rrd").write_bytes(b"old")
-    result = _train_cli(run_dir, *RUN[:1], "epochs=2", "eval_episodes=0", "resume=auto")
+    result = train_cli(run_dir, *RUN[:1], "epochs=2", "eval_episodes=0", "resume=auto")
     assert result.returncode == 0
     assert result.stdout.startswith("note: it had no checkpoint to resume: removed the earlier")
     assert "metrics.csv" in result.stdout.splitlines()[0]
@@ -161,7 +131,8 @@ def _stopped_copy(tmp_path, finished_run, keep_summary=False):
     """A copy of the finished run; without its summary, a run stopped at its last epoch."""
     run_dir = tmp_path / "copy"
     run_dir.mkdir()
-    for name, data in _snapshot(finished_run).items():
+    for name, data in files(finished_run).items():
+        (run_dir / name).parent.mkdir(exist_ok=True)
         (run_dir / name).write_bytes(data)
     if not keep_summary:
         (run_dir / "summary.json").unlink()
@@ -178,10 +149,10 @@ def _stopped_copy(tmp_path, finished_run, keep_summary=False):
 )
 def test_mismatched_run_is_refused_and_left_untouched(tmp_path, finished_run, override, key):
     run_dir = _stopped_copy(tmp_path, finished_run)
-    before = _snapshot(run_dir)
-    result = _train_cli(run_dir, "algo=ber", *RUN, override, f"resume={run_dir}")
+    before = files(run_dir)
+    result = train_cli(run_dir, "algo=ber", *RUN, override, f"resume={run_dir}")
     assert result.returncode == 2 and key in result.stderr
-    assert _snapshot(run_dir) == before
+    assert files(run_dir) == before
 
 
 def test_corrupted_checkpoint_is_refused_and_the_run_left_untouched(tmp_path):
@@ -189,10 +160,10 @@ def test_corrupted_checkpoint_is_refused_and_the_run_left_untouched(tmp_path):
     run_dir.mkdir()
     (run_dir / "checkpoint.pt").write_bytes(b"not a checkpoint")
     (run_dir / "metrics.csv").write_text("epoch\n0\n")
-    before = _snapshot(run_dir)
-    result = _train_cli(run_dir, *RUN, f"resume={run_dir}")
+    before = files(run_dir)
+    result = train_cli(run_dir, *RUN, f"resume={run_dir}")
     assert result.returncode == 2 and "unreadable checkpoint" in result.stderr
-    assert "Traceback" not in result.stderr and _snapshot(run_dir) == before
+    assert "Traceback" not in result.stderr and files(run_dir) == before
 
 
 def test_checkpoint_is_written_atomically(tmp_path, finished_run, config_factory, monkeypatch):
@@ -212,6 +183,7 @@ def test_checkpoint_is_written_atomically(tmp_path, finished_run, config_factory
         checkpoint.save_checkpoint(tmp_path, config, LoopState(), learner, replay, env)
     state = read_checkpoint(tmp_path, config)
     assert state["loop"]["epoch"] == 40 and state["replay"]["backward_replay"]["data"] is not None
+    assert not (tmp_path / "checkpoint.tmp").exists()
 
 
 def test_missing_checkpoint_names_the_directory(tmp_path, config_factory):
@@ -263,9 +235,9 @@ def test_a_stop_checkpoints_at_an_epoch_boundary_and_says_how_to_continue(
     tmp_path, config_factory, sig, code
 ):
     run_dir = tmp_path / "stopped"
-    process = _train_cli(run_dir, "algo=ber", *RUN, "checkpoint_every=1000", wait=False)
-    metrics = run_dir / "metrics.csv"
-    while not (metrics.is_file() and len(metrics.read_text().splitlines()) > 5):
+    process = train_cli(run_dir, "algo=ber", *RUN, "checkpoint_every=1000", wait=False)
+    rows = run_dir / "metrics.csv"
+    while not (rows.is_file() and len(rows.read_text().splitlines()) > 5):
         assert process.poll() is None, "the run ended before it could be stopped"
         time.sleep(0.05)
     process.send_signal(sig)
@@ -273,7 +245,7 @@ def test_a_stop_checkpoints_at_an_epoch_boundary_and_says_how_to_continue(
     assert process.returncode == code, err[-2000:]
     state = read_checkpoint(run_dir, config_factory("algo=ber", *RUN))
     epoch = state["loop"]["epoch"]
-    assert epoch == len(_metrics(run_dir)) < 40
+    assert epoch == len(metrics(run_dir)) < 40
     assert not (run_dir / "summary.json").exists()
     assert out.splitlines()[-1] == (
         f"stopped at epoch {epoch}, checkpoint written; continue with "
@@ -294,25 +266,13 @@ def test_checkpoints_are_written_by_time_as_well_as_by_epoch(tmp_path, config_fa
     assert written == [1, 2, 3, 3]  # every epoch (time is up each time), and at the end
 
 
-def test_ctrl_c_during_start_up_leaves_no_directory_and_no_traceback(tmp_path):
-    run_dir = tmp_path / "run"
-    process = _train_cli(run_dir, *RUN, wait=False)
-    while not run_dir.exists():  # Hydra made it; torch is still loading
-        assert process.poll() is None, "the run ended before it could be stopped"
-        time.sleep(0.01)
-    process.send_signal(signal.SIGINT)
-    _, err = process.communicate(timeout=120)
-    assert process.returncode == 130 and "Traceback" not in err
-    assert err.strip() == "stopped during start-up; nothing was written"
-    assert not run_dir.exists()
-
-
 def test_resumed_td3_keeps_the_phase_of_its_delayed_policy_update(tmp_path, config_factory):
     # 3 updates per epoch and a delay of 2: the phase after an epoch is odd, not 0.
-    run = ["algo=td3", "task=fixed_target", "task.num_envs=2", "task.max_steps=4"]
+    run = ["algo=td3", "task=fixed_target", "task.target=[0,0.1]", "task.num_envs=2"]
+    run += ["task.max_steps=4"]
     run += ["algo.updates_per_epoch=3", "algo.warmup_epochs=1", "eval_episodes=0"]
     run += ["rerun.enabled=false"]
     train(config_factory(*run, "epochs=4"), tmp_path / "whole", "whole")
     train(config_factory(*run, "epochs=2"), tmp_path / "split", "split")
     train(config_factory(*run, "epochs=4"), tmp_path / "split", "split", resume=True)
-    assert _metrics(tmp_path / "split") == _metrics(tmp_path / "whole")
+    assert metrics(tmp_path / "split") == metrics(tmp_path / "whole")

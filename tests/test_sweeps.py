@@ -12,7 +12,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 ARCHIVE = "docs/results/study/runs"  # where the paper's study keeps its runs, under the .gitignore
 TINY = (
-    "task.max_steps=4 eval_episodes=1 rerun.enabled=false algo.warmup_epochs=0 "
+    "task.max_steps=4 task.target=[0,0.1] eval_episodes=1 rerun.enabled=false algo.warmup_epochs=0 "
     "algo.updates_per_epoch=2 algo.batch_size=8 algo.hidden_sizes=[16] progress_seconds=600"
 )
 

@@ -1,25 +1,29 @@
-"""One run's outputs in its directory: ``metrics.csv``, ``summary.json``, ``run.rrd``.
+"""One run's log in its directory: ``metrics.csv``, ``run.rrd``, and its progress bar or lines.
 
 A value that does not exist for an epoch (a loss during warm-up, the backward success of an
 epoch without a backward trial) is an empty cell in the CSV and no point in the recording.
 
 Rows are flushed as each epoch ends, so a run that dies keeps every finished epoch. A resumed
 run (``start_epoch > 0``) first drops the rows after its checkpoint, which it will run again,
-and records into ``run.resume<epoch>.rrd`` beside ``run.rrd`` under the same recording id, so
-that the viewer shows the pieces as one run (``rerun run*.rrd``).
+and records into ``run.resume<epoch>.rrd`` beside ``run.rrd`` under the run's recording id,
+so that the viewer shows the pieces as one run (``rerun run*.rrd``). Each run has its own id,
+so that several runs opened together stay apart. :meth:`RunLogger.discard` takes a resumed
+run's additions back (a resume that failed before its first checkpoint).
 """
 
 from __future__ import annotations
 
 import csv
-import json
+import io
 import math
+import os
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import rerun as rr
 
+from ber_torchrl.run_directory import METRICS_NAME, write_text_atomically
 from ber_torchrl.runlog.progress import Progress
 
 APPLICATION_ID = "ber_torchrl"
@@ -35,6 +39,7 @@ class RunLogger:
         run_dir: Path,
         epochs: int,
         run_name: str,
+        recording_id: str | None = None,
         rerun_enabled: bool = True,
         show_progress: bool | None = None,
         start_epoch: int = 0,
@@ -42,16 +47,22 @@ class RunLogger:
     ) -> None:
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
-        self.metrics_path = self.run_dir / "metrics.csv"
+        self.metrics_path = self.run_dir / METRICS_NAME
         self._csv_file = None
         self._csv_writer: csv.DictWriter | None = None
+        self._metrics_size = 0  # metrics.csv's size once the resumed run's rows are dropped
         if start_epoch > 0:
             self._keep_rows_before(start_epoch)
         self.recording: rr.RecordingStream | None = None
+        self.recording_path: Path | None = None
         if rerun_enabled:
             name = "run.rrd" if start_epoch == 0 else f"run.resume{start_epoch}.rrd"
-            self.recording = rr.RecordingStream(APPLICATION_ID, recording_id=run_name)
-            self.recording.save(str(self.run_dir / name))
+            self.recording_path = self.run_dir / name
+            self.recording = rr.RecordingStream(
+                APPLICATION_ID, recording_id=recording_id or run_name
+            )
+            self.recording.send_recording_name(self.run_dir.name)
+            self.recording.save(str(self.recording_path))
         self.progress = Progress(epochs, start_epoch, run_name, show_progress, progress_seconds)
 
     def _keep_rows_before(self, epoch: int) -> None:
@@ -60,12 +71,13 @@ class RunLogger:
             reader = csv.DictReader(f)
             fieldnames = reader.fieldnames or []
             rows = [row for row in reader if int(row["epoch"]) < epoch]
-        tmp = self.metrics_path.with_suffix(".tmp")
-        with tmp.open("w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=fieldnames)
-            writer.writeheader()
-            writer.writerows(rows)
-        tmp.replace(self.metrics_path)
+        text = io.StringIO(newline="")
+        writer = csv.DictWriter(text, fieldnames=fieldnames)
+        writer.writeheader()
+        writer.writerows(rows)
+        if text.getvalue().encode() != self.metrics_path.read_bytes():
+            write_text_atomically(self.metrics_path, text.getvalue())
+        self._metrics_size = self.metrics_path.stat().st_size
         self._csv_file = self.metrics_path.open("a", newline="")
         self._csv_writer = csv.DictWriter(self._csv_file, fieldnames=fieldnames)
 
@@ -76,8 +88,11 @@ class RunLogger:
             self._csv_writer = csv.DictWriter(self._csv_file, fieldnames=list(row))
             self._csv_writer.writeheader()
         missing = {k for k, v in row.items() if isinstance(v, float) and math.isnan(v)}
-        self._csv_writer.writerow({k: "" if k in missing else v for k, v in row.items()})
-        self._csv_file.flush()
+        try:
+            self._csv_writer.writerow({k: "" if k in missing else v for k, v in row.items()})
+            self._csv_file.flush()
+        except OSError as error:  # a full disk: name the file
+            raise OSError(error.errno, error.strerror, str(self.metrics_path)) from error
         if self.recording is not None:
             self.recording.set_time("epoch", sequence=int(row["epoch"]))
             for key, value in row.items():
@@ -104,9 +119,7 @@ class RunLogger:
             self.recording.log(path, rr.Points2D(points))
 
     def close(self, summary: dict[str, Any] | None = None) -> None:
-        """Finish the recording and the bar; with a summary, write ``summary.json``."""
-        if summary is not None:
-            (self.run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        """Finish the recording (with the summary's figures, if given) and the bar."""
         self.progress.close()
         if self._csv_file is not None:
             self._csv_file.close()
@@ -116,3 +129,12 @@ class RunLogger:
                     self.recording.log(f"summary/{key}", rr.Scalars(float(value)), static=True)
             self.recording.flush()
             self.recording.disconnect()
+
+    def discard(self) -> None:
+        """Take back what this resumed run added: its rows of ``metrics.csv`` and its piece of
+        the recording; used when the resume fails before its first checkpoint."""
+        self.close()
+        if self._metrics_size and self.metrics_path.is_file():
+            os.truncate(self.metrics_path, self._metrics_size)
+        if self.recording_path is not None and self.recording_path.name != "run.rrd":
+            self.recording_path.unlink(missing_ok=True)

@@ -1,0 +1,152 @@
+"""train.py's command line, checked whole before Hydra runs: every job of it, one line per error.
+
+Hydra composes a run's config only once it has started the run, and a sweep's jobs only once
+it has made the sweep folder; its own parse and type errors are multi-line reports with exit
+code 1. :func:`check_command_line` composes every job first, with Hydra's own parser, sweeper
+expansion and compose API, and turns the first failure into one line naming the key (and, for
+a sweep, the job): ``error: epochs: must be an integer, got 1.5``, exit code 2, before any
+directory exists. Nothing here imports torch.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Sequence
+from pathlib import Path
+
+from hydra import compose, initialize_config_dir
+from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+from hydra._internal.utils import get_args_parser
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.errors import HydraException, MissingConfigException
+from omegaconf import DictConfig, OmegaConf, open_dict, read_write
+from omegaconf.errors import (
+    ConfigAttributeError,
+    ConfigKeyError,
+    OmegaConfBaseException,
+    ValidationError,
+)
+
+from ber_torchrl.config import ConfigError
+from ber_torchrl.launch import prepare, task_config
+
+CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
+#: Hydra flags that answer without running a job (help, the composed config, completion).
+_NO_RUN_FLAGS = ("help", "hydra_help", "cfg", "info", "shell_completion", "experimental_rerun")
+_TYPE_WORDS = {
+    "Integer": "an integer",
+    "Float": "a number",
+    "String": "a string",
+    "is not a valid bool": "true or false",
+    "is not a ListConfig": "a list such as [0, 100]",
+    "is not a DictConfig": "a group of keys",
+}
+
+
+def jobs(overrides: Sequence[str], multirun: bool) -> list[list[str]]:
+    """The overrides of each job: one job, or a sweep's cross product (Hydra's BasicSweeper)."""
+    parser = OverridesParser.create()
+    parsed = []
+    for override in overrides:
+        try:
+            parsed += parser.parse_overrides([override])
+        except HydraException as error:
+            raise ConfigError(f"{override}: not a valid override ({_first_line(error)})") from None
+    if not multirun:
+        return [list(overrides)]
+    return [list(job) for job in BasicSweeper.split_arguments(parsed, None)[0]]
+
+
+def check_command_line(argv: Sequence[str], config_name: str = "config") -> None:
+    """Compose and check every job of ``train.py``'s ``argv`` (without the program name), as
+    Hydra will; raise :class:`ConfigError` with one line for the first bad one."""
+    args, _ = get_args_parser().parse_known_args(list(argv))
+    if any(getattr(args, flag, None) for flag in _NO_RUN_FLAGS):
+        return
+    try:
+        job_overrides = jobs(args.overrides, args.multirun)
+    except HydraException as error:  # a sweep the basic sweeper cannot expand
+        raise ConfigError(_first_line(error)) from None
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        for number, overrides in enumerate(job_overrides):
+            try:
+                _check_job(config_name, overrides, number, args.multirun)
+            except ConfigError as error:
+                if not args.multirun:
+                    raise
+                own = " ".join(o for o in overrides if not o.lstrip("+~").startswith("hydra"))
+                raise ConfigError(f"job {number} of the sweep ({own}): {error}") from None
+
+
+def _check_job(config_name: str, overrides: list[str], number: int, multirun: bool) -> None:
+    try:
+        cfg = compose(config_name, overrides=overrides, return_hydra_config=True)
+    except (HydraException, OmegaConfBaseException) as error:
+        raise ConfigError(_rephrase(error, config_name, overrides)) from None
+    with read_write(cfg), open_dict(cfg):
+        cfg.hydra.job.num = number
+        if multirun:
+            run_dir = Path(str(cfg.hydra.sweep.dir)) / str(cfg.hydra.sweep.subdir)
+        else:
+            run_dir = Path(str(cfg.hydra.run.dir))
+    prepare(task_config(cfg), overrides, run_dir)
+
+
+def _first_line(error: BaseException) -> str:
+    lines = [line.strip() for line in str(error).splitlines() if line.strip()]
+    return lines[0] if lines else type(error).__name__
+
+
+def _causes(error: BaseException) -> list[BaseException]:
+    chain = []
+    while error is not None and error not in chain:
+        chain.append(error)
+        error = error.__cause__ or error.__context__
+    return chain
+
+
+def _rephrase(error: BaseException, config_name: str, overrides: list[str]) -> str:
+    """One line for a composition error of Hydra or OmegaConf, naming the key."""
+    if isinstance(error, MissingConfigException) and error.options:
+        group, _, option = str(error.missing_cfg_file or "").rpartition("/")
+        options = sorted(error.options)
+        close = difflib.get_close_matches(option, options, n=1)
+        hint = f" (did you mean {close[0]}?)" if close else ""
+        return f"{group}: no option {option!r} in conf/{group}/{hint}; one of {', '.join(options)}"
+    for cause in _causes(error):
+        key = getattr(cause, "full_key", None)
+        if not key:
+            continue
+        if isinstance(cause, ConfigKeyError | ConfigAttributeError):
+            return f"{key}: not a config key{_did_you_mean(key, config_name, overrides)}"
+        if isinstance(cause, ValidationError):
+            given = _given_value(key, overrides)
+            for word, kind in _TYPE_WORDS.items():
+                if word in str(cause):
+                    return f"{key}: must be {kind}, got {given}"
+            return f"{key}: {_first_line(cause)}"
+    return _first_line(error)
+
+
+def _given_value(key: str, overrides: list[str]) -> str:
+    """The value of ``key`` (or of the list holding ``key[i]``) as typed on the command line."""
+    base = key.split("[")[0]
+    for override in reversed(overrides):
+        name, _, value = override.partition("=")
+        if name.lstrip("+~") == base:
+            return value
+    return "?"
+
+
+def _did_you_mean(key: str, config_name: str, overrides: list[str]) -> str:
+    """`` (did you mean <close key>?)`` from the keys beside ``key`` in the composed config."""
+    parent, _, leaf = key.rpartition(".")
+    others = [o for o in overrides if not o.partition("=")[0].lstrip("+~").startswith(key)]
+    try:
+        cfg: DictConfig = compose(config_name, overrides=others)
+    except (HydraException, OmegaConfBaseException):
+        return ""
+    node = OmegaConf.select(cfg, parent) if parent else cfg
+    names = list(node.keys()) if isinstance(node, DictConfig) else []
+    close = difflib.get_close_matches(leaf, [str(n) for n in names], n=1)
+    return f" (did you mean {parent + '.' if parent else ''}{close[0]}?)" if close else ""

@@ -1,0 +1,40 @@
+"""Running train.py as a user does, and reading what it left in a run directory."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+#: A small bit-flip run: 40 epochs, checkpointed every 5.
+RUN = ["task.n_bits=3", "epochs=40", "checkpoint_every=5", "eval_episodes=5", "threads=1"]
+
+
+def train_cli(run_dir, *overrides, wait=True, **popen):
+    """``python train.py <overrides> hydra.run.dir=<run_dir>``: its result, or the process."""
+    command = [sys.executable, "train.py", *overrides]
+    if run_dir is not None:
+        command.append(f"hydra.run.dir={run_dir}")
+    if not wait:
+        return subprocess.Popen(
+            command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **popen
+        )
+    return subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=300, **popen)
+
+
+def metrics(run_dir):
+    """metrics.csv without the wall clock, the one column that may differ."""
+    with (Path(run_dir) / "metrics.csv").open() as f:
+        return [{k: v for k, v in row.items() if k != "wall_s"} for row in csv.DictReader(f)]
+
+
+def files(run_dir):
+    """Every file under ``run_dir`` (snapshots too) and its bytes."""
+    run_dir = Path(run_dir)
+    return {
+        str(p.relative_to(run_dir)): p.read_bytes()
+        for p in sorted(run_dir.rglob("*"))
+        if p.is_file()
+    }

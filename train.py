@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import logging
+import signal
 import sys
 import traceback
 from pathlib import Path
@@ -79,6 +80,7 @@ def main(cfg: DictConfig) -> dict:
             plan = launch.prepare(cfg, hydra_config.overrides.task, run_dir)
         except ConfigError as error:
             launch.fail(str(error), getattr(error, "exit_code", Exit.BAD_INPUT))
+        _release_interrupt()
         if plan.plan == "finished":
             summary = json.loads((run_dir / SUMMARY_NAME).read_text())
             print(f"{run_dir}: finished already, nothing to do ({launch.describe(plan.config)})")
@@ -135,6 +137,22 @@ def _train(plan: launch.Launch, sweep: bool) -> dict:
     return result
 
 
+_held_interrupts: list[int] = []
+
+
+def _hold_interrupt(number: int, frame: object) -> None:
+    _held_interrupts.append(number)
+
+
+def _release_interrupt() -> None:
+    """Ctrl-C acts again, and one that came while it was held is raised now. Held while Hydra
+    and OmegaConf build the config, whose code can turn a KeyboardInterrupt into an error of
+    its own (an ``UnboundLocalError`` in a ``finally``, exit code 1)."""
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    if _held_interrupts:
+        raise KeyboardInterrupt
+
+
 def _remove_if_made_and_empty() -> bool:
     """Take away the run directory Hydra made for this run if nothing was written into it
     (a lock file no process holds, left by a Ctrl-C as the lock was taken, is nothing)."""
@@ -155,6 +173,8 @@ def _remove_if_made_and_empty() -> bool:
 if __name__ == "__main__":
     from ber_torchrl.command_line import check_command_line
 
+    if not {"-m", "--multirun"} & set(sys.argv):  # a sweep's Ctrl-C must reach its launcher
+        signal.signal(signal.SIGINT, _hold_interrupt)
     try:
         sys.argv = _with_run_groups(sys.argv)
         try:

@@ -254,7 +254,15 @@ def test_dqn_loss_trains_on_a_ber_her_minibatch():
     loss = DQNLoss(value_network, action_space=env.action_spec, delay_value=False)
     ber = make_ber(env, forward_replay=make_her_replay(env, 1000, her_ratio=0.5))
     ber.extend(bitflip_rows())
-    assert math.isfinite(one_step(loss, ber.sample(32)))
+    torch.manual_seed(0)
+    batch = ber.sample(32)
+    assert batch["ber", "backward"].any() and not batch["ber", "backward"].all()
+    before = [p.detach().clone() for p in loss.parameters()]
+    loss_before = one_step(loss, batch)
+    assert any(not torch.equal(a, b) for a, b in zip(before, loss.parameters(), strict=True))
+    with torch.no_grad():
+        loss_after = float(loss(batch)["loss"])
+    assert loss_after < loss_before  # a step down the TD error of that minibatch
 
 
 def test_ddpg_loss_trains_on_a_ber_minibatch_with_history():

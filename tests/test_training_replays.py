@@ -9,9 +9,7 @@ import torch
 from ber_torchrl.envs import BitFlipEnv
 from ber_torchrl.envs.factory import make_env
 from ber_torchrl.learners import make_learner
-from ber_torchrl.replay.ber_replay import BERReplayBuffer
 from ber_torchrl.replay.factory import make_p_backward_schedule, make_replay
-from ber_torchrl.replay.her import GoalHERReplayBuffer
 from ber_torchrl.training import train
 from ber_torchrl.trials import epoch_trials
 
@@ -37,11 +35,22 @@ def test_algo_picks_its_replay(config_factory, algo, kind, forward_kind):
     assert type(replay.forward_replay).__name__ == forward_kind
 
 
-def test_ber_her_forward_replay_relabels(config_factory):
-    config = config_factory("algo=ber_her")
-    replay = make_replay(BitFlipEnv(3), config.algo, seed=0)
-    assert isinstance(replay, BERReplayBuffer)
-    assert isinstance(replay.forward_replay, GoalHERReplayBuffer)
+def test_ber_her_forward_replay_relabels_goals_with_later_achieved_ones(config_factory):
+    env = BitFlipEnv(6, seed=1)
+    replay = make_replay(env, config_factory("algo=ber_her").algo, seed=0).forward_replay
+    torch.manual_seed(1)
+    episode = env.rollout(6, break_when_any_done=False)  # random flips, one goal g0
+    replay.extend(episode)
+    batch = replay.sample(256)
+    goal, stored = batch[env.goal_key], episode[0][env.goal_key]
+    relabelled = (goal != stored).any(-1)
+    assert relabelled.float().mean() > 0.5  # her.ratio = 0.8 of the rows, less chance hits
+    achieved = episode["next", env.achieved_goal_key]
+    assert all((achieved == g).all(-1).any() for g in goal[relabelled])  # goals of the episode
+    reward = env.compute_reward(
+        batch[env.state_key], batch["action"], batch["next", env.state_key], goal
+    )
+    assert torch.equal(batch["next", "reward"], reward)  # the env's reward for the new goal
 
 
 @pytest.mark.parametrize("algo", ["ber", "ber_her"])

@@ -121,21 +121,27 @@ class ReversibleEnv(abc.ABC):
         return None
 
 
+#: What BER calls on an env (``check_reversible``), and the keys it reads.
+REQUIRED_METHODS = (
+    "back_step_action",
+    "achieved_goal",
+    "goal_reached",
+    "compute_reward",
+    "goal_conditioner",
+)
+REQUIRED_KEYS = ("state_key", "goal_key", "achieved_goal_key")
+
+
 def check_reversible(env: object) -> ReversibleEnv:
-    """Return ``env`` if it honours the contract, else raise naming what is missing."""
-    required = (
-        "back_step_action",
-        "achieved_goal",
-        "goal_reached",
-        "compute_reward",
-        "goal_conditioner",
-        "state_key",
-        "goal_key",
-        "achieved_goal_key",
-    )
-    missing = [name for name in required if not hasattr(env, name)]
-    if getattr(env, "history_length", 0) > 0 and not hasattr(env, "history_entry"):
-        missing.append("history_entry")
+    """Return ``env`` if it honours the contract, else raise naming what is missing: a method
+    that is not there or not callable, a key that is not set, or, for an env that keeps an
+    action history, a ``history_entry`` left as the mixin's placeholder."""
+    missing = [name for name in REQUIRED_METHODS if not callable(getattr(env, name, None))]
+    missing += [name for name in REQUIRED_KEYS if getattr(env, name, None) is None]
+    if getattr(env, "history_length", 0) > 0:
+        entry = getattr(type(env), "history_entry", None)
+        if entry is None or entry is ReversibleEnv.history_entry:
+            missing.append("history_entry")
     if missing:
         raise TypeError(
             f"{type(env).__name__} does not implement the reversible-env contract "

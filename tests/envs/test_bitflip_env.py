@@ -6,6 +6,7 @@ from tensordict import TensorDict
 from torchrl.envs.utils import check_env_specs
 
 from ber_torchrl.envs import BitFlipEnv, check_reversible
+from ber_torchrl.envs.reversible import REQUIRED_KEYS, REQUIRED_METHODS
 
 
 def _step(env, td, bit):
@@ -129,7 +130,24 @@ def test_backward_start_swaps_start_and_goal():
 
 
 def test_bitflip_honours_the_reversible_contract():
-    assert check_reversible(BitFlipEnv(3)) is not None
+    env = BitFlipEnv(3)
+    assert check_reversible(env) is env
+
+
+@pytest.mark.parametrize("member", [*REQUIRED_METHODS, *REQUIRED_KEYS])
+def test_an_env_missing_a_member_of_the_contract_is_refused_naming_it(member):
+    env = BitFlipEnv(3)
+    setattr(env, member, None)  # shadows the method or key of the class
+    with pytest.raises(TypeError, match=f"missing {member}$"):
+        check_reversible(env)
+
+
+def test_an_env_with_a_history_but_no_history_entry_is_refused():
+    class WithHistory(BitFlipEnv):
+        history_length = 2
+
+    with pytest.raises(TypeError, match="missing history_entry$"):
+        check_reversible(WithHistory(3))
 
 
 def test_object_without_the_contract_is_named_in_the_error():

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 from torchrl.envs import EnvBase
 
-from ber_torchrl.config import Config, saved_schedule_name
+from ber_torchrl.config import Config, run_identity, upgrade_saved
 from ber_torchrl.learners import Learner
 from ber_torchrl.replay.base import Replay
 from ber_torchrl.run_directory import (
@@ -54,11 +54,6 @@ class LoopState:
     env_steps_to_90: int | None = None  # env steps (forward and backward) by then
     wall_s: float = 0.0
     recording_id: str = ""  # the run's Rerun recording id ("": the run name, as runs before)
-
-
-def run_identity(config: Config) -> dict[str, Any]:
-    """What a checkpoint must share with the config resuming it: all but the budget."""
-    return {"seed": config.seed, "algo": asdict(config.algo), "task": asdict(config.task)}
 
 
 def save_checkpoint(
@@ -115,7 +110,9 @@ def read_checkpoint(run_dir: Path, config: Config) -> dict[str, Any]:
         raise CheckpointError(f"{path}: not a ber_torchrl checkpoint of format {FORMAT}")
     _check_parts(path, state)
     try:
-        saved = _saved_identity(state["identity"])
+        saved = upgrade_saved(state["identity"])
+        if set(saved) != set(run_identity(config)):
+            raise KeyError("identity")
     except (KeyError, TypeError, AttributeError):
         raise _damaged(path, "the checkpoint's `identity` is not a run's settings") from None
     differences = _differences(saved, run_identity(config))
@@ -172,13 +169,6 @@ def _restore_rng(rng: dict[str, Any], env: EnvBase) -> None:
     torch.set_rng_state(rng["torch"])
     np.random.set_state(rng["numpy"])
     env.rng.set_state(rng["env"])
-
-
-def _saved_identity(identity: dict[str, Any]) -> dict[str, Any]:
-    """A checkpoint's identity as it reads today (the schedule name, see saved_schedule_name)."""
-    schedule = identity["algo"]["ber"]["schedule"]
-    schedule["name"] = saved_schedule_name(schedule["name"], identity["task"]["name"])
-    return identity
 
 
 def _differences(saved: Any, current: Any, prefix: str = "") -> list[str]:

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import difflib
 import math
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -531,13 +531,39 @@ def load_run_config(run_dir: str | Path) -> Config:
     return typed_config(OmegaConf.load(Path(run_dir) / "config.yaml"), f"{run_dir}/config.yaml")
 
 
-def saved_schedule_name(name: str, task_name: str) -> str:
-    """A saved ``algo.ber.schedule.name`` as it reads today. Runs saved before the paper's
-    per-task schedules moved into ``conf/`` wrote ``paper``, meaning the task's schedule:
-    ``step`` for the bit flip, ``exponential`` for the snake (both with their defaults)."""
-    if name != "paper":
-        return name
-    return "step" if task_name == "bitflip" else "exponential"
+#: What a resumed run may change: how it runs, not what it learns.
+RESUMABLE_KEYS = (
+    "epochs",
+    "device",
+    "threads",
+    "eval_episodes",
+    "checkpoint_every",
+    "checkpoint_minutes",
+    "progress_seconds",
+    "snapshot_epochs",
+    "rerun",
+)
+#: How the command line asks for the run (continue it, start over), not part of it.
+LAUNCH_KEYS = ("resume", "overwrite")
+
+
+def run_identity(config: Config) -> dict[str, Any]:
+    """What makes a run the run it is: its config less :data:`RESUMABLE_KEYS` and
+    :data:`LAUNCH_KEYS`. A checkpoint carries it, and a resume must match it."""
+    left_out = (*RESUMABLE_KEYS, *LAUNCH_KEYS)
+    return {key: value for key, value in asdict(config).items() if key not in left_out}
+
+
+def upgrade_saved(saved: dict[str, Any]) -> dict[str, Any]:
+    """A saved run's settings (``config.yaml``'s, or a checkpoint's identity) as they read
+    today, in place. Runs saved before the paper's per-task schedules moved into ``conf/``
+    wrote ``algo.ber.schedule.name: paper``, meaning the task's schedule: ``step`` for the bit
+    flip, ``exponential`` for the snake (both with their defaults)."""
+    schedule = saved.get("algo", {}).get("ber", {}).get("schedule", {})
+    if schedule.get("name") == "paper":
+        bitflip = saved.get("task", {}).get("name") == "bitflip"
+        schedule["name"] = "step" if bitflip else "exponential"
+    return saved
 
 
 def typed_config(raw: DictConfig, origin: str) -> Config:
@@ -547,9 +573,7 @@ def typed_config(raw: DictConfig, origin: str) -> Config:
     task_name = OmegaConf.select(raw, "task.name")
     if task_name not in TASK_SCHEMAS:
         raise ConfigError(f"{origin}: task.name {task_name!r} is unknown")
-    schedule = OmegaConf.select(raw, "algo.ber.schedule.name")
-    if schedule is not None:
-        OmegaConf.update(raw, "algo.ber.schedule.name", saved_schedule_name(schedule, task_name))
+    raw = OmegaConf.create(upgrade_saved(OmegaConf.to_container(raw)))
     typed = {
         "task": OmegaConf.structured(TASK_SCHEMAS[task_name]),
         "algo": OmegaConf.structured(AlgoConfig),

@@ -25,7 +25,7 @@ from typing import Any
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf, open_dict, read_write
 
-from ber_torchrl.config import Config, ConfigError, typed_config, validate
+from ber_torchrl.config import RESUMABLE_KEYS, Config, ConfigError, typed_config, validate
 from ber_torchrl.run_directory import (
     CHECKPOINT_NAME,
     CONFIG_NAME,
@@ -49,18 +49,6 @@ class Exit(IntEnum):
     BUG = 70  # an unexpected exception: its traceback, after a checkpoint where possible
 
 
-#: What a resumed run may change: how it runs, not what it learns.
-RESUMABLE_KEYS = (
-    "epochs",
-    "device",
-    "threads",
-    "eval_episodes",
-    "checkpoint_every",
-    "checkpoint_minutes",
-    "progress_seconds",
-    "snapshot_epochs",
-    "rerun",
-)
 GROUPS = ("algo", "task")
 
 

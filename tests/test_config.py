@@ -166,3 +166,15 @@ def test_a_saved_paper_schedule_loads_as_the_schedule_it_meant_for_the_task(
     saved.algo.ber.schedule.name = "paper"  # what runs wrote before the choice moved to conf/
     (tmp_path / "config.yaml").write_text(OmegaConf.to_yaml(saved))
     assert load_run_config(tmp_path).algo.ber.schedule.name == meant
+
+
+def test_a_runs_identity_is_its_config_less_one_list_of_resumable_keys(config_factory):
+    from dataclasses import fields
+
+    from ber_torchrl.config import LAUNCH_KEYS, RESUMABLE_KEYS, Config, run_identity
+
+    identity = run_identity(config_factory("algo=ber"))
+    assert set(identity) == {"algo", "task", "seed"}
+    names = {field.name for field in fields(Config)}
+    assert set(identity) | set(RESUMABLE_KEYS) | set(LAUNCH_KEYS) == names
+    assert not set(identity) & set(RESUMABLE_KEYS)

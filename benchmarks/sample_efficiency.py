@@ -45,7 +45,7 @@ from training_throughput import (  # a sibling script: benchmarks/ is on sys.pat
 
 import ber_torchrl.envs.gym  # noqa: F401  (registers BitFlip-v0)
 from ber_torchrl.config import register_configs, validate
-from ber_torchrl.runlog.window import EPISODE_WINDOW
+from ber_torchrl.episodes import EPISODE_WINDOW
 from ber_torchrl.training import train
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -29,7 +29,7 @@ HER_STRATEGIES = ("future", "final", "episode", "random")  # TorchRL's HERReplay
 SNAKE_MAX_DT = 0.05
 FIXED_TARGET = (0.0, 0.5)  # fixed_target's default target (m), paper Sec. III-C-2
 #: The default robot's top speed over the ground (m/s): 32.43 mm/s, the fastest constant-bias
-#: gait of docs/results/snake/steering.md (``python -m ber_torchrl.studies.snake_steering``).
+#: gait of docs/results/snake/steering.md (``python -m ber_torchrl.validation.snake_steering``).
 #: A target farther from the start (the origin) than this speed carries the robot in an
 #: episode, ``task.max_steps`` periods, cannot be reached.
 SNAKE_TOP_SPEED = 0.0325

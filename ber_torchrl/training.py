@@ -37,6 +37,7 @@ from ber_torchrl.checkpoint import (
 )
 from ber_torchrl.config import Config
 from ber_torchrl.envs.factory import make_env
+from ber_torchrl.episodes import SUCCESS_LEVEL, paper_episode, window_epochs
 from ber_torchrl.learners import Learner, make_learner
 from ber_torchrl.replay.base import Replay
 from ber_torchrl.replay.factory import make_replay
@@ -47,7 +48,6 @@ from ber_torchrl.run_directory import (
     write_text_atomically,
 )
 from ber_torchrl.runlog import RunLogger
-from ber_torchrl.runlog.window import window_epochs
 from ber_torchrl.trials import MASK_KEY, epoch_trials, run_trial, trial_stats
 
 
@@ -277,7 +277,7 @@ class _Run:
         loop.successes = (loop.successes + [figures["success"]])[-self.window :]
         success_mean = float(np.mean(loop.successes))
         full = len(loop.successes) == self.window
-        if loop.epochs_to_90 is None and full and success_mean >= 0.9:
+        if loop.epochs_to_90 is None and full and success_mean >= SUCCESS_LEVEL:
             loop.epochs_to_90, loop.env_steps_to_90 = epoch, loop.env_steps
         loop.epoch, loop.wall_s = epoch + 1, time.perf_counter() - self.started
         self.at_boundary = True
@@ -352,7 +352,7 @@ def _is_out_of_memory(error: BaseException) -> bool:
 
 def _episodes(epoch: int | None, num_envs: int) -> int | None:
     """The forward episodes run by the end of epoch ``epoch`` (counted from 0)."""
-    return None if epoch is None else (epoch + 1) * num_envs
+    return None if epoch is None else paper_episode(epoch + 1, num_envs)
 
 
 def log_episode(logger: RunLogger, epoch: int, trajectory: TensorDictBase, env) -> None:

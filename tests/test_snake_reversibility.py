@@ -2,7 +2,7 @@
 
 import torch
 
-from ber_torchrl.studies.snake_reversibility import measure, random_episodes
+from ber_torchrl.validation.snake_reversibility import measure, random_episodes
 
 
 def test_stored_twins_of_the_exact_map_undo_their_steps_better_than_the_papers():

@@ -28,6 +28,7 @@ from ber_torchrl.envs.snake_state import (
     motion,
     start_com,
 )
+from ber_torchrl.episodes import paper_episode
 
 #: The task's defaults (target, dt, reward weights); their home is ``SnakeTaskConfig``.
 TASK_DEFAULTS = SnakeTaskConfig()
@@ -251,8 +252,10 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
             return torch.full(self.batch_size, math.pi / 4, **kw)
         b = self.batch_size.numel()
         # The epoch's episodes; epoch 0 (before training) counts as episode 0.
-        i = ((self.epoch - 1) * b + 1 + torch.arange(b, dtype=torch.float64)).clamp(min=0)
-        psi = (math.pi * i**2 / (4 * (self.total_epochs * b) ** 2)).clamp(max=math.pi / 4)
+        first = paper_episode(self.epoch - 1, b) + 1
+        i = (first + torch.arange(b, dtype=torch.float64)).clamp(min=0)
+        n = paper_episode(self.total_epochs, b)
+        psi = (math.pi * i**2 / (4 * n**2)).clamp(max=math.pi / 4)
         return psi.reshape(self.batch_size).to(**kw)
 
     def _draw_goal(self, n: int) -> torch.Tensor:

@@ -21,6 +21,7 @@ from torchrl.data import LazyTensorStorage, ReplayBuffer, TensorDictReplayBuffer
 from torchrl.envs.transforms import Compose
 
 from ber_torchrl.envs.reversible import ReversibleEnv
+from ber_torchrl.episodes import paper_episode
 from ber_torchrl.replay.base import Replay
 from ber_torchrl.replay.persistence import buffer_state, load_buffer_state
 from ber_torchrl.replay.schedules import Schedule
@@ -123,8 +124,8 @@ class BERReplayBuffer(Replay):
             raise ValueError(f"epoch must be >= 0, got {epoch}")
         b = self.episodes_per_epoch
         if self.count == "episodes":
-            last = epoch * b
-            episodes = [max(i, 0) for i in range(last - b + 1, last + 1)]
+            last = paper_episode(epoch, b)
+            episodes = [max(i, 0) for i in range(paper_episode(epoch - 1, b) + 1, last + 1)]
         else:
             last, episodes = epoch, [epoch]
         p_backward = self.schedule(last)

@@ -10,6 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ber_torchrl.episodes import SUCCESS_LEVEL  # noqa: E402
 from ber_torchrl.report.runs import (  # noqa: E402
     epochs_to_reach,
     find_runs,
@@ -20,14 +21,15 @@ from ber_torchrl.report.runs import (  # noqa: E402
     write_markdown,
 )
 
-LEVEL = 0.9
 COLORS = {"dqn": "tab:orange", "her": "tab:green", "ber": "tab:blue", "ber_her": "tab:purple"}
 
 
 def _table_rows(groups) -> list[dict]:
     rows = []
     for (n_bits, algo), runs in groups.items():
-        reached = [epochs_to_reach(run.metrics["success"], LEVEL, run_window(run)) for run in runs]
+        reached = [
+            epochs_to_reach(run.metrics["success"], SUCCESS_LEVEL, run_window(run)) for run in runs
+        ]
         hit = [r for r in reached if r is not None]
         final = np.mean([run.metrics["success"][-run_window(run) :].mean() for run in runs])
         evaluated = np.mean([run.summary.get("eval_success", np.nan) for run in runs])
@@ -96,7 +98,7 @@ def _run_rows(groups) -> list[dict]:
             "n_bits": n_bits,
             "algo": algo,
             "seed": run.config.seed,
-            "epochs_to_90": epochs_to_reach(run.metrics["success"], LEVEL, run_window(run)),
+            "epochs_to_90": epochs_to_reach(run.metrics["success"], SUCCESS_LEVEL, run_window(run)),
             "env_steps": run.summary["env_steps"],
             "eval_success": run.summary.get("eval_success"),
             "wall_s": round(run.summary["wall_s"]),

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from ber_torchrl.runlog.window import window_epochs
+from ber_torchrl.episodes import paper_episode, window_epochs
 
 
 class RunError(ValueError):
@@ -208,7 +208,7 @@ def episodes_to_reach(run: Run, level: float) -> int | None:
     """Episodes until the moving training success over the last 50 episodes first reaches
     ``level`` (None: never)."""
     epoch = epochs_to_reach(run.metrics["success"], level, run_window(run))
-    return None if epoch is None else (epoch + 1) * episodes_per_epoch(run)
+    return None if epoch is None else paper_episode(epoch + 1, episodes_per_epoch(run))
 
 
 def seed_curve(runs: list[Run], column: str, window: int) -> tuple[np.ndarray, np.ndarray]:

@@ -34,6 +34,7 @@ from ber_torchrl.checkpoint import snapshot_epochs, snapshot_path  # noqa: E402
 from ber_torchrl.config import SNAKE_TASKS  # noqa: E402
 from ber_torchrl.envs.snake import TASK_DEFAULTS  # noqa: E402
 from ber_torchrl.envs.snake_state import make_state  # noqa: E402
+from ber_torchrl.episodes import SUCCESS_LEVEL, paper_episode  # noqa: E402
 from ber_torchrl.evaluate import (  # noqa: E402
     Controller,
     greedy_trial,
@@ -86,7 +87,7 @@ def plot_curves(task: str, groups: dict[tuple, list[Run]], out: Path) -> Path:
             continue
         for ax, (column, title) in zip(axes, CURVES, strict=True):
             mean, std = seed_curve(runs, column, run_window(runs[0]))
-            episodes = (np.arange(len(mean)) + 1) * episodes_per_epoch(runs[0])
+            episodes = paper_episode(np.arange(len(mean)) + 1, episodes_per_epoch(runs[0]))
             ax.plot(episodes, mean, label=f"{algo} ({len(runs)} seeds)")
             ax.fill_between(episodes, mean - std, mean + std, alpha=0.25)
             ax.set_title(title)
@@ -119,7 +120,7 @@ def training_rows(groups: dict[tuple, list[Run]]) -> list[dict]:
             row[key] = np.mean([run.summary.get(key, np.nan) for run in runs])
         reached = [run.summary.get("epochs_to_90") for run in runs]
         row["reached_90"] = f"{sum(r is not None for r in reached)}/{len(runs)}"
-        for level in (0.5, 0.9):
+        for level in (0.5, SUCCESS_LEVEL):
             row[f"episodes_to_{level * 100:.0f}"] = _mean_over_reached(
                 [episodes_to_reach(run, level) for run in runs]
             )
@@ -190,10 +191,10 @@ def _weights(run: Run) -> list[tuple[str, Path]]:
     before them (the snapshot of epoch k is taken before it, after k·num_envs episodes)."""
     per_epoch = episodes_per_epoch(run)
     labelled = [
-        (f"episode {epoch * per_epoch}", snapshot_path(run.path, epoch))
+        (f"episode {paper_episode(epoch, per_epoch)}", snapshot_path(run.path, epoch))
         for epoch in snapshot_epochs(run.path)
     ]
-    final = int(run.config.epochs) * per_epoch
+    final = paper_episode(int(run.config.epochs), per_epoch)
     return labelled + [(f"episode {final} (final)", run.path / "checkpoint.pt")]
 
 

@@ -5,7 +5,7 @@ a fixed set of action sequences (straight c = ±1, steering biases, and random a
 with a seeded generator, one new action per period). Writes markdown tables to
 ``docs/results/snake/convergence.md``.
 
-    python -m ber_torchrl.studies.snake_convergence [--out docs/results/snake] [--wiring ...]
+    python -m ber_torchrl.validation.snake_convergence [--out docs/results/snake] [--wiring ...]
 """
 
 from __future__ import annotations
@@ -111,7 +111,7 @@ def main() -> None:
     text = "\n\n".join(
         [
             "# Convergence of the snake simulator",
-            f"Command: `python -m ber_torchrl.studies.snake_convergence --wiring {args.wiring}`",
+            f"Command: `python -m ber_torchrl.validation.snake_convergence --wiring {args.wiring}`",
             f"D = COM displacement after {PERIODS} periods, {actions.shape[1]} action sequences "
             f"(5 fixed, {N_RANDOM} random, seed {SEED}), float64, RK4, `{args.wiring}` robot "
             f"(N = {params.body.n_segments}, v_reg = {params.v_reg} m/s).",

@@ -5,7 +5,7 @@ start. Speed = COM path length (period-to-period) over the last ``periods − 5`
 duration (the first five settle the gait; a turning robot's chord would understate it);
 turning rate = change of θ̄ over the same periods / duration.
 
-    python -m ber_torchrl.studies.snake_steering [--periods 30] [--wiring per_actuator]
+    python -m ber_torchrl.validation.snake_steering [--periods 30] [--wiring per_actuator]
 """
 
 from __future__ import annotations
@@ -108,7 +108,7 @@ def main() -> None:
         [
             "# Steering (Fig. 3F)",
             "",
-            "Command: `python -m ber_torchrl.studies.snake_steering "
+            "Command: `python -m ber_torchrl.validation.snake_steering "
             f"--periods {args.periods} --wiring {args.wiring}`",
             "",
             f"Robot: the `{args.wiring}` wiring (`ber_torchrl.config.RobotConfig`).",

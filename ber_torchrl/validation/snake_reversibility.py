@@ -13,7 +13,7 @@ simulated one θ̄_b − θ̄_{t+1}. Twins that start a reversed episode carry a
 (the reversed episode's start), so they are reported apart. Also draws a forward trajectory
 and its replay under each map from its real end state.
 
-    python -m ber_torchrl.studies.snake_reversibility [--batch 256 --steps 30 --seed 0]
+    python -m ber_torchrl.validation.snake_reversibility [--batch 256 --steps 30 --seed 0]
         [--wiring per_actuator]
 """
 
@@ -178,7 +178,7 @@ def main() -> None:
         [
             "# Reversibility (Eq. 2, Fig. 5A), on the twins R_b stores",
             "",
-            f"Command: `python -m ber_torchrl.studies.snake_reversibility --batch {args.batch} "
+            f"Command: `python -m ber_torchrl.validation.snake_reversibility --batch {args.batch} "
             f"--steps {args.steps} --seed {args.seed} --wiring {args.wiring}`",
             "",
             f"Robot: the `{args.wiring}` wiring (`ber_torchrl.config.RobotConfig`).",

@@ -2,7 +2,7 @@
 
 What a user of BER needs, importable from the package itself::
 
-    from ber_torchrl import BERReplayBuffer, BitFlipEnv, make_backward_replay, make_schedule
+    from ber_torchrl import BERReplay, BitFlipEnv, make_backward_replay, make_schedule
 
 The names load on first use (PEP 562), so that ``python -m ber_torchrl.<tool> --help``
 answers before torch is imported.
@@ -20,7 +20,7 @@ _EXPORTS = {
     "check_reversible": "ber_torchrl.envs.reversible",
     "make_env": "ber_torchrl.envs.factory",
     "BackStep": "ber_torchrl.transforms.back_step",
-    "BERReplayBuffer": "ber_torchrl.replay.ber_replay",
+    "BERReplay": "ber_torchrl.replay.ber_replay",
     "make_backward_replay": "ber_torchrl.replay.ber_replay",
     "make_her_replay": "ber_torchrl.replay.her",
     "make_schedule": "ber_torchrl.replay.schedules",

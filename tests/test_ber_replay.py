@@ -1,4 +1,4 @@
-"""BERReplayBuffer: R_f, R_b and the sampling strategy S_t (Algorithm 1), with TorchRL losses."""
+"""BERReplay: R_f, R_b and the sampling strategy S_t (Algorithm 1), with TorchRL losses."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from torchrl.objectives import DDPGLoss, DQNLoss
 
 from ber_torchrl.envs import BitFlipEnv
 from ber_torchrl.replay import (
-    BERReplayBuffer,
+    BERReplay,
     Constant,
     make_backward_replay,
     make_her_replay,
@@ -25,8 +25,8 @@ from tests.fakes import PointEnv, padded
 
 def make_ber(
     env, schedule=None, forward_replay=None, seed=0, episodes_per_epoch=1, count="episodes"
-) -> BERReplayBuffer:
-    return BERReplayBuffer(
+) -> BERReplay:
+    return BERReplay(
         forward_replay or TensorDictReplayBuffer(storage=LazyTensorStorage(1000)),
         make_backward_replay(env, 1000),
         schedule or Constant(0.5),
@@ -205,7 +205,7 @@ def test_sampling_two_empty_buffers_is_an_error():
 def test_backward_replay_without_back_step_is_an_error():
     plain = TensorDictReplayBuffer(storage=LazyTensorStorage(10))
     with pytest.raises(ValueError, match="BackStep"):
-        BERReplayBuffer(plain, plain, Constant(0.5))
+        BERReplay(plain, plain, Constant(0.5))
 
 
 def test_schedule_value_outside_unit_interval_is_an_error_naming_it():
@@ -291,3 +291,9 @@ def test_ddpg_loss_trains_on_a_ber_minibatch_with_history():
     batch = ber.sample(16)
     assert batch["ber", "backward"].any() and not batch["ber", "backward"].all()
     assert math.isfinite(one_step(loss, batch))
+
+
+def test_the_former_name_is_the_same_class():
+    from ber_torchrl.replay import BERReplayBuffer
+
+    assert BERReplayBuffer is BERReplay

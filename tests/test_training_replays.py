@@ -24,8 +24,8 @@ def _rows(path):
     [
         ("dqn", "ForwardReplay", "TensorDictReplayBuffer"),
         ("her", "ForwardReplay", "GoalHERReplayBuffer"),
-        ("ber", "BERReplayBuffer", "TensorDictReplayBuffer"),
-        ("ber_her", "BERReplayBuffer", "GoalHERReplayBuffer"),
+        ("ber", "BERReplay", "TensorDictReplayBuffer"),
+        ("ber_her", "BERReplay", "GoalHERReplayBuffer"),
     ],
 )
 def test_algo_picks_its_replay(config_factory, algo, kind, forward_kind):

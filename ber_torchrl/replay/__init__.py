@@ -1,6 +1,6 @@
 """BER's replay (R_f, R_b, S_t), the P_{t,b} schedules and HER built from the env contract."""
 
-from ber_torchrl.replay.ber_replay import BERReplayBuffer, make_backward_replay
+from ber_torchrl.replay.ber_replay import BERReplay, BERReplayBuffer, make_backward_replay
 from ber_torchrl.replay.her import GoalHERReplayBuffer, make_her_replay, make_her_reward_fn
 from ber_torchrl.replay.schedules import (
     SCHEDULES,
@@ -13,6 +13,7 @@ from ber_torchrl.replay.schedules import (
 )
 
 __all__ = [
+    "BERReplay",
     "BERReplayBuffer",
     "Constant",
     "ExponentialDecay",

@@ -27,7 +27,7 @@ from ber_torchrl.replay.persistence import buffer_state, load_buffer_state
 from ber_torchrl.replay.schedules import Schedule
 from ber_torchrl.transforms.back_step import BackStep
 
-COUNTS = ("episodes", "epochs")  # what i of P_{t,b} and P_b counts (see BERReplayBuffer)
+COUNTS = ("episodes", "epochs")  # what i of P_{t,b} and P_b counts (see BERReplay)
 
 
 def _has_back_step(replay: ReplayBuffer) -> bool:
@@ -55,7 +55,7 @@ def make_backward_replay(
     )
 
 
-class BERReplayBuffer(Replay):
+class BERReplay(Replay):
     """R_f, R_b and S_t: the replay of Algorithm 1.
 
     Args:
@@ -174,7 +174,7 @@ class BERReplayBuffer(Replay):
         """
         batch_size = self.batch_size if batch_size is None else batch_size
         if batch_size is None:
-            raise ValueError("batch_size must be given here or to BERReplayBuffer")
+            raise ValueError("batch_size must be given here or to BERReplay")
         n_forward, n_backward = len(self.forward_replay), len(self.backward_replay)
         if not n_forward and not n_backward:
             raise RuntimeError("cannot sample: forward_replay and backward_replay are empty")
@@ -228,3 +228,8 @@ def _concatenate(parts: list[TensorDictBase]) -> TensorDictBase:
             "sampler and data"
         )
     return torch.cat(parts, 0)
+
+
+#: The former name (``from ber_torchrl.replay import BERReplayBuffer``), kept for code written
+#: against it: the class composes two TorchRL replay buffers and is not one itself.
+BERReplayBuffer = BERReplay

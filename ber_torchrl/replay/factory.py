@@ -9,7 +9,7 @@ from torchrl.data import LazyTensorStorage, ReplayBuffer, TensorDictReplayBuffer
 from ber_torchrl.config import AlgoConfig, ScheduleConfig
 from ber_torchrl.envs.reversible import ReversibleEnv, check_reversible
 from ber_torchrl.replay.base import Replay
-from ber_torchrl.replay.ber_replay import BERReplayBuffer, make_backward_replay
+from ber_torchrl.replay.ber_replay import BERReplay, make_backward_replay
 from ber_torchrl.replay.forward import ForwardReplay
 from ber_torchrl.replay.her import make_her_replay
 from ber_torchrl.replay.on_policy import OnPolicyReplay
@@ -72,7 +72,7 @@ def make_replay(
     backward = make_backward_replay(
         env, algo.buffer_size, cut_at_goal=ber.cut_at_goal, exact_action=ber.back_step == "exact"
     )
-    return BERReplayBuffer(
+    return BERReplay(
         forward,
         backward,
         schedule if ber.backward_replay else Constant(0.0),

@@ -16,6 +16,7 @@ import os
 import re
 import shlex
 import sys
+import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import IntEnum
@@ -132,12 +133,18 @@ def _check_path(run_dir: Path) -> None:
 
 
 def _check_writable(run_dir: Path) -> None:
-    """A directory that can be made: its nearest existing parent is a writable directory."""
+    """A directory that can be made: its nearest existing parent is a directory in which a
+    directory can be made (tried, and taken away again: permissions alone do not tell, for
+    root or on a file system such as /proc)."""
     existing = next(p for p in (run_dir, *run_dir.absolute().parents) if p.exists())
-    if not (existing.is_dir() and os.access(existing, os.W_OK)):
-        raise LaunchError(
-            f"hydra.run.dir: {run_dir} cannot be made ({existing} is not a writable directory)"
-        )
+    why = None if existing.is_dir() else f"{existing} is not a directory"
+    if why is None:
+        try:
+            os.rmdir(tempfile.mkdtemp(prefix=".ber_torchrl_probe_", dir=existing))
+        except OSError as error:
+            why = f"no directory can be made in {existing}: {error.strerror.lower()}"
+    if why is not None:
+        raise LaunchError(f"hydra.run.dir: {run_dir} cannot be made ({why})")
 
 
 def prepare(cfg: DictConfig, overrides: Sequence[str], run_dir: Path) -> Launch:

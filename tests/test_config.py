@@ -138,7 +138,7 @@ def test_unwritable_output_directory_is_refused_before_any_work(tmp_path, blocke
         parent.mkdir(mode=0o500)
     result = _train("epochs=1", run_dir=parent / "run")
     assert result.returncode == 2 and result.stderr.startswith("error: hydra.run.dir:")
-    assert "is not a writable directory" in result.stderr
+    assert "cannot be made" in result.stderr
 
 
 def test_help_names_the_main_keys_and_examples_but_no_internal_groups():

@@ -106,10 +106,14 @@ def test_a_target_the_robot_cannot_reach_or_is_at_already_is_refused(tmp_path, t
     assert not run_dir.exists()
 
 
-@pytest.mark.parametrize("where", ["under a file", "a name too long"])
+@pytest.mark.parametrize("where", ["under a file", "a name too long", "in /proc"])
 def test_a_run_directory_that_cannot_be_made_is_one_line(tmp_path, where):
     (tmp_path / "file").write_text("")
-    run_dir = tmp_path / "file" / "run" if where == "under a file" else tmp_path / ("x" * 300)
+    run_dir = {
+        "under a file": tmp_path / "file" / "run",
+        "a name too long": tmp_path / ("x" * 300),
+        "in /proc": Path("/proc/ber_torchrl_test/run"),  # writable by permissions, for root
+    }[where]
     line = _one_line(train_cli(run_dir, *RUN[:1]), Exit.BAD_INPUT)
     assert line.startswith(f"error: hydra.run.dir: {run_dir} cannot be made")
 

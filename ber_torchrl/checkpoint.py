@@ -19,7 +19,7 @@ import numpy as np
 import torch
 from torchrl.envs import EnvBase
 
-from ber_torchrl.config import Config, run_identity, upgrade_saved
+from ber_torchrl.config import Config
 from ber_torchrl.learners import Learner
 from ber_torchrl.replay.base import Replay
 from ber_torchrl.run_directory import (
@@ -28,6 +28,7 @@ from ber_torchrl.run_directory import (
     snapshot_name,
     write_atomically,
 )
+from ber_torchrl.saved_config import run_identity, upgrade_saved
 
 #: A finished run's greedy policy alone (``python -m ber_torchrl.archive``): small enough for git.
 POLICY_NAME = "policy.pt"

@@ -88,13 +88,7 @@ from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from ber_torchrl.checkpoint import CHECKPOINT_NAME, POLICY_NAME, snapshot_path
-from ber_torchrl.config import (
-    SNAKE_TASKS,
-    Config,
-    ConfigError,
-    SnakeTaskConfig,
-    load_run_config,
-)
+from ber_torchrl.config import SNAKE_TASKS, Config, ConfigError, SnakeTaskConfig
 from ber_torchrl.envs.factory import make_env
 from ber_torchrl.learners import Learner, make_learner
 from ber_torchrl.planner import GreedyPlanner
@@ -107,6 +101,7 @@ from ber_torchrl.report.runs import (
     write_markdown,
 )
 from ber_torchrl.report.statistics import interval_rows, paired_rows
+from ber_torchrl.saved_config import load_run_config
 from ber_torchrl.trials import run_trial, trial_stats
 
 #: Table I's rows: (label, per-episode statistic, scale).
@@ -137,7 +132,7 @@ class Controller:
 
 
 def load_config(run_dir: Path) -> Config:
-    """The typed Config of a snake run (see :func:`ber_torchrl.config.load_run_config`)."""
+    """The typed Config of a snake run (see :func:`ber_torchrl.saved_config.load_run_config`)."""
     task_name = OmegaConf.select(OmegaConf.load(run_dir / "config.yaml"), "task.name")
     if task_name not in SNAKE_TASKS:
         tasks = ", ".join(SNAKE_TASKS)

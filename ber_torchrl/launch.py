@@ -26,7 +26,7 @@ from typing import Any
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf, open_dict, read_write
 
-from ber_torchrl.config import RESUMABLE_KEYS, Config, ConfigError, typed_config, validate
+from ber_torchrl.config import Config, ConfigError, validate
 from ber_torchrl.run_directory import (
     CHECKPOINT_NAME,
     CONFIG_NAME,
@@ -36,6 +36,7 @@ from ber_torchrl.run_directory import (
     RunDirInUse,
     check_not_in_use,
 )
+from ber_torchrl.saved_config import RESUMABLE_KEYS, typed_config
 
 
 class Exit(IntEnum):

@@ -9,8 +9,9 @@ from pathlib import Path
 import pytest
 from omegaconf import OmegaConf
 
-from ber_torchrl.config import ConfigError, load_run_config
+from ber_torchrl.config import ConfigError
 from ber_torchrl.envs.physics import PneumaticParams
+from ber_torchrl.saved_config import load_run_config
 
 ROOT = Path(__file__).resolve().parents[1]
 SNAKE = ("algo=ddpg", "task=fixed_target")
@@ -171,7 +172,8 @@ def test_a_saved_paper_schedule_loads_as_the_schedule_it_meant_for_the_task(
 def test_a_runs_identity_is_its_config_less_one_list_of_resumable_keys(config_factory):
     from dataclasses import fields
 
-    from ber_torchrl.config import LAUNCH_KEYS, RESUMABLE_KEYS, Config, run_identity
+    from ber_torchrl.config import Config
+    from ber_torchrl.saved_config import LAUNCH_KEYS, RESUMABLE_KEYS, run_identity
 
     identity = run_identity(config_factory("algo=ber"))
     assert set(identity) == {"algo", "task", "seed"}

@@ -302,22 +302,33 @@ class _Run:
 
     def failed(self, error: BaseException) -> BaseException:
         """What to raise for ``error``: the run's own kinds of failure, or ``error`` itself
-        (a bug, or a stop) after a checkpoint where the state allows one. A resumed run that
-        fails before its first checkpoint is rolled back (:meth:`RunLogger.discard`)."""
+        (a bug, or a stop) after a checkpoint where the state allows one. Then the log is
+        closed, and a resumed run that still has no checkpoint of its own is rolled back
+        (:meth:`RunLogger.discard`)."""
+        write_failed = isinstance(error, OSError) and error.errno in _WRITE_ERRNOS
+        out_of_memory = _is_out_of_memory(error)
+        # a bug's state, between epochs, is worth keeping; a NaN's is not
+        bug = isinstance(error, Exception) and not isinstance(error, NumericsError)
+        bug = bug and not (write_failed or out_of_memory)
+        if bug and self.at_boundary and self.checkpoint_epoch != self.loop.epoch:
+            try:
+                self.save_checkpoint()
+            except Exception:  # the bug's own traceback matters more
+                pass
         if self.logger is not None:
             if self.committed:
                 self.logger.close()
             else:
                 self.logger.discard()
         last = self._last_checkpoint()
-        if isinstance(error, OSError) and error.errno in _WRITE_ERRNOS:
+        if write_failed:
             where = error.filename or "a file of the run"
             intact = "summary.json and config.yaml are as they were; " if not self.committed else ""
             return WriteFailed(
                 f"could not write {where}: {error.strerror}; its temporary file is removed, "
                 f"{intact}{last}"
             )
-        if _is_out_of_memory(error):
+        if out_of_memory:
             algo = self.config.algo
             return OutOfMemory(
                 f"out of memory at epoch {self.loop.epoch} (algo.buffer_size={algo.buffer_size}, "
@@ -325,14 +336,6 @@ class _Run:
                 f"lower them; {last}"
             )
         if isinstance(error, Exception):
-            # a NaN's state is not worth keeping; a bug's, between epochs, is
-            boundary = self.at_boundary and self.checkpoint_epoch != self.loop.epoch
-            if boundary and not isinstance(error, NumericsError):
-                try:
-                    self.save_checkpoint()
-                    last = self._last_checkpoint()
-                except Exception:  # the bug's own traceback matters more
-                    pass
             error.add_note(last)
         return error
 

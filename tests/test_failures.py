@@ -268,6 +268,17 @@ def test_a_bug_shows_its_traceback_after_a_checkpoint_and_its_own_exit_code(tmp_
     assert state["loop"]["epoch"] == 1 == len(metrics(run_dir))
 
 
+def test_a_bug_in_a_resumed_run_keeps_the_rows_its_checkpoint_holds(tmp_path, finished_run):
+    run_dir = _copy(finished_run, tmp_path)
+    bug = "t.log_episode = lambda *args: 1 / 0"  # at the last epoch, 44
+    result = _train_with(bug, run_dir, f"resume={run_dir}", "epochs=45")
+    assert result.returncode == Exit.BUG, result.stderr[-2000:]
+    state = torch.load(run_dir / "checkpoint.pt", weights_only=False)
+    assert state["loop"]["epoch"] == 45 == len(metrics(run_dir))
+    assert "epochs: 45" in (run_dir / "config.yaml").read_text()
+    assert not (run_dir / "summary.json").exists()
+
+
 def test_ctrl_c_during_start_up_leaves_no_directory_and_no_traceback(tmp_path):
     # start-up made to last a minute, so that the signal lands in it every time
     run_dir = tmp_path / "run"

@@ -25,6 +25,7 @@ from ber_torchrl.replay.base import Replay
 from ber_torchrl.run_directory import (
     CHECKPOINT_NAME,
     SNAPSHOT_DIR,
+    snapshot_epoch,
     snapshot_name,
     write_atomically,
 )
@@ -86,8 +87,8 @@ def snapshot_path(run_dir: Path, epoch: int) -> Path:
 
 def snapshot_epochs(run_dir: Path) -> list[int]:
     """The epochs whose snapshots lie in ``run_dir`` (:func:`snapshot_path`), in order."""
-    paths = (Path(run_dir) / SNAPSHOT_DIR).glob("epoch*.pt")
-    return sorted(int(path.stem.removeprefix("epoch")) for path in paths)
+    epochs = (snapshot_epoch(path.name) for path in (Path(run_dir) / SNAPSHOT_DIR).glob("*.pt"))
+    return sorted(epoch for epoch in epochs if epoch is not None)
 
 
 def save_snapshot(run_dir: Path, epoch: int, learner: Learner) -> Path:
@@ -110,13 +111,14 @@ def read_checkpoint(run_dir: Path, config: Config) -> dict[str, Any]:
     if not isinstance(state, dict) or state.get("format") != FORMAT:
         raise CheckpointError(f"{path}: not a ber_torchrl checkpoint of format {FORMAT}")
     _check_parts(path, state)
+    identity = run_identity(config)
     try:
         saved = upgrade_saved(state["identity"])
-        if set(saved) != set(run_identity(config)):
+        if set(saved) != set(identity):
             raise KeyError("identity")
     except (KeyError, TypeError, AttributeError):
         raise _damaged(path, "the checkpoint's `identity` is not a run's settings") from None
-    differences = _differences(saved, run_identity(config))
+    differences = _differences(saved, identity)
     if differences:
         raise CheckpointError(
             f"{path}: the checkpoint was made with other settings: {'; '.join(differences)}"

@@ -29,13 +29,20 @@ RUN_FILES = (CONFIG_NAME, METRICS_NAME, SUMMARY_NAME, CHECKPOINT_NAME)
 #: Every name a run writes at the top of its directory: its files, their temporary files
 #: (:func:`write_atomically`), the recording and its resumed pieces (``run.resume<epoch>.rrd``).
 _OWN_FILE = re.compile(r"(config|metrics|summary|checkpoint)\.tmp|run\.rrd|run\.resume\d+\.rrd")
-#: A snapshot (:func:`snapshot_name`) and its temporary file.
-_OWN_SNAPSHOT = re.compile(r"epoch\d{5,}\.(pt|tmp)")
+#: A snapshot (:func:`snapshot_name`; the epoch its group) and its temporary file.
+_OWN_SNAPSHOT = re.compile(r"epoch(\d{5,})\.(pt|tmp)")
 
 
 def snapshot_name(epoch: int) -> str:
     """The file of the snapshot taken before ``epoch``, under :data:`SNAPSHOT_DIR`."""
     return f"epoch{epoch:05d}.pt"
+
+
+def snapshot_epoch(name: str) -> int | None:
+    """The epoch of a snapshot file named by :func:`snapshot_name`; None for another name
+    (``epoch_best_manual.pt``, a user's)."""
+    match = _OWN_SNAPSHOT.fullmatch(name)
+    return int(match[1]) if match and name.endswith(".pt") else None
 
 
 def run_files(run_dir: Path) -> list[Path]:

@@ -80,3 +80,10 @@ def test_snapshots_are_found_by_the_epochs_they_were_taken_before(tmp_path, conf
     train(config, tmp_path, "test-run")
     assert snapshot_epochs(tmp_path) == [0, 2]
     assert all(snapshot_path(tmp_path, epoch).is_file() for epoch in (0, 2))
+
+
+def test_a_users_file_beside_the_snapshots_is_not_one_of_them(tmp_path, config_factory):
+    config = config_factory("epochs=3", "task.n_bits=2", "eval_episodes=0", "snapshot_epochs=[0,2]")
+    train(config, tmp_path, "test-run")
+    (tmp_path / "snapshots" / "epoch_best_manual.pt").write_bytes(b"mine")  # overwrite keeps it
+    assert snapshot_epochs(tmp_path) == [0, 2]

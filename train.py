@@ -34,6 +34,7 @@ from ber_torchrl.run_directory import (
     RunDirInUse,
     RunLock,
     check_not_in_use,
+    clear_run_files,
 )
 
 
@@ -93,7 +94,6 @@ def main(cfg: DictConfig) -> dict:
 
 def _train(plan: launch.Launch, sweep: bool) -> dict:
     from ber_torchrl.checkpoint import CheckpointError  # torch loads here
-    from ber_torchrl.run_directory import clear_run_files
     from ber_torchrl.training import NumericsError, OutOfMemory, WriteFailed, train
 
     logging.getLogger("torchrl").setLevel(logging.WARNING)  # its INFO lines break the bar

@@ -1,6 +1,6 @@
 """Train one run: python train.py algo=<algo> task=<task> seed=<seed> epochs=<epochs>.
 
-Hydra composes ``conf/`` into a typed config (``ber_torchrl/config.py``). Every job of the
+Hydra composes ``conf/`` into a typed config (``ber_torchrl/config/``). Every job of the
 command line is checked before Hydra makes any directory (``ber_torchrl/command_line.py``),
 and a run owns its directory for its lifetime (``ber_torchrl/run_directory.py``). Outputs go
 to the Hydra run directory: config.yaml (the typed config), metrics.csv, summary.json,

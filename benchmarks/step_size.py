@@ -18,14 +18,9 @@ import math
 
 import torch
 
-from ber_torchrl.config import per_actuator_wiring, per_section_wiring
 from ber_torchrl.envs.physics.fused import check_step_size, fused_period
+from ber_torchrl.envs.physics.params import WIRINGS
 from ber_torchrl.envs.physics.pneumatic import PneumaticParams
-
-WIRINGS = {
-    "per_section": tuple(map(tuple, per_section_wiring())),
-    "per_actuator": tuple(map(tuple, per_actuator_wiring())),
-}
 
 
 def run(params: PneumaticParams, actions: list[torch.Tensor], dt: float) -> tuple:

@@ -49,11 +49,10 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 import ber_torchrl.envs.gym  # noqa: F401  (registers BitFlip-v0, SoftSnake-v0)
 from ber_torchrl import trials
+from ber_torchrl.build import learner_from_config, replay_from_config
 from ber_torchrl.config import AlgoConfig
 from ber_torchrl.envs import BitFlipEnv
 from ber_torchrl.envs.snake import SoftSnakeEnv
-from ber_torchrl.learners import make_learner
-from ber_torchrl.replay.factory import make_replay
 from ber_torchrl.training import run_epoch
 from ber_torchrl.trials import run_trial
 
@@ -135,8 +134,8 @@ def run_ours(env, base: str, episodes: int, seed: int) -> dict[str, float]:
     torch.manual_seed(seed)
     env.set_seed(seed)
     algo = algo_config(base)
-    learner = make_learner(env, algo, episodes)
-    replay = make_replay(env, algo, seed, learner.advantage)
+    learner = learner_from_config(env, algo, episodes)
+    replay = replay_from_config(env, algo, seed, learner.advantage)
     phases, steps = Phases(), 0
     replay.extend = phases.timed("replay extend", replay.extend)
     replay.sample = phases.timed("replay sample", replay.sample)
@@ -245,8 +244,8 @@ def run_sb3(env_id: str, env_kwargs: dict, base: str, episodes: int, seed: int) 
 def updates_only_ours(env, base: str, fill: int, updates: int) -> float:
     """Seconds per gradient step (replay sample + ``learner.update``) after ``fill`` trials."""
     algo = algo_config(base)
-    learner = make_learner(env, algo, fill)
-    replay = make_replay(env, algo, 0, learner.advantage)
+    learner = learner_from_config(env, algo, fill)
+    replay = replay_from_config(env, algo, 0, learner.advantage)
     with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
         for _ in range(fill):
             replay.extend(run_trial(env, learner.explore_policy))

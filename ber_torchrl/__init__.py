@@ -10,7 +10,7 @@ answers before torch is imported.
 
 from __future__ import annotations
 
-import importlib
+from ber_torchrl.lazy import lazy_exports
 
 #: name -> the module that defines it
 _EXPORTS = {
@@ -18,7 +18,6 @@ _EXPORTS = {
     "SoftSnakeEnv": "ber_torchrl.envs.snake",
     "ReversibleEnv": "ber_torchrl.envs.reversible",
     "check_reversible": "ber_torchrl.envs.reversible",
-    "make_env": "ber_torchrl.envs.factory",
     "BackStep": "ber_torchrl.transforms.back_step",
     "BERReplay": "ber_torchrl.replay.ber_replay",
     "make_backward_replay": "ber_torchrl.replay.ber_replay",
@@ -30,13 +29,4 @@ _EXPORTS = {
 __all__ = sorted(_EXPORTS)
 
 
-def __getattr__(name: str):
-    if name not in _EXPORTS:
-        raise AttributeError(f"module 'ber_torchrl' has no attribute {name!r}")
-    value = getattr(importlib.import_module(_EXPORTS[name]), name)
-    globals()[name] = value  # later lookups skip this function
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -57,8 +57,8 @@ if __name__ == "__main__":
 import torch  # noqa: E402
 
 from ber_torchrl.checkpoint import POLICY_NAME  # noqa: E402
-from ber_torchrl.evaluate import check_run_dir, load_controller  # noqa: E402
-from ber_torchrl.report.runs import RunError, finished_run_dirs  # noqa: E402
+from ber_torchrl.evaluation.controllers import load_controller  # noqa: E402
+from ber_torchrl.evaluation.runs import RunError, check_run_dir, finished_run_dirs  # noqa: E402
 
 COPIED = ("config.yaml", "metrics.csv", "summary.json")
 

@@ -56,13 +56,20 @@ def run_identity(config: Config) -> dict[str, Any]:
 
 def upgrade_saved(saved: dict[str, Any]) -> dict[str, Any]:
     """A saved run's settings (``config.yaml``'s, or a checkpoint's identity) as they read
-    today, in place. Runs saved before the paper's per-task schedules moved into ``conf/``
-    wrote ``algo.ber.schedule.name: paper``, meaning the task's schedule: ``step`` for the bit
-    flip, ``exponential`` for the snake (both with their defaults)."""
-    schedule = saved.get("algo", {}).get("ber", {}).get("schedule", {})
+    today, in place.
+
+    * Runs saved before the paper's per-task schedules moved into ``conf/`` wrote
+      ``algo.ber.schedule.name: paper``, meaning the task's schedule: ``step`` for the bit
+      flip, ``exponential`` for the snake (both with their defaults).
+    * ``algo.ber.backward_draws`` was called ``backward_replay``, the name of R_b itself.
+    """
+    ber = saved.get("algo", {}).get("ber", {})
+    schedule = ber.get("schedule", {})
     if schedule.get("name") == "paper":
         bitflip = saved.get("task", {}).get("name") == "bitflip"
         schedule["name"] = "step" if bitflip else "exponential"
+    if "backward_replay" in ber:
+        ber["backward_draws"] = ber.pop("backward_replay")
     return saved
 
 

@@ -26,8 +26,8 @@ import torch
 from omegaconf import OmegaConf
 from tensordict import TensorDictBase
 from torchrl.envs import EnvBase
-from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from ber_torchrl.build import env_from_config, learner_from_config, replay_from_config
 from ber_torchrl.checkpoint import (
     LoopState,
     read_checkpoint,
@@ -36,11 +36,10 @@ from ber_torchrl.checkpoint import (
     save_snapshot,
 )
 from ber_torchrl.config import Config
-from ber_torchrl.envs.factory import make_env
 from ber_torchrl.episodes import SUCCESS_LEVEL, paper_episode, window_epochs
-from ber_torchrl.learners import Learner, make_learner
+from ber_torchrl.evaluation.protocol import greedy_figures
+from ber_torchrl.learners import Learner
 from ber_torchrl.replay.base import Replay
-from ber_torchrl.replay.factory import make_replay
 from ber_torchrl.run_directory import (
     CHECKPOINT_NAME,
     CONFIG_NAME,
@@ -48,7 +47,7 @@ from ber_torchrl.run_directory import (
     write_text_atomically,
 )
 from ber_torchrl.runlog import RunLogger
-from ber_torchrl.trials import MASK_KEY, epoch_trials, run_trial, trial_stats
+from ber_torchrl.trials import MASK_KEY, epoch_trials
 
 
 class NumericsError(RuntimeError):
@@ -63,11 +62,10 @@ def seed_everything(seed: int) -> None:
 
 def greedy_test(config: Config, learner: Learner, episodes: int) -> dict[str, float]:
     """Greedy test trials on fresh starts and goals (a seed stream apart from training)."""
-    env = make_env(
+    env = env_from_config(
         config.task, episodes, seed=config.seed + 1_000_003, device=config.device, evaluation=True
     )
-    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-        stats = trial_stats(run_trial(env, learner.policy), env)
+    stats = greedy_figures(env, learner.policy)
     return {f"eval_{key}": value.float().mean().item() for key, value in stats.items()}
 
 
@@ -157,11 +155,11 @@ def train(
     run_dir = Path(run_dir)
     torch.set_num_threads(config.threads)
     seed_everything(config.seed)
-    env = make_env(
+    env = env_from_config(
         config.task, config.task.num_envs, config.seed, config.device, epochs=config.epochs
     )
-    learner = make_learner(env, config.algo, config.epochs)
-    replay = make_replay(env, config.algo, config.seed, learner.advantage)
+    learner = learner_from_config(env, config.algo, config.epochs)
+    replay = replay_from_config(env, config.algo, config.seed, learner.advantage)
     run = _Run(config, run_dir, learner, replay, env)
     if resume:
         path = run_dir / CHECKPOINT_NAME

@@ -22,7 +22,7 @@ hydra:
       soft snake robot. Writes config.yaml, metrics.csv, summary.json, checkpoint.pt and
       run.rrd into outputs/<task>/<algo>/seed<seed>_<time>/ (or hydra.run.dir=DIR).
 
-      Main keys (all of them: the dataclasses in ber_torchrl/config.py; README "Configs"):
+      Main keys (all of them: the dataclasses in ber_torchrl/config/; README "Configs"):
         algo=dqn|ddpg|td3|sac|ppo|her|ber|ber_her    the learner and its replay
         task=bitflip|fixed_target|random_target      the bit flip, or the snake robot
         seed=0   epochs=2000   task.n_bits=8   algo.base=auto|dqn|ddpg|td3|sac

@@ -33,7 +33,7 @@ overrides() {
   case "$1" in
     ber) echo "algo=ber" ;;
     ber_no_trials) echo "algo=ber algo.ber.backward_trials=false" ;;
-    ber_no_rb) echo "algo=ber algo.ber.backward_replay=false" ;;
+    ber_no_rb) echo "algo=ber algo.ber.backward_draws=false" ;;
     ber_uncut) echo "algo=ber algo.ber.cut_at_goal=false" ;;
     ber_exact) echo "algo=ber algo.ber.back_step=exact" ;;
     ber_epochs) echo "algo=ber algo.ber.schedule.count=epochs" ;;

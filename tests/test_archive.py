@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 
 from ber_torchrl.archive import archive_runs, main
-from ber_torchrl.evaluate import check_run_dir, evaluate_runs
-from ber_torchrl.report.runs import load_run, read_summary
+from ber_torchrl.evaluation.runs import check_run_dir, load_run, read_summary
+from ber_torchrl.evaluation.study import evaluate_runs
 from tests.test_evaluate import NEAR, copy_run, train_run
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 from omegaconf import OmegaConf
 
+from ber_torchrl.build import robot_from_config
 from ber_torchrl.config import ConfigError
-from ber_torchrl.envs.physics import PneumaticParams
 from ber_torchrl.saved_config import load_run_config
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -104,7 +104,7 @@ def test_bad_robot_and_reward_values_raise_an_error_naming_the_key(config_factor
 
 def test_a_named_wiring_of_the_config_reaches_the_robot(config_factory):
     config = config_factory("task=random_target", "algo=ddpg", "task.robot.wiring=per_section")
-    robot = PneumaticParams.from_config(config.task.robot)
+    robot = robot_from_config(config.task.robot)
     assert robot.wiring[:4] == ((1, 3), (2, 4), (3, 1), (4, 2))
 
 
@@ -167,6 +167,28 @@ def test_a_saved_paper_schedule_loads_as_the_schedule_it_meant_for_the_task(
     saved.algo.ber.schedule.name = "paper"  # what runs wrote before the choice moved to conf/
     (tmp_path / "config.yaml").write_text(OmegaConf.to_yaml(saved))
     assert load_run_config(tmp_path).algo.ber.schedule.name == meant
+
+
+def _saved_with_the_old_name_of_backward_draws(config) -> dict:
+    saved = OmegaConf.to_container(OmegaConf.structured(config))
+    saved["algo"]["ber"].pop("backward_draws")
+    saved["algo"]["ber"]["backward_replay"] = False  # its name until R_b's draws were renamed
+    return saved
+
+
+def test_a_saved_backward_replay_key_loads_as_backward_draws(tmp_path, config_factory):
+    saved = _saved_with_the_old_name_of_backward_draws(config_factory("algo=ber"))
+    (tmp_path / "config.yaml").write_text(OmegaConf.to_yaml(saved))
+    assert load_run_config(tmp_path).algo.ber.backward_draws is False
+
+
+def test_a_checkpoints_identity_with_the_old_key_matches_the_run_it_was_saved_by(config_factory):
+    from ber_torchrl.saved_config import run_identity, upgrade_saved
+
+    config = config_factory("algo=ber", "algo.ber.backward_draws=false")
+    saved = _saved_with_the_old_name_of_backward_draws(config)
+    identity = {key: saved[key] for key in run_identity(config)}
+    assert upgrade_saved(identity) == run_identity(config)
 
 
 def test_a_runs_identity_is_its_config_less_one_list_of_resumable_keys(config_factory):

@@ -13,23 +13,19 @@ import torch
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from ber_torchrl.envs.factory import make_env
+from ber_torchrl.build import env_from_config, learner_from_config
 from ber_torchrl.envs.snake import RING_RADII
-from ber_torchrl.evaluate import (
-    METRICS,
-    RunError,
+from ber_torchrl.envs.snake_planner import GreedyPlanner
+from ber_torchrl.evaluate import main
+from ber_torchrl.evaluation.controllers import load_controller, load_weights
+from ber_torchrl.evaluation.protocol import (
+    controller_trial,
     draw_test_targets,
     evaluate_controller,
-    evaluate_runs,
-    greedy_trial,
-    load_config,
-    load_controller,
-    load_weights,
-    main,
 )
-from ber_torchrl.learners import make_learner
-from ber_torchrl.planner import GreedyPlanner
-from ber_torchrl.report.runs import SUMMARY_FIELDS, read_summary
+from ber_torchrl.evaluation.runs import SUMMARY_FIELDS, RunError, load_config, read_summary
+from ber_torchrl.evaluation.study import evaluate_runs
+from ber_torchrl.evaluation.table_one import METRICS
 from ber_torchrl.training import train
 from ber_torchrl.trials import run_trial, trial_stats
 
@@ -113,7 +109,7 @@ def test_every_controller_sees_the_same_targets(runs, evaluation):
 def test_the_trial_runs_to_the_given_targets(runs):
     targets = draw_test_targets(TARGETS, seed=3)
     controller = load_controller(runs["ddpg", 0])
-    env, trajectory = greedy_trial(controller.config, controller.learner.policy, targets)
+    env, trajectory = controller_trial(controller, targets)
     assert torch.equal(trajectory[env.goal_key][:, 0], targets)
 
 
@@ -130,7 +126,7 @@ def test_table_has_one_column_per_algorithm_and_the_four_metrics(evaluation):
 
 def test_planner_column_equals_a_direct_planner_trial(runs, evaluation):
     config = load_config(runs["ber", 0])
-    env = make_env(config.task, TARGETS, seed=0, evaluation=True)
+    env = env_from_config(config.task, TARGETS, seed=0, evaluation=True)
     start = TensorDict({env.goal_key: draw_test_targets(TARGETS, seed=3)}, batch_size=[TARGETS])
     with torch.no_grad():
         stats = trial_stats(run_trial(env, GreedyPlanner(env), start), env)
@@ -205,11 +201,11 @@ def test_table_averages_the_seeds(evaluation):
 
 
 def test_figures_equal_a_direct_greedy_trial(runs, evaluation):
-    """Built here from the run's parts, not through evaluate.py's loading."""
+    """Built here from the run's parts, not through the evaluation's loading."""
     run = runs["ber", 0]
     config = load_config(run)
-    env = make_env(config.task, TARGETS, seed=0, evaluation=True)
-    learner = make_learner(env, config.algo, config.epochs)
+    env = env_from_config(config.task, TARGETS, seed=0, evaluation=True)
+    learner = learner_from_config(env, config.algo, config.epochs)
     learner.loss.load_state_dict(torch.load(run / "checkpoint.pt", weights_only=False)["loss"])
     start = TensorDict({env.goal_key: draw_test_targets(TARGETS, seed=3)}, batch_size=[TARGETS])
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
@@ -225,7 +221,7 @@ def test_figures_equal_a_direct_greedy_trial(runs, evaluation):
 def test_success_counts_a_reached_target(runs):
     """A target within ε of the start is reached at the first step; a far one is not."""
     targets = torch.tensor([[0.0, 0.01], [0.9, 0.1]])
-    stats = evaluate_controller(load_controller(runs["ddpg", 0]), targets)
+    stats = evaluate_controller(load_controller(runs["ddpg", 0]), targets).figures
     assert stats["success"].tolist() == [1.0, 0.0] and stats["length"][0] == 1
 
 
@@ -315,7 +311,7 @@ def test_a_snapshot_is_tested_in_place_of_the_final_networks(runs, tmp_path):
     (row,) = _rows(tmp_path / "snap" / "per_run.csv")
     controller = load_controller(run)
     load_weights(controller, run / "snapshots" / "epoch00000.pt")
-    expected = evaluate_controller(controller, draw_test_targets(TARGETS, 3))
+    expected = evaluate_controller(controller, draw_test_targets(TARGETS, 3)).figures
     assert float(row["return"]) == pytest.approx(float(expected["return"].mean()), rel=1e-5)
 
 

@@ -283,7 +283,8 @@ def test_ctrl_c_during_start_up_leaves_no_directory_and_no_traceback(tmp_path):
     # start-up made to last a minute, so that the signal lands in it every time
     run_dir = tmp_path / "run"
     slow = (
-        "make_env = t.make_env; t.make_env = lambda *a, **k: (time.sleep(60), make_env(*a, **k))[1]"
+        "make = t.env_from_config; "
+        "t.env_from_config = lambda *a, **k: (time.sleep(60), make(*a, **k))[1]"
     )
     process = _train_with(slow, run_dir, *RUN[:1], wait=False)
     while not run_dir.exists():  # Hydra made it

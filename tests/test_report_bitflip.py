@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
+from ber_torchrl.evaluation.runs import Run
 from ber_torchrl.report.__main__ import _parser, main
-from ber_torchrl.report.runs import Run, episodes_to_reach, epochs_to_reach, moving_average
+from ber_torchrl.report.runs import episodes_to_reach, epochs_to_reach, moving_average
 from ber_torchrl.training import train
 from tests.fakes import drawn_figures
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from ber_torchrl.evaluate import load_controller, load_weights
+from ber_torchrl.evaluation.controllers import load_controller, load_weights
 from ber_torchrl.learners.actor_critic import q_critics
 from ber_torchrl.report.__main__ import main
 from ber_torchrl.report.snake import (

@@ -14,10 +14,8 @@ import torch
 from omegaconf import OmegaConf
 
 from ber_torchrl import checkpoint
+from ber_torchrl.build import env_from_config, learner_from_config, replay_from_config
 from ber_torchrl.checkpoint import CheckpointError, LoopState, read_checkpoint
-from ber_torchrl.envs.factory import make_env
-from ber_torchrl.learners import make_learner
-from ber_torchrl.replay.factory import make_replay
 from ber_torchrl.training import NumericsError, train
 from tests.cli import ROOT, RUN, files, metrics, train_cli
 
@@ -170,9 +168,9 @@ def test_checkpoint_is_written_atomically(tmp_path, finished_run, config_factory
     # A write that dies half-way (disk full, a kill) leaves the last checkpoint whole.
     config = config_factory("algo=ber", *RUN)
     (tmp_path / "checkpoint.pt").write_bytes((finished_run / "checkpoint.pt").read_bytes())
-    env = make_env(config.task, config.task.num_envs, config.seed)
-    learner = make_learner(env, config.algo, config.epochs)
-    replay = make_replay(env, config.algo, config.seed)
+    env = env_from_config(config.task, config.task.num_envs, config.seed)
+    learner = learner_from_config(env, config.algo, config.epochs)
+    replay = replay_from_config(env, config.algo, config.seed)
 
     def dies_half_way(state, f):
         f.write(b"half a checkpoint")

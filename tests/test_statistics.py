@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from ber_torchrl.report.statistics import mcnemar_exact, paired_permutation, wilson_interval
+from ber_torchrl.evaluation.statistics import mcnemar_exact, paired_permutation, wilson_interval
 
 
 def test_wilson_interval_matches_the_textbook_value():

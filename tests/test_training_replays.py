@@ -6,10 +6,13 @@ import math
 import pytest
 import torch
 
+from ber_torchrl.build import (
+    env_from_config,
+    learner_from_config,
+    replay_from_config,
+    schedule_from_config,
+)
 from ber_torchrl.envs import BitFlipEnv
-from ber_torchrl.envs.factory import make_env
-from ber_torchrl.learners import make_learner
-from ber_torchrl.replay.factory import make_p_backward_schedule, make_replay
 from ber_torchrl.training import train
 from ber_torchrl.trials import epoch_trials
 
@@ -30,14 +33,14 @@ def _rows(path):
 )
 def test_algo_picks_its_replay(config_factory, algo, kind, forward_kind):
     config = config_factory(f"algo={algo}", "task.n_bits=3")
-    replay = make_replay(BitFlipEnv(3), config.algo, seed=0)
+    replay = replay_from_config(BitFlipEnv(3), config.algo, seed=0)
     assert type(replay).__name__ == kind
     assert type(replay.forward_replay).__name__ == forward_kind
 
 
 def test_ber_her_forward_replay_relabels_goals_with_later_achieved_ones(config_factory):
     env = BitFlipEnv(6, seed=1)
-    replay = make_replay(env, config_factory("algo=ber_her").algo, seed=0).forward_replay
+    replay = replay_from_config(env, config_factory("algo=ber_her").algo, seed=0).forward_replay
     torch.manual_seed(1)
     episode = env.rollout(6, break_when_any_done=False)  # random flips, one goal g0
     replay.extend(episode)
@@ -56,14 +59,14 @@ def test_ber_her_forward_replay_relabels_goals_with_later_achieved_ones(config_f
 @pytest.mark.parametrize("algo", ["ber", "ber_her"])
 def test_paper_schedule_of_the_bit_flip_is_one_until_epoch_1000(config_factory, algo):
     config = config_factory(f"algo={algo}", "task=bitflip")
-    schedule = make_p_backward_schedule(config.algo.ber.schedule)
+    schedule = schedule_from_config(config.algo.ber.schedule)
     assert (schedule(0), schedule(1000), schedule(1001)) == (1.0, 1.0, 0.0)
 
 
 @pytest.mark.parametrize("algo", ["ber", "ber_her", "ber_td3"])
 @pytest.mark.parametrize("task", ["fixed_target", "random_target"])
 def test_paper_schedule_of_the_snake_decays_from_one_half(config_factory, algo, task):
-    schedule = make_p_backward_schedule(
+    schedule = schedule_from_config(
         config_factory(f"algo={algo}", f"task={task}").algo.ber.schedule
     )
     assert schedule(0) == 0.5 and math.isclose(schedule(2500), 0.5 * math.exp(-5))
@@ -72,7 +75,7 @@ def test_paper_schedule_of_the_snake_decays_from_one_half(config_factory, algo, 
 
 def test_a_schedule_on_the_command_line_wins_over_the_tasks(config_factory):
     config = config_factory("algo=ber", "task=bitflip", "algo.ber.schedule.name=exponential")
-    assert make_p_backward_schedule(config.algo.ber.schedule)(0) == 0.5
+    assert schedule_from_config(config.algo.ber.schedule)(0) == 0.5
 
 
 def test_ber_run_logs_p_backward_and_backward_trials(tmp_path, config_factory):
@@ -125,8 +128,8 @@ def test_unknown_schedule_is_named(config_factory):
 
 def test_an_8_env_runs_schedule_is_the_papers_per_episode_curve(config_factory):
     config = config_factory("algo=ber", "task=random_target", "task.num_envs=8", "epochs=1250")
-    env = make_env(config.task, 8, seed=0, epochs=config.epochs)
-    replay = make_replay(env, config.algo, seed=0)
+    env = env_from_config(config.task, 8, seed=0, epochs=config.epochs)
+    replay = replay_from_config(env, config.algo, seed=0)
     for episodes in (8, 400, 2000, 2496, 2504, 10_000):
         replay.set_epoch(episodes // 8)  # the loop's epoch that ends at this episode
         assert replay.p_backward == 0.5 * math.exp(-0.002 * episodes) * (episodes <= 2500)
@@ -136,9 +139,9 @@ def test_backward_trials_follow_only_the_episodes_drawn_and_the_rest_are_stored_
     config_factory,
 ):
     config = config_factory("algo=ber", "task.n_bits=16", "task.num_envs=4")
-    env = make_env(config.task, 4, seed=0)
-    learner = make_learner(env, config.algo, config.epochs)
-    replay = make_replay(env, config.algo, seed=0)
+    env = env_from_config(config.task, 4, seed=0)
+    learner = learner_from_config(env, config.algo, config.epochs)
+    replay = replay_from_config(env, config.algo, seed=0)
     replay.backward_trial_rows = lambda: torch.tensor([True, False, False, True])
     trajectory, figures = epoch_trials(env, learner.explore_policy, replay)
     forward_goals = trajectory["desired_goal"][:, 0]

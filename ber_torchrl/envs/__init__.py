@@ -1,7 +1,17 @@
-"""Environments: the bit-flip game and the soft snake robot, as TorchRL envs."""
+"""Environments: the bit-flip game and the soft snake robot, as TorchRL envs.
 
-from ber_torchrl.envs.bitflip import BitFlipEnv
-from ber_torchrl.envs.reversible import ReversibleEnv, check_reversible
-from ber_torchrl.envs.snake import SoftSnakeEnv, snake_policy_input
+The names load on first use (``ber_torchrl.lazy``): the config imports the torch-free
+defaults of ``snake_task`` and ``physics.params`` without loading torch.
+"""
 
-__all__ = ["BitFlipEnv", "ReversibleEnv", "SoftSnakeEnv", "check_reversible", "snake_policy_input"]
+from ber_torchrl.lazy import lazy_exports
+
+_EXPORTS = {
+    "BitFlipEnv": "ber_torchrl.envs.bitflip",
+    "ReversibleEnv": "ber_torchrl.envs.reversible",
+    "check_reversible": "ber_torchrl.envs.reversible",
+    "SoftSnakeEnv": "ber_torchrl.envs.snake",
+    "snake_policy_input": "ber_torchrl.envs.snake",
+}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

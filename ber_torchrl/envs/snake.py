@@ -15,10 +15,10 @@ from tensordict.nn import TensorDictModule
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from ber_torchrl.config import SNAKE_TASKS, SnakeTaskConfig
-from ber_torchrl.envs.physics.body import body_polyline, require_positive
+from ber_torchrl.envs.physics.body import body_polyline
 from ber_torchrl.envs.physics.fused import PERIODS, check_step_size
-from ber_torchrl.envs.physics.pneumatic import PeriodCurvature, PneumaticParams
+from ber_torchrl.envs.physics.params import PneumaticParams, require_positive
+from ber_torchrl.envs.physics.pneumatic import PeriodCurvature
 from ber_torchrl.envs.reversible import ReversibleEnv
 from ber_torchrl.envs.snake_state import (
     STATE_DIM,
@@ -28,12 +28,8 @@ from ber_torchrl.envs.snake_state import (
     motion,
     start_com,
 )
+from ber_torchrl.envs.snake_task import RING_RADII, TASK_DEFAULTS, TASKS
 from ber_torchrl.episodes import paper_episode
-
-#: The task's defaults (target, dt, reward weights); their home is ``SnakeTaskConfig``.
-TASK_DEFAULTS = SnakeTaskConfig()
-#: Half ring of the random targets (Sec. III-C-3): d ∈ [0.3, 1] m, α ∈ [0, π].
-RING_RADII = (0.3, 1.0)
 
 
 def wrap_angle(angle: torch.Tensor) -> torch.Tensor:
@@ -114,7 +110,7 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
         self,
         batch_size: int | tuple[int, ...] = (),
         task: str = TASK_DEFAULTS.name,
-        target: tuple[float, float] = tuple(TASK_DEFAULTS.target),
+        target: tuple[float, float] = TASK_DEFAULTS.target,
         params: PneumaticParams | None = None,
         dt: float = TASK_DEFAULTS.dt,
         max_steps: int = TASK_DEFAULTS.max_steps,
@@ -129,8 +125,8 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
         physics: str = TASK_DEFAULTS.physics,
         device: str | torch.device = "cpu",
     ) -> None:
-        if task not in SNAKE_TASKS:
-            raise ValueError(f"task must be one of {SNAKE_TASKS}, got {task!r}")
+        if task not in TASKS:
+            raise ValueError(f"task must be one of {TASKS}, got {task!r}")
         if physics not in PERIODS:
             raise ValueError(f"physics must be one of {tuple(PERIODS)}, got {physics!r}")
         _check_goal("target", torch.as_tensor(target, dtype=torch.float64), ())

@@ -6,6 +6,8 @@ behind the env's goal conditioner ⊙, so relabelled goals (HER, BER) reach them
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import torch
 from tensordict.nn import NormalParamExtractor, TensorDictModule, TensorDictSequential
 from torchrl.envs import EnvBase
@@ -18,78 +20,106 @@ from torchrl.modules import (
 )
 from torchrl.objectives import DDPGLoss, LossModule, SACLoss, SoftUpdate, TD3Loss
 
-from ber_torchrl.config import AlgoConfig
 from ber_torchrl.learners.base import Learner, adam, make_mlp, obs_action_dims
 
 
-def _critic(env: EnvBase, algo: AlgoConfig) -> TensorDictSequential:
+def _critic(env: EnvBase, hidden_sizes: Sequence[int]) -> TensorDictSequential:
     obs_dim, act_dim = obs_action_dims(env)
-    q = ValueOperator(make_mlp(obs_dim + act_dim, 1, algo), in_keys=[env.observation_key, "action"])
+    net = make_mlp(obs_dim + act_dim, 1, hidden_sizes)
+    q = ValueOperator(net, in_keys=[env.observation_key, "action"])
     return TensorDictSequential(env.goal_conditioner(), q)
 
 
-def _deterministic_actor(env: EnvBase, algo: AlgoConfig) -> TensorDictSequential:
+def _deterministic_actor(env: EnvBase, hidden_sizes: Sequence[int]) -> TensorDictSequential:
     """a = tanh-squashed MLP(s ⊙ g), within the action bounds."""
     obs_dim, act_dim = obs_action_dims(env)
     spec = env.full_action_spec_unbatched["action"]
-    net = TensorDictModule(make_mlp(obs_dim, act_dim, algo), [env.observation_key], ["raw_action"])
+    mlp = make_mlp(obs_dim, act_dim, hidden_sizes)
+    net = TensorDictModule(mlp, [env.observation_key], ["raw_action"])
     squash = TanhModule(["raw_action"], ["action"], spec=spec)
     return TensorDictSequential(env.goal_conditioner(), net, squash)
 
 
-def _gaussian_exploration(env: EnvBase, algo: AlgoConfig) -> AdditiveGaussianModule:
+def _gaussian_exploration(env: EnvBase, sigma: float) -> AdditiveGaussianModule:
     spec = env.full_action_spec_unbatched["action"]
-    return AdditiveGaussianModule(
-        spec, sigma_init=algo.noise_sigma, sigma_end=algo.noise_sigma, safe=True
-    )
+    return AdditiveGaussianModule(spec, sigma_init=sigma, sigma_end=sigma, safe=True)
 
 
-def _learner(loss: LossModule, policy, explore_policy, algo: AlgoConfig, exploration=None):
-    """Adam with the actor at ``algo.actor_lr`` and the critics (and SAC's α) at ``algo.lr``."""
+def _learner(
+    loss: LossModule,
+    policy,
+    explore_policy,
+    *,
+    lr: float,
+    actor_lr: float,
+    gamma: float,
+    tau: float,
+    exploration=None,
+) -> Learner:
+    """Adam with the actor at ``actor_lr`` and the critics (and SAC's α) at ``lr``."""
     actor, rest = [], []
     for name, parameter in loss.named_parameters():
         (actor if name.startswith("actor_network") else rest).append(parameter)
-    optimizer = adam([{"params": actor, "lr": algo.actor_lr}, {"params": rest}], lr=algo.lr)
-    loss.make_value_estimator(gamma=algo.gamma)
+    optimizer = adam([{"params": actor, "lr": actor_lr}, {"params": rest}], lr=lr)
+    loss.make_value_estimator(gamma=gamma)
     return Learner(
         policy=policy,
         explore_policy=explore_policy,
         loss=loss,
-        target_updater=SoftUpdate(loss, tau=algo.tau),
+        target_updater=SoftUpdate(loss, tau=tau),
         optimizer=optimizer,
         exploration=exploration,
     )
 
 
-def make_ddpg(env: EnvBase, algo: AlgoConfig) -> Learner:
-    """DDPG (Lillicrap et al. 2016) with Gaussian action noise."""
-    actor = _deterministic_actor(env, algo)
-    loss = DDPGLoss(actor, _critic(env, algo), delay_actor=True, delay_value=True)
-    exploration = _gaussian_exploration(env, algo)
-    explore = TensorDictSequential(actor, exploration)
-    return _learner(loss, actor, explore, algo)
+def make_ddpg(
+    env: EnvBase,
+    *,
+    hidden_sizes: Sequence[int],
+    lr: float,
+    actor_lr: float,
+    gamma: float,
+    tau: float,
+    noise_sigma: float,
+) -> Learner:
+    """DDPG (Lillicrap et al. 2016) with Gaussian action noise of std ``noise_sigma``; the
+    critic learns at ``lr``, the actor at ``actor_lr``, the targets by Polyak steps ``tau``."""
+    actor = _deterministic_actor(env, hidden_sizes)
+    loss = DDPGLoss(actor, _critic(env, hidden_sizes), delay_actor=True, delay_value=True)
+    explore = TensorDictSequential(actor, _gaussian_exploration(env, noise_sigma))
+    return _learner(loss, actor, explore, lr=lr, actor_lr=actor_lr, gamma=gamma, tau=tau)
 
 
-def make_td3(env: EnvBase, algo: AlgoConfig) -> Learner:
+def make_td3(
+    env: EnvBase,
+    *,
+    hidden_sizes: Sequence[int],
+    lr: float,
+    actor_lr: float,
+    gamma: float,
+    tau: float,
+    noise_sigma: float,
+    policy_delay: int,
+) -> Learner:
     """TD3 (Fujimoto et al. 2018): twin critics and target-policy smoothing (TorchRL's
-    TD3Loss), and the actor and targets updated every ``algo.policy_delay`` critic updates."""
-    actor = _deterministic_actor(env, algo)
+    TD3Loss), and the actor and targets updated every ``policy_delay`` critic updates."""
+    actor = _deterministic_actor(env, hidden_sizes)
     spec = env.full_action_spec_unbatched["action"]
-    loss = TD3Loss(actor, _critic(env, algo), action_spec=spec, num_qvalue_nets=2)
-    explore = TensorDictSequential(actor, _gaussian_exploration(env, algo))
-    learner = _learner(loss, actor, explore, algo)
-    learner.policy_delay = algo.policy_delay
+    loss = TD3Loss(actor, _critic(env, hidden_sizes), action_spec=spec, num_qvalue_nets=2)
+    explore = TensorDictSequential(actor, _gaussian_exploration(env, noise_sigma))
+    learner = _learner(loss, actor, explore, lr=lr, actor_lr=actor_lr, gamma=gamma, tau=tau)
+    learner.policy_delay = policy_delay
     return learner
 
 
 def tanh_gaussian_actor(
-    env: EnvBase, algo: AlgoConfig, return_log_prob: bool = False
+    env: EnvBase, hidden_sizes: Sequence[int], return_log_prob: bool = False
 ) -> ProbabilisticActor:
     """A stochastic actor on s ⊙ g: a Gaussian squashed into the action bounds (SAC, PPO)."""
     obs_dim, act_dim = obs_action_dims(env)
     spec = env.full_action_spec_unbatched["action"]
     net = TensorDictModule(
-        torch.nn.Sequential(make_mlp(obs_dim, 2 * act_dim, algo), NormalParamExtractor()),
+        torch.nn.Sequential(make_mlp(obs_dim, 2 * act_dim, hidden_sizes), NormalParamExtractor()),
         [env.observation_key],
         ["loc", "scale"],
     )
@@ -103,12 +133,20 @@ def tanh_gaussian_actor(
     )
 
 
-def make_sac(env: EnvBase, algo: AlgoConfig) -> Learner:
+def make_sac(
+    env: EnvBase,
+    *,
+    hidden_sizes: Sequence[int],
+    lr: float,
+    actor_lr: float,
+    gamma: float,
+    tau: float,
+) -> Learner:
     """SAC (Haarnoja et al. 2018): a tanh-Gaussian actor; exploration is its own sampling."""
-    actor = tanh_gaussian_actor(env, algo)
+    actor = tanh_gaussian_actor(env, hidden_sizes)
     spec = env.full_action_spec_unbatched["action"]
-    loss = SACLoss(actor, _critic(env, algo), num_qvalue_nets=2, action_spec=spec)
-    return _learner(loss, actor, actor, algo)
+    loss = SACLoss(actor, _critic(env, hidden_sizes), num_qvalue_nets=2, action_spec=spec)
+    return _learner(loss, actor, actor, lr=lr, actor_lr=actor_lr, gamma=gamma, tau=tau)
 
 
 def q_critics(loss: LossModule) -> list[tuple[TensorDictSequential, object]] | None:

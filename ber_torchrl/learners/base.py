@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import torch
@@ -12,17 +12,15 @@ from torchrl.envs import EnvBase
 from torchrl.modules import MLP
 from torchrl.objectives import LossModule, TargetNetUpdater
 
-from ber_torchrl.config import AlgoConfig
-
 ACTOR = "loss_actor"  # the loss term of the actor in TorchRL's actor-critic losses
 
 
-def make_mlp(in_features: int, out_features: int, algo: AlgoConfig) -> MLP:
-    """The networks' one shape: ReLU layers of ``algo.hidden_sizes``."""
+def make_mlp(in_features: int, out_features: int, hidden_sizes: Sequence[int]) -> MLP:
+    """The networks' one shape: ReLU layers of ``hidden_sizes``."""
     return MLP(
         in_features=in_features,
         out_features=out_features,
-        num_cells=list(algo.hidden_sizes),
+        num_cells=list(hidden_sizes),
         activation_class=torch.nn.ReLU,
     )
 

@@ -83,8 +83,8 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)  # before torch loads, so --help answers at once
+    from ber_torchrl.evaluation.runs import RunError
     from ber_torchrl.report.bitflip import report_bitflip
-    from ber_torchrl.report.runs import RunError
     from ber_torchrl.report.snake import report_snake
 
     report = {"bitflip": report_bitflip, "snake": report_snake}[args.study]

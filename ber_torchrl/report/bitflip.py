@@ -11,14 +11,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ber_torchrl.episodes import SUCCESS_LEVEL  # noqa: E402
+from ber_torchrl.evaluation.runs import find_runs  # noqa: E402
+from ber_torchrl.evaluation.tables import write_csv, write_markdown  # noqa: E402
 from ber_torchrl.report.runs import (  # noqa: E402
     epochs_to_reach,
-    find_runs,
     group_runs,
     run_window,
     seed_curve,
-    write_csv,
-    write_markdown,
 )
 
 COLORS = {"dqn": "tab:orange", "her": "tab:green", "ber": "tab:blue", "ber_her": "tab:purple"}

@@ -35,24 +35,22 @@ from ber_torchrl.config import SNAKE_TASKS  # noqa: E402
 from ber_torchrl.envs.snake import TASK_DEFAULTS  # noqa: E402
 from ber_torchrl.envs.snake_state import make_state  # noqa: E402
 from ber_torchrl.episodes import SUCCESS_LEVEL, paper_episode  # noqa: E402
-from ber_torchrl.evaluate import (  # noqa: E402
+from ber_torchrl.evaluation.controllers import (  # noqa: E402
     Controller,
-    greedy_trial,
+    TrainedController,
     load_controller,
     load_weights,
 )
+from ber_torchrl.evaluation.protocol import controller_trial  # noqa: E402
+from ber_torchrl.evaluation.runs import Run, find_runs, note  # noqa: E402
+from ber_torchrl.evaluation.tables import write_csv, write_markdown  # noqa: E402
 from ber_torchrl.learners.actor_critic import q_critics  # noqa: E402
 from ber_torchrl.report.runs import (  # noqa: E402
-    Run,
     episodes_per_epoch,
     episodes_to_reach,
-    find_runs,
     group_runs,
-    note,
     run_window,
     seed_curve,
-    write_csv,
-    write_markdown,
 )
 from ber_torchrl.trials import MASK_KEY  # noqa: E402
 
@@ -151,7 +149,7 @@ def candidate_actions(action_grid: int) -> torch.Tensor:
 
 @torch.no_grad()
 def q_max_map(
-    controller: Controller, xs: np.ndarray, ys: np.ndarray, action_grid: int, chunk: int = 64
+    controller: TrainedController, xs: np.ndarray, ys: np.ndarray, action_grid: int, chunk: int = 64
 ) -> np.ndarray:
     """max_a Q(s ⊙ g, a) [len(ys), len(xs)] for the COM at each grid point, heading 0, at rest,
     zero history, target ``QMAP_TARGET``. The max runs over :func:`candidate_actions` and the
@@ -300,7 +298,7 @@ def median_run(runs: list[Run]) -> Run:
 
 def com_paths(controller: Controller, targets: torch.Tensor) -> list[np.ndarray]:
     """Per target, the COM [steps + 1, 2] of a greedy trial from the start to its end."""
-    env, trajectory = greedy_trial(controller.config, controller.learner.policy, targets)
+    env, trajectory = controller_trial(controller, targets)
     paths = []
     for row in range(len(targets)):
         episode = trajectory[row][trajectory[row][MASK_KEY]]

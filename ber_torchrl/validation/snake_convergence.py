@@ -16,7 +16,7 @@ from pathlib import Path
 
 import torch
 
-from ber_torchrl.config import RobotConfig
+from ber_torchrl.envs.physics.params import DEFAULT_WIRING, WIRINGS
 from ber_torchrl.envs.physics.pneumatic import PneumaticParams, simulate_period
 
 PERIODS = 5
@@ -99,10 +99,10 @@ def sensitivity_table(actions: torch.Tensor, dt: float, name: str, values, base)
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("docs/results/snake"))
-    parser.add_argument("--wiring", choices=sorted(RobotConfig().wirings), default="per_actuator")
+    parser.add_argument("--wiring", choices=sorted(WIRINGS), default=DEFAULT_WIRING)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    params = PneumaticParams.from_config(RobotConfig(wiring=args.wiring))
+    params = PneumaticParams(wiring=WIRINGS[args.wiring])
     actions = action_sequences()
     table, chosen, chosen_abs = dt_table(actions, params)
     fine = 1 / 200

@@ -29,7 +29,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import torch  # noqa: E402
 from tensordict import TensorDict, TensorDictBase  # noqa: E402
 
-from ber_torchrl.config import RobotConfig  # noqa: E402
+from ber_torchrl.envs.physics.params import DEFAULT_WIRING, WIRINGS  # noqa: E402
 from ber_torchrl.envs.physics.pneumatic import PneumaticParams  # noqa: E402
 from ber_torchrl.envs.snake import SoftSnakeEnv  # noqa: E402
 from ber_torchrl.envs.snake_state import com, heading  # noqa: E402
@@ -131,10 +131,10 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=10)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("docs/results/snake"))
-    parser.add_argument("--wiring", choices=sorted(RobotConfig().wirings), default="per_actuator")
+    parser.add_argument("--wiring", choices=sorted(WIRINGS), default=DEFAULT_WIRING)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    params = PneumaticParams.from_config(RobotConfig(wiring=args.wiring))
+    params = PneumaticParams(wiring=WIRINGS[args.wiring])
     trajectory = random_episodes(args.batch, args.steps, args.seed, params)
     measured = {name: measure(trajectory, exact, params) for name, exact in MAPS.items()}
     paths = replay_paths(20, args.seed, params)
@@ -181,7 +181,7 @@ def main() -> None:
             f"Command: `python -m ber_torchrl.validation.snake_reversibility --batch {args.batch} "
             f"--steps {args.steps} --seed {args.seed} --wiring {args.wiring}`",
             "",
-            f"Robot: the `{args.wiring}` wiring (`ber_torchrl.config.RobotConfig`).",
+            f"Robot: the `{args.wiring}` wiring (`ber_torchrl.envs.physics.params.WIRINGS`).",
             "",
             "Each twin of a random-action episode (back-stepped and cut at its goal, as R_b "
             "stores it) is re-stepped through the simulator from its stored state and history. "

@@ -20,8 +20,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import torch  # noqa: E402
 
-from ber_torchrl.config import RobotConfig  # noqa: E402
 from ber_torchrl.envs.physics import PneumaticParams  # noqa: E402
+from ber_torchrl.envs.physics.params import DEFAULT_WIRING, WIRINGS  # noqa: E402
 from ber_torchrl.envs.snake import SoftSnakeEnv  # noqa: E402
 from ber_torchrl.envs.snake_state import heading  # noqa: E402
 
@@ -62,10 +62,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--periods", type=int, default=30)
     parser.add_argument("--out", type=Path, default=Path("docs/results/snake"))
-    parser.add_argument("--wiring", choices=sorted(RobotConfig().wirings), default="per_actuator")
+    parser.add_argument("--wiring", choices=sorted(WIRINGS), default=DEFAULT_WIRING)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    params = PneumaticParams.from_config(RobotConfig(wiring=args.wiring))
+    params = PneumaticParams(wiring=WIRINGS[args.wiring])
     grid = torch.tensor(list(itertools.product(LEVELS, LEVELS, (1.0, -1.0))))
     states = run(grid, args.periods, params)
     b_m = params.b_m
@@ -111,7 +111,7 @@ def main() -> None:
             "Command: `python -m ber_torchrl.validation.snake_steering "
             f"--periods {args.periods} --wiring {args.wiring}`",
             "",
-            f"Robot: the `{args.wiring}` wiring (`ber_torchrl.config.RobotConfig`).",
+            f"Robot: the `{args.wiring}` wiring (`ber_torchrl.envs.physics.params.WIRINGS`).",
             "",
             "Zero-bias (straight) speed: "
             + ", ".join(

@@ -13,6 +13,6 @@ ber:
     count: episodes  # the paper's epoch is one episode, whatever task.num_envs
   backward_trials: true
   p_trial: null  # P_b; null = P_{t,b}
-  backward_replay: true  # false: P_{t,b} = 0, backward trials kept
+  backward_draws: true  # false: P_{t,b} = 0, backward trials kept
   cut_at_goal: true  # reversed episodes end at their goal
   back_step: paper  # the snake's f: paper | exact

@@ -7,8 +7,8 @@ import torch
 from tensordict import TensorDict
 from torchrl.envs.utils import check_env_specs
 
-from ber_torchrl.config import RobotConfig
 from ber_torchrl.envs.physics import PneumaticParams
+from ber_torchrl.envs.physics.params import WIRINGS
 from ber_torchrl.envs.reversible import check_reversible
 from ber_torchrl.envs.snake import (
     SoftSnakeEnv,
@@ -294,7 +294,7 @@ def test_bad_given_goal_raises_naming_the_key(goal):
 def test_per_section_wiring_reproduces_the_earlier_robots_gait():
     """docs/results/snake/per_section_wiring/steering.md, measured before the wiring became
     config: 4.28 mm/s straight at zero bias; 14.79 mm/s and +0.57 deg/s at (276, −276) kPa."""
-    params = PneumaticParams.from_config(RobotConfig(wiring="per_section"))
+    params = PneumaticParams(wiring=WIRINGS["per_section"])
     env = SoftSnakeEnv(batch_size=2, max_steps=30, params=params)
     td = env.reset()
     states = [td["state"]]

@@ -5,9 +5,9 @@ import torch
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from ber_torchrl.build import learner_from_config, replay_from_config
 from ber_torchrl.config import AlgoConfig
 from ber_torchrl.envs import BitFlipEnv
-from ber_torchrl.learners import make_learner
 from ber_torchrl.trials import run_trial, valid_transitions
 from tests.fakes import PointEnv
 
@@ -21,7 +21,7 @@ def _env(action_space):
 def _learner_and_batch(base, action_space):
     torch.manual_seed(0)
     env = _env(action_space)
-    learner = make_learner(env, AlgoConfig(name=base, base=base, hidden_sizes=[32]), 10)
+    learner = learner_from_config(env, AlgoConfig(name=base, base=base, hidden_sizes=[32]), 10)
     with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
         trajectory = run_trial(env, learner.explore_policy)
     replay = TensorDictReplayBuffer(storage=LazyTensorStorage(1000), batch_size=16)
@@ -61,13 +61,12 @@ def test_continuous_actions_stay_within_the_action_bounds(base):
 
 
 def test_ppo_takes_a_finite_step_on_its_on_policy_batch():
-    from ber_torchrl.replay.factory import make_replay
 
     torch.manual_seed(0)
     env = PointEnv((4,))
     algo = AlgoConfig(name="ppo", base="ppo", replay="on_policy", hidden_sizes=[32])
-    learner = make_learner(env, algo, 10)
-    replay = make_replay(env, algo, seed=0, advantage=learner.advantage)
+    learner = learner_from_config(env, algo, 10)
+    replay = replay_from_config(env, algo, seed=0, advantage=learner.advantage)
     with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
         replay.extend(run_trial(env, learner.explore_policy))
     batch = replay.sample()
@@ -78,15 +77,14 @@ def test_ppo_takes_a_finite_step_on_its_on_policy_batch():
 
 
 def test_ppos_warm_up_trials_join_its_first_batch_and_later_trials_replace_it():
-    from ber_torchrl.replay.factory import make_replay
 
     torch.manual_seed(0)
     env = PointEnv((4,))
     algo = AlgoConfig(
         name="ppo", base="ppo", replay="on_policy", hidden_sizes=[32], warmup_epochs=2
     )
-    learner = make_learner(env, algo, 10)
-    replay = make_replay(env, algo, seed=0, advantage=learner.advantage)
+    learner = learner_from_config(env, algo, 10)
+    replay = replay_from_config(env, algo, seed=0, advantage=learner.advantage)
     sizes = []
     with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
         trials = [run_trial(env, learner.explore_policy) for _ in range(4)]

@@ -5,15 +5,11 @@ import math
 import pytest
 import torch
 
-from ber_torchrl.config import per_actuator_wiring, per_section_wiring
 from ber_torchrl.envs.physics.fused import check_step_size, fused_period, reference_period
+from ber_torchrl.envs.physics.params import WIRINGS
 from ber_torchrl.envs.physics.pneumatic import PneumaticParams
 
 DT = 0.04
-WIRINGS = {
-    "per_section": tuple(map(tuple, per_section_wiring())),
-    "per_actuator": tuple(map(tuple, per_actuator_wiring())),
-}
 
 
 def _random_periods(params, dtype, periods=5, batch=6, seed=0, dt=DT):

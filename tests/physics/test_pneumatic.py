@@ -5,14 +5,14 @@ import math
 import pytest
 import torch
 
-from ber_torchrl.config import RobotConfig
 from ber_torchrl.envs.physics import pneumatic as pn
+from ber_torchrl.envs.physics.params import WIRINGS
 
 PARAMS = pn.PneumaticParams()
 
 
 def _robot(wiring: str) -> pn.PneumaticParams:
-    return pn.PneumaticParams.from_config(RobotConfig(wiring=wiring))
+    return pn.PneumaticParams(wiring=WIRINGS[wiring])
 
 
 def test_default_robot_is_wired_per_actuator():

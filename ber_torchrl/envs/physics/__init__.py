@@ -1,42 +1,29 @@
 """Physics of the soft snake robot: the serpentine model of Hu et al. split by equation
 (``body``: Eqs. 3-5, ``friction``: Eq. 7, ``dynamics``: Eq. 8, ``integrate``: RK4 and its
-stability), the pneumatic actuation on it (``pneumatic``) and the env's fused kernel."""
+stability), the pneumatic actuation on it (``pneumatic``) and the env's fused kernel.
 
-from ber_torchrl.envs.physics.body import (
-    BodyParams,
-    CurvatureField,
-    body_points,
-    body_polyline,
-    mean_zero_antiderivative,
-    tangent_angle,
-)
-from ber_torchrl.envs.physics.friction import FrictionParams
-from ber_torchrl.envs.physics.integrate import SerpentineTrajectory, simulate
-from ber_torchrl.envs.physics.pneumatic import (
-    PeriodCurvature,
-    PneumaticParams,
-    path_biases,
-    path_pressures,
-    section_curvature,
-    simulate_period,
-    static_curvature,
-)
+The names load on first use (``ber_torchrl.lazy``), so that ``params`` stays torch-free.
+"""
 
-__all__ = [
-    "BodyParams",
-    "CurvatureField",
-    "FrictionParams",
-    "PeriodCurvature",
-    "PneumaticParams",
-    "SerpentineTrajectory",
-    "body_points",
-    "body_polyline",
-    "mean_zero_antiderivative",
-    "path_biases",
-    "path_pressures",
-    "section_curvature",
-    "simulate",
-    "simulate_period",
-    "static_curvature",
-    "tangent_angle",
-]
+from ber_torchrl.lazy import lazy_exports
+
+_EXPORTS = {
+    "BodyParams": "ber_torchrl.envs.physics.body",
+    "CurvatureField": "ber_torchrl.envs.physics.body",
+    "body_points": "ber_torchrl.envs.physics.body",
+    "body_polyline": "ber_torchrl.envs.physics.body",
+    "mean_zero_antiderivative": "ber_torchrl.envs.physics.body",
+    "tangent_angle": "ber_torchrl.envs.physics.body",
+    "FrictionParams": "ber_torchrl.envs.physics.friction",
+    "SerpentineTrajectory": "ber_torchrl.envs.physics.integrate",
+    "simulate": "ber_torchrl.envs.physics.integrate",
+    "PeriodCurvature": "ber_torchrl.envs.physics.pneumatic",
+    "PneumaticParams": "ber_torchrl.envs.physics.pneumatic",
+    "path_biases": "ber_torchrl.envs.physics.pneumatic",
+    "path_pressures": "ber_torchrl.envs.physics.pneumatic",
+    "section_curvature": "ber_torchrl.envs.physics.pneumatic",
+    "simulate_period": "ber_torchrl.envs.physics.pneumatic",
+    "static_curvature": "ber_torchrl.envs.physics.pneumatic",
+}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

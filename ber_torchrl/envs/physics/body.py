@@ -20,6 +20,8 @@ from typing import Protocol, runtime_checkable
 
 import torch
 
+from ber_torchrl.envs.physics.params import require_positive
+
 #: κ(s, t): s of shape [N], t of shape [T, 1, 1]; returns κ broadcastable to [T, B, N] (1/m).
 CurvatureFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 
@@ -34,13 +36,6 @@ class CurvatureField(Protocol):
         self, s: torch.Tensor, t: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """κ, ∂κ/∂t, ∂²κ/∂t², each broadcastable to [T, B, N]."""
-
-
-def require_positive(**params: float) -> None:
-    """Raise ``ValueError`` naming the first parameter that is not > 0."""
-    for name, value in params.items():
-        if not value > 0:
-            raise ValueError(f"{name} must be positive, got {value}")
 
 
 @dataclass(frozen=True)

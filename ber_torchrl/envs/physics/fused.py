@@ -5,7 +5,7 @@ fixed step, N segments), rearranged so that no step needs a tensor op:
 
 * κ is linear in the path pressures (Eq. 6), and so are I_0 and its time derivatives, so
   φ = I_0[κ] = A p, φ̇ = A ṗ, φ̈ = A p̈ with one [N, 4] matrix A = K_b I_0 R W (R repeats a
-  section's value over its segments, W is :meth:`PneumaticParams.wiring_matrix`): the wiring
+  section's value over its segments, W is :func:`pneumatic.wiring_matrix`): the wiring
   enters only through A;
 * the six integrals I_0[·] of the body frame shape (Eq. 4) are running sums, not an N × N
   matrix product;
@@ -27,7 +27,8 @@ import numba
 import numpy as np
 import torch
 
-from ber_torchrl.envs.physics.pneumatic import PneumaticParams, simulate_period
+from ber_torchrl.envs.physics.params import SIMULATORS, PneumaticParams
+from ber_torchrl.envs.physics.pneumatic import simulate_period, wiring_matrix
 
 #: Everything but the flags that let LLVM assume away NaN and inf (the NaN guard needs them).
 _FASTMATH = {"reassoc", "contract", "nsz", "arcp"}
@@ -40,7 +41,7 @@ def pressure_to_angle(params: PneumaticParams) -> np.ndarray:
     lower = np.tril(np.ones((n, n))) - 0.5 * np.eye(n)
     antiderivative = h * (lower - lower.mean(axis=0, keepdims=True))
     per_segment = np.repeat(
-        params.wiring_matrix(torch.float64).numpy(), params.segments_per_section, 0
+        wiring_matrix(params, torch.float64).numpy(), params.segments_per_section, 0
     )
     return params.k_b * antiderivative @ per_segment
 
@@ -215,7 +216,7 @@ def _constants(params: PneumaticParams) -> tuple[np.ndarray, ...]:
         friction.v_reg**2,
     ]
     wiring, section_row = np.unique(
-        params.wiring_matrix(torch.float64).numpy(), axis=0, return_inverse=True
+        wiring_matrix(params, torch.float64).numpy(), axis=0, return_inverse=True
     )
     curvature = params.k_b * wiring
     return pressure_to_angle(params), curvature, section_row.astype(np.int64), np.array(consts)
@@ -262,7 +263,7 @@ def reference_period(
 
 
 #: The env's choice of simulator: one signature, ``(b_a, b_a_pre, c, state, dt, params)``.
-PERIODS = {"fused": fused_period, "reference": reference_period}
+PERIODS = dict(zip(SIMULATORS, (fused_period, reference_period), strict=True))
 
 
 @functools.lru_cache(maxsize=16)

@@ -20,7 +20,6 @@ from ber_torchrl.envs.physics.body import (
     CurvatureFn,
     antiderivative_matrix,
     body_points,
-    require_positive,
 )
 from ber_torchrl.envs.physics.dynamics import (
     ShapeTerms,
@@ -29,6 +28,7 @@ from ber_torchrl.envs.physics.dynamics import (
     with_time_derivatives,
 )
 from ber_torchrl.envs.physics.friction import FrictionParams, friction_jacobian
+from ber_torchrl.envs.physics.params import require_positive
 
 #: Largest excess amplification of perturbations that RK4 may add over a run of steps.
 MAX_EXCESS_GROWTH = 2.0

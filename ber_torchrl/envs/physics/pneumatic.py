@@ -3,7 +3,7 @@
 Four air paths carry sinusoidal pressures 90° apart (Eq. 9) plus biases set by the action
 (Eqs. 10-11). Six bending actuators of four chambers make twelve sections along the body;
 each section has a left and a right chamber, each on one air path (the wiring table, named in
-``RobotConfig``: per actuator by default), and bends with κ = K_b Δp, Δp = p_left − p_right
+``params.WIRINGS``: per actuator by default), and bends with κ = K_b Δp, Δp = p_left − p_right
 (Eq. 6).
 
 Spread of Δp over a section: a chamber holds one pressure, so Δp — and κ — is uniform over
@@ -14,80 +14,21 @@ its section and jumps at section boundaries; each section is resolved by
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import torch
 
-from ber_torchrl.config import RobotConfig
-from ber_torchrl.envs.physics.body import BodyParams, require_positive
-from ber_torchrl.envs.physics.friction import FrictionParams
 from ber_torchrl.envs.physics.integrate import SerpentineTrajectory, simulate
-
-#: The paper's robot (values and named wiring tables: ``ber_torchrl.config.RobotConfig``).
-PAPER_ROBOT = RobotConfig()
+from ber_torchrl.envs.physics.params import PneumaticParams
 
 
-@dataclass(frozen=True)
-class PneumaticParams:
-    """The robot of Sec. III-C; its defaults are :data:`PAPER_ROBOT`'s (the per-actuator
-    wiring), :meth:`from_config` builds it from a run's ``task.robot``."""
-
-    p_m: float = PAPER_ROBOT.p_m
-    b_m: float = PAPER_ROBOT.b_m
-    k_b: float = PAPER_ROBOT.k_b
-    period: float = PAPER_ROBOT.period
-    segments_per_section: int = PAPER_ROBOT.segments_per_section
-    wiring: tuple[tuple[int, int], ...] = field(default_factory=PAPER_ROBOT.wiring_table)
-    length: float = PAPER_ROBOT.length
-    density: float = PAPER_ROBOT.density
-    gravity: float = 9.81
-    mu_f: float = PAPER_ROBOT.mu_f
-    mu_b: float = PAPER_ROBOT.mu_b
-    mu_t: float = PAPER_ROBOT.mu_t
-    v_reg: float = PAPER_ROBOT.v_reg
-
-    def __post_init__(self) -> None:
-        require_positive(
-            p_m=self.p_m,
-            b_m=self.b_m,
-            k_b=self.k_b,
-            period=self.period,
-            segments_per_section=self.segments_per_section,
-        )
-        for left, right in self.wiring:
-            if not {left, right} <= {1, 2, 3, 4} or left == right:
-                raise ValueError(
-                    f"wiring entries must be two distinct paths in 1-4, got {self.wiring}"
-                )
-        _ = self.body, self.friction  # building them validates their parameters
-
-    @classmethod
-    def from_config(cls, robot: RobotConfig) -> PneumaticParams:
-        """The robot that a run's ``task.robot`` describes (its chosen wiring table)."""
-        names = ("p_m", "b_m", "k_b", "period", "segments_per_section", "length", "density")
-        values = {name: getattr(robot, name) for name in (*names, "mu_f", "mu_b", "mu_t")}
-        return cls(wiring=robot.wiring_table(), v_reg=robot.v_reg, **values)
-
-    @property
-    def body(self) -> BodyParams:
-        return BodyParams(
-            length=self.length,
-            density=self.density,
-            gravity=self.gravity,
-            n_segments=len(self.wiring) * self.segments_per_section,
-        )
-
-    @property
-    def friction(self) -> FrictionParams:
-        return FrictionParams(mu_f=self.mu_f, mu_b=self.mu_b, mu_t=self.mu_t, v_reg=self.v_reg)
-
-    def wiring_matrix(self, dtype: torch.dtype = torch.float32) -> torch.Tensor:
-        """W [sections, 4] with Δp = W p: +1 on the left chamber's path, −1 on the right's."""
-        w = torch.zeros(len(self.wiring), 4, dtype=dtype)
-        for k, (left, right) in enumerate(self.wiring):
-            w[k, left - 1] += 1.0
-            w[k, right - 1] -= 1.0
-        return w
+def wiring_matrix(params: PneumaticParams, dtype: torch.dtype = torch.float32) -> torch.Tensor:
+    """W [sections, 4] with Δp = W p: +1 on the left chamber's path, −1 on the right's."""
+    w = torch.zeros(len(params.wiring), 4, dtype=dtype)
+    for k, (left, right) in enumerate(params.wiring):
+        w[k, left - 1] += 1.0
+        w[k, right - 1] -= 1.0
+    return w
 
 
 def path_biases(b_a: torch.Tensor) -> torch.Tensor:
@@ -122,7 +63,7 @@ def path_pressures(
 
 def section_curvature(pressures: torch.Tensor, params: PneumaticParams) -> torch.Tensor:
     """Eq. 6: κ_k = K_b (p_left,k − p_right,k), per section [..., sections], in 1/m."""
-    return params.k_b * pressures @ params.wiring_matrix(pressures.dtype).T
+    return params.k_b * pressures @ wiring_matrix(params, pressures.dtype).T
 
 
 @dataclass

@@ -26,6 +26,10 @@ def action_grid(levels: tuple[float, ...]) -> torch.Tensor:
     return torch.tensor(list(itertools.product(levels, levels, (1.0, -1.0))))
 
 
+#: The bias levels searched by default: 5 × 5 pairs, each with both waves, 50 actions.
+LEVELS = (-1.0, -0.5, 0.0, 0.5, 1.0)
+
+
 class GreedyPlanner(TensorDictModuleBase):
     """A policy (``"action"`` from the snake env's raw keys) that searches ``action_grid(levels)``
     through ``env``'s own simulator (``env.physics``, ``env.dt``, ``env.params``), ``horizon``
@@ -34,7 +38,7 @@ class GreedyPlanner(TensorDictModuleBase):
     def __init__(
         self,
         env: SoftSnakeEnv,
-        levels: tuple[float, ...] = (-1.0, -0.5, 0.0, 0.5, 1.0),
+        levels: tuple[float, ...] = LEVELS,
         horizon: int = 1,
         heading_weight: float = 0.05,
     ) -> None:

@@ -1,0 +1,180 @@
+"""Structured configs: the typed schema behind ``conf/`` (Hydra's ConfigStore).
+
+Hydra validates keys and types against these dataclasses when it composes the config, so a
+misspelt key or a wrong type fails at start-up naming the key. Value checks that types
+cannot express (ranges, combinations) live in ``__post_init__`` and :func:`validate`, and
+raise :class:`ConfigError` whose message names the offending key. Reading a saved run's
+config back, its identity and the upgrades of older saves: ``ber_torchrl.saved_config``.
+
+The schema is split by floor: ``tasks`` (the envs' keys), ``algos`` (the learners' and
+the replays'), and the run's own keys here; ``checks`` holds the error they raise.
+Nothing here imports torch.
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass, field
+from typing import Any
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, DictConfig, OmegaConf
+
+from ber_torchrl.config.algos import (
+    CONTINUOUS_BASES,
+    DISCRETE_BASES,
+    REPLAYS,
+    AlgoConfig,
+    BERConfig,
+    HERConfig,
+    PPOConfig,
+    ScheduleConfig,
+)
+from ber_torchrl.config.checks import ConfigError, require
+from ber_torchrl.config.tasks import (
+    SNAKE_TASKS,
+    BitFlipTaskConfig,
+    RobotConfig,
+    SnakeTaskConfig,
+    TaskConfig,
+)
+
+__all__ = [
+    "CONTINUOUS_BASES",
+    "DISCRETE_BASES",
+    "MAX_SEED",
+    "REPLAYS",
+    "SNAKE_TASKS",
+    "AlgoConfig",
+    "BERConfig",
+    "BitFlipTaskConfig",
+    "Config",
+    "ConfigError",
+    "HERConfig",
+    "PPOConfig",
+    "RerunConfig",
+    "RobotConfig",
+    "ScheduleConfig",
+    "SnakeTaskConfig",
+    "TaskConfig",
+    "register_configs",
+    "validate",
+]
+
+#: NumPy takes seeds below 2^32; the evaluation stream is seeded at seed + 1,000,003.
+MAX_SEED = 2**32 - 1_000_004
+
+
+@dataclass
+class RerunConfig:
+    enabled: bool = True
+    episode_every: int = 50  # log an episode's states every this many epochs
+
+    def __post_init__(self) -> None:
+        require(
+            self.episode_every >= 1,
+            "rerun.episode_every",
+            f"must be >= 1, got {self.episode_every}",
+        )
+
+
+@dataclass
+class Config:
+    algo: Any = MISSING  # an AlgoConfig, from conf/algo/
+    task: Any = MISSING  # a TaskConfig subclass, from conf/task/
+    seed: int = 0
+    epochs: int = 2000
+    eval_episodes: int = 100  # greedy test episodes at the end of the run
+    device: str = "cpu"
+    threads: int = 1  # torch threads; small networks run fastest single-threaded
+    checkpoint_every: int = 100  # epochs between checkpoints (also written at the end) ...
+    checkpoint_minutes: float = 5.0  # ... and minutes between them, whichever comes first
+    progress_seconds: float = 60.0  # seconds between progress lines when not at a terminal
+    # networks saved before these epochs into snapshots/ (the Q-maps of the paper's Fig. 7)
+    snapshot_epochs: list[int] = field(default_factory=lambda: [0, 100, 500, 1000])
+    resume: str | None = None  # a run directory to continue, or "auto" (see README)
+    overwrite: bool = False  # allow starting afresh in a directory holding a run
+    rerun: RerunConfig = field(default_factory=RerunConfig)
+
+    def __post_init__(self) -> None:
+        require(0 <= self.seed <= MAX_SEED, "seed", f"must be in [0, {MAX_SEED}], got {self.seed}")
+        require(self.epochs >= 1, "epochs", f"must be >= 1, got {self.epochs}")
+        require(self.eval_episodes >= 0, "eval_episodes", "must be >= 0")
+        require(self.threads >= 1, "threads", f"must be >= 1, got {self.threads}")
+        require(self.checkpoint_every >= 1, "checkpoint_every", "must be >= 1")
+        require(self.checkpoint_minutes > 0, "checkpoint_minutes", "must be > 0")
+        require(self.progress_seconds > 0, "progress_seconds", "must be > 0")
+        require(
+            all(epoch >= 0 for epoch in self.snapshot_epochs),
+            "snapshot_epochs",
+            f"must be epochs >= 0, got {self.snapshot_epochs}",
+        )
+        _check_device(self.device)
+
+
+def _check_device(device: str) -> None:
+    """A device torch knows and this machine has (torch is imported only for a non-CPU one)."""
+    if device == "cpu":
+        return
+    import torch
+
+    try:
+        kind = torch.device(device).type
+    except RuntimeError:
+        raise ConfigError(
+            f"device: {device!r} is not a torch device (cpu, cuda, cuda:1, mps)"
+        ) from None
+    available = {"cuda": torch.cuda.is_available, "mps": torch.backends.mps.is_available}
+    require(
+        kind in available and available[kind](),
+        "device",
+        f"{device!r} is not available on this machine (torch {torch.__version__})",
+    )
+
+
+def _unknown_keys(given: Any, schema: Any, prefix: str = "") -> list[str]:
+    """Dotted keys of ``given`` that ``schema`` lacks (a ``+key=`` override Hydra let in)."""
+    if not (isinstance(given, dict) and isinstance(schema, dict)):
+        return []
+    unknown = []
+    for key, value in given.items():
+        if key not in schema:
+            close = difflib.get_close_matches(str(key), list(map(str, schema)), n=1)
+            hint = f" (did you mean {prefix}{close[0]}?)" if close else ""
+            unknown.append(f"{prefix}{key}: not a config key{hint}")
+        else:
+            unknown += _unknown_keys(value, schema[key], f"{prefix}{key}.")
+    return unknown
+
+
+def validate(cfg: DictConfig) -> Config:
+    """Build the typed config (running every ``__post_init__``) and check combinations."""
+    try:
+        config: Config = OmegaConf.to_object(cfg)  # type: ignore[assignment]
+    except ConfigError:
+        raise
+    except Exception as error:  # OmegaConf's own errors carry the full key
+        raise ConfigError(str(error).splitlines()[0]) from None
+    unknown = _unknown_keys(
+        OmegaConf.to_container(cfg), OmegaConf.to_container(OmegaConf.structured(config))
+    )
+    if unknown:
+        raise ConfigError(unknown[0])
+    base = config.algo.resolved_base(config.task.action_space)
+    allowed = DISCRETE_BASES if config.task.action_space == "discrete" else CONTINUOUS_BASES
+    require(
+        base in allowed,
+        "algo.base",
+        f"{base!r} cannot act in the {config.task.action_space} action space of "
+        f"task={config.task.name}; use one of {allowed}",
+    )
+    return config
+
+
+def register_configs() -> None:
+    """Register the schemas that ``conf/`` builds on."""
+    cs = ConfigStore.instance()
+    cs.store(name="config_schema", node=Config)
+    cs.store(group="schema", name="algo", node=AlgoConfig)
+    cs.store(group="schema", name="bitflip", node=BitFlipTaskConfig)
+    cs.store(group="schema", name="snake", node=SnakeTaskConfig)

@@ -1,0 +1,167 @@
+"""The learners' schema: an off-policy base fed by a replay scheme, and BER's own keys."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from omegaconf import MISSING
+
+from ber_torchrl.config.checks import require, require_one_of, require_probability
+from ber_torchrl.envs.snake_task import BACK_STEPS
+from ber_torchrl.replay.schedules import SCHEDULES
+
+DISCRETE_BASES = ("dqn",)
+CONTINUOUS_BASES = ("ddpg", "td3", "sac", "ppo")
+REPLAYS = ("uniform", "her", "ber", "ber_her", "on_policy")
+HER_STRATEGIES = ("future", "final", "episode", "random")  # TorchRL's HERReplayBuffer
+SCHEDULE_COUNTS = ("episodes", "epochs")
+
+
+@dataclass
+class ScheduleConfig:
+    """P_{t,b}, the probability of drawing a transition from R_b at the paper's epoch i.
+
+    The default is the snake's (Sec. III-C): 0.5·exp(−0.002 i) until epoch 2,500, then 0;
+    ``conf/tuning/bitflip.yaml`` sets the bit flip's ``step`` (Sec. II-C: 1 until epoch
+    1,000, then 0). Unset fields keep the schedule's own defaults, which are these values.
+    The paper's epoch is one episode; ``count=epochs`` counts the loop's epochs of
+    ``task.num_envs`` episodes instead (the ablation's epoch-counted schedule).
+    """
+
+    name: str = "exponential"  # exponential | step | constant | linear
+    p0: float | None = None  # starting probability (None: the schedule's default)
+    p_end: float = 0.0  # final probability (linear)
+    rate: float = 0.002  # exponential decay per epoch
+    horizon: int | None = None  # last epoch with P_{t,b} > 0 (None: the schedule's default)
+    count: str = "episodes"  # i counts episodes (the paper's epochs) | epochs (of num_envs)
+
+    def __post_init__(self) -> None:
+        require(self.rate >= 0, "algo.ber.schedule.rate", f"must be >= 0, got {self.rate}")
+
+
+@dataclass
+class BERConfig:
+    """Back-stepping Experience Replay (paper Algorithm 1)."""
+
+    schedule: ScheduleConfig = field(default_factory=ScheduleConfig)
+    backward_trials: bool = True  # run backward trials (Algorithm 1, line 19) w.p. P_b
+    p_trial: float | None = None  # P_b; None: P_b = P_{t,b}, as in the paper
+    backward_draws: bool = True  # draw from R_b w.p. P_{t,b}; false: never (P_b keeps schedule)
+    cut_at_goal: bool = True  # end each reversed episode at its first twin reaching the goal
+    back_step: str = "paper"  # f of the snake: paper (b_t, −c) | exact (b_{t−1}, −c)
+
+    def __post_init__(self) -> None:
+        for key, value, allowed in (
+            ("schedule.name", self.schedule.name, tuple(SCHEDULES)),
+            ("schedule.count", self.schedule.count, SCHEDULE_COUNTS),
+            ("back_step", self.back_step, BACK_STEPS),
+        ):
+            require_one_of(value, allowed, f"algo.ber.{key}")
+        require_probability(self.p_trial, "algo.ber.p_trial")
+        require_probability(self.schedule.p0, "algo.ber.schedule.p0")
+        require_probability(self.schedule.p_end, "algo.ber.schedule.p_end")
+        if self.schedule.horizon is not None:
+            require(
+                self.schedule.horizon >= 0,
+                "algo.ber.schedule.horizon",
+                f"must be >= 0, got {self.schedule.horizon}",
+            )
+
+
+@dataclass
+class HERConfig:
+    """Hindsight relabelling through TorchRL's HERReplayBuffer."""
+
+    ratio: float = 0.8
+    strategy: str = "future"
+
+    def __post_init__(self) -> None:
+        require_probability(self.ratio, "algo.her.ratio")
+        require_one_of(self.strategy, HER_STRATEGIES, "algo.her.strategy")
+
+
+@dataclass
+class PPOConfig:
+    """PPO's own settings (its batch is each epoch's trials, not a replay)."""
+
+    lr: float = 3e-4
+    minibatch_size: int = 64
+    passes: int = 10  # passes over each epoch's batch
+    clip_epsilon: float = 0.2  # clipping of the probability ratio
+    gae_lambda: float = 0.95  # λ of the advantage estimate
+    entropy_coef: float = 1e-3  # weight of the entropy bonus
+
+    def __post_init__(self) -> None:
+        require(self.lr > 0, "algo.ppo.lr", f"must be > 0, got {self.lr}")
+        require(self.minibatch_size >= 1, "algo.ppo.minibatch_size", "must be >= 1")
+        require(self.passes >= 1, "algo.ppo.passes", "must be >= 1")
+        require(
+            self.clip_epsilon > 0, "algo.ppo.clip_epsilon", f"must be > 0, got {self.clip_epsilon}"
+        )
+        require_probability(self.gae_lambda, "algo.ppo.gae_lambda")
+
+
+@dataclass
+class AlgoConfig:
+    """An off-policy learner (``base``) fed by a replay scheme (``replay``)."""
+
+    name: str = MISSING
+    base: str = "auto"  # dqn | ddpg | td3 | sac | ppo; auto: dqn on discrete, else ddpg
+    replay: str = "uniform"  # uniform | her | ber | ber_her | on_policy (ppo)
+    gamma: float = 0.98
+    lr: float = 1e-3
+    hidden_sizes: list[int] = field(default_factory=lambda: [256])
+    batch_size: int = 128
+    updates_per_epoch: int = 16  # N of Algorithm 1
+    buffer_size: int = 1_000_000
+    tau: float = 0.05  # Polyak step of the target networks
+    warmup_epochs: int = 1  # epochs of data before the first update (PPO: all in its first batch)
+    eps_start: float = 1.0  # DQN: ε of the ε-greedy policy, annealed linearly ...
+    eps_end: float = 0.05
+    eps_decay_epochs: int = 300  # ... over this many epochs
+    actor_lr: float = 1e-3  # DDPG/TD3/SAC: the actor's learning rate (``lr`` is the critics')
+    noise_sigma: float = 0.2  # DDPG/TD3: std of the Gaussian action noise
+    policy_delay: int = 2  # TD3: critic updates per actor and target update
+    compile: bool = False  # torch.compile the loss forward (pays off after ~10^4 updates)
+    ppo: PPOConfig = field(default_factory=lambda: PPOConfig())
+    her: HERConfig = field(default_factory=HERConfig)
+    ber: BERConfig = field(default_factory=BERConfig)
+
+    def __post_init__(self) -> None:
+        bases = ("auto", *DISCRETE_BASES, *CONTINUOUS_BASES)
+        require(self.base in bases, "algo.base", f"must be one of {bases}, got {self.base!r}")
+        require(self.replay in REPLAYS, "algo.replay", f"must be one of {REPLAYS}")
+        require(0.0 < self.gamma <= 1.0, "algo.gamma", f"must be in (0, 1], got {self.gamma}")
+        require(self.lr > 0, "algo.lr", f"must be > 0, got {self.lr}")
+        require(self.actor_lr > 0, "algo.actor_lr", f"must be > 0, got {self.actor_lr}")
+        require(self.noise_sigma >= 0, "algo.noise_sigma", "must be >= 0")
+        require(
+            self.policy_delay >= 1, "algo.policy_delay", f"must be >= 1, got {self.policy_delay}"
+        )
+        require(self.batch_size >= 1, "algo.batch_size", f"must be >= 1, got {self.batch_size}")
+        require(
+            self.buffer_size >= self.batch_size,
+            "algo.buffer_size",
+            f"must hold a batch (>= algo.batch_size = {self.batch_size}), got {self.buffer_size}",
+        )
+        require(self.updates_per_epoch >= 0, "algo.updates_per_epoch", "must be >= 0")
+        require(0.0 < self.tau <= 1.0, "algo.tau", f"must be in (0, 1], got {self.tau}")
+        require(
+            len(self.hidden_sizes) >= 1 and all(h >= 1 for h in self.hidden_sizes),
+            "algo.hidden_sizes",
+            f"must be one or more layer widths >= 1, got {self.hidden_sizes}",
+        )
+        require(self.warmup_epochs >= 0, "algo.warmup_epochs", "must be >= 0")
+        require(self.eps_decay_epochs >= 1, "algo.eps_decay_epochs", "must be >= 1")
+        require(
+            (self.base == "ppo") == (self.replay == "on_policy"),
+            "algo.replay",
+            "on_policy goes with algo.base=ppo, and ppo with on_policy",
+        )
+        require_probability(self.eps_start, "algo.eps_start")
+        require_probability(self.eps_end, "algo.eps_end")
+
+    def resolved_base(self, action_space: str) -> str:
+        if self.base != "auto":
+            return self.base
+        return "dqn" if action_space == "discrete" else "ddpg"

@@ -1,0 +1,147 @@
+"""Table I and the tables beside it, as rows, from the protocol's results.
+
+Table I: per algorithm the average velocity ΔL_0 / t_ep, average distance (mean ΔL_t / ΔL_0),
+average deflection (mean Δθ_r) and success rate, each the per-run mean over targets, then
+mean ± std over seeds. Beside it: success by the target's angle, the figures run by run and
+target by target, and the statistics (``evaluation.statistics``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Collection
+
+import numpy as np
+import torch
+
+from ber_torchrl.evaluation.controllers import PLANNER
+from ber_torchrl.evaluation.protocol import Result
+from ber_torchrl.evaluation.statistics import interval_rows, paired_rows
+from ber_torchrl.evaluation.tables import markdown_table
+
+#: Table I's rows: (label, per-episode statistic, scale).
+METRICS = (
+    ("average velocity (m/s)", "velocity", 1.0),
+    ("average distance (m/m)", "distance", 1.0),
+    ("average deflection (rad)", "deflection", 1.0),
+    ("success rate (%)", "success", 100.0),
+)
+#: The paper's column order; other algorithms follow alphabetically, then the planner.
+ALGO_ORDER = ("ppo", "her", "ddpg", "ber")
+#: Bins of the target angle α = atan2(y, x) ∈ [0, π] (degrees) for the success-by-angle table.
+ANGLE_BINS = (0, 30, 60, 90, 120, 150, 180)
+
+
+def ordered(algos: Collection[str]) -> list[str]:
+    """``algos`` in the tables' column order."""
+    known = [a for a in ALGO_ORDER if a in algos]
+    others = sorted(a for a in algos if a not in (*ALGO_ORDER, PLANNER))
+    return known + others + ([PLANNER] if PLANNER in algos else [])
+
+
+def table_one(results: list[Result]) -> dict[str, dict]:
+    """Per training task and algorithm, each Table I metric as (mean, std) over seeds of the
+    per-run mean over targets, and ``"seeds"``: {task: {algo: {key: (mean, std)}}}."""
+    tables: dict[str, dict] = {}
+    for result in results:
+        controller = result.controller
+        column = tables.setdefault(controller.config.task.name, {}).setdefault(controller.algo, {})
+        for _, key, scale in METRICS:
+            column.setdefault(key, []).append(scale * float(result.figures[key].mean()))
+    for task, columns in tables.items():
+        tables[task] = {
+            algo: {
+                "seeds": len(columns[algo]["success"]),
+                **{k: (np.mean(v), np.std(v)) for k, v in columns[algo].items()},
+            }
+            for algo in ordered(columns)
+        }
+    return dict(sorted(tables.items()))
+
+
+def table_rows(columns: dict, numeric: bool) -> list[dict]:
+    """Table I as rows (one per metric, one column per algorithm): 'mean ± std' strings, or
+    with ``numeric`` a ``<algo>_mean`` and ``<algo>_std`` column each."""
+    rows = []
+    for label, key, _ in METRICS:
+        row: dict = {"metric": label}
+        for algo, column in columns.items():
+            mean, std = column[key]
+            if numeric:
+                row[f"{algo}_mean"], row[f"{algo}_std"] = f"{mean:.6g}", f"{std:.6g}"
+            else:
+                row[algo] = f"{mean:.4f} ± {std:.4f}"
+        rows.append(row)
+    seeds = {algo: column["seeds"] for algo, column in columns.items()}
+    if numeric:
+        seeds = {
+            f"{a}_{s}": n if s == "mean" else "" for a, n in seeds.items() for s in ("mean", "std")
+        }
+    rows.append({"metric": "seeds", **seeds})
+    return rows
+
+
+def run_rows(results: list[Result], goals: torch.Tensor) -> tuple[list[dict], list[dict]]:
+    """The figures run by run (the mean over targets) and target by target."""
+    per_run, per_target = [], []
+    for result in results:
+        controller, figures = result.controller, result.figures
+        ident = {
+            "run": controller.name,
+            "task": controller.config.task.name,
+            "algo": controller.algo,
+            "seed": controller.seed,
+            "epochs": controller.epochs,
+            "max_steps": controller.config.task.max_steps,
+        }
+        means = {k: f"{v.mean():.6g}" for k, v in figures.items()}
+        per_run.append({**ident, "targets": len(goals), **means})
+        for index, goal in enumerate(goals.tolist()):
+            per_target.append(
+                {
+                    **ident,
+                    "target": index,
+                    "x": f"{goal[0]:.4f}",
+                    "y": f"{goal[1]:.4f}",
+                    **{k: f"{v[index]:.6g}" for k, v in figures.items()},
+                }
+            )
+    return per_run, per_target
+
+
+def angle_rows(results: list[Result], goals: torch.Tensor) -> list[dict]:
+    """Success (%) per α bin (rows) and algorithm (columns, pooled over seeds): which
+    directions a controller reaches (a robot that cannot turn succeeds only near 0 and 180°)."""
+    alpha = np.degrees(np.arctan2(goals[:, 1].numpy(), goals[:, 0].numpy()))
+    bins = np.digitize(alpha, ANGLE_BINS[1:-1])
+    pooled: dict[str, list[np.ndarray]] = {}
+    for result in results:
+        pooled.setdefault(result.controller.algo, []).append(result.figures["success"])
+    rows = []
+    for k, (low, high) in enumerate(zip(ANGLE_BINS[:-1], ANGLE_BINS[1:], strict=True)):
+        row: dict = {"alpha (deg)": f"{low}-{high}", "targets": int((bins == k).sum())}
+        for algo in ordered(pooled):
+            success = np.stack(pooled[algo])[:, bins == k]
+            row[algo] = f"{100 * success.mean():.0f}" if success.size else ""
+        rows.append(row)
+    return rows
+
+
+def statistics_text(task: str, results: list[Result]) -> str:
+    """``statistics_<task>.md``: each success rate's 95 % interval, then BER against each
+    baseline on the same (seed, target) pairs (``evaluation.statistics``)."""
+    outcomes: dict[str, dict] = {}
+    for result in results:
+        outcomes.setdefault(result.controller.algo, {})[result.controller.seed] = result.figures
+    outcomes = {algo: outcomes[algo] for algo in ordered(outcomes)}
+    intervals, pairs = interval_rows(outcomes), paired_rows(outcomes, "ber")
+    text = (
+        f"Test success on training task {task}, pooled over targets and seeds, with Wilson's "
+        f"95 % interval.\n\n{markdown_table(intervals)}"
+    )
+    if pairs:
+        text += (
+            "\nBER against each baseline on the same (seed, target) pairs: success by "
+            "McNemar's exact test, average velocity by a paired sign-flip permutation test "
+            f"(20,000 rounds, seed 0); p is two-sided.\n\n{markdown_table(pairs)}"
+        )
+    return text

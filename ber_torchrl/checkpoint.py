@@ -20,6 +20,7 @@ import torch
 from torchrl.envs import EnvBase
 
 from ber_torchrl.config import Config
+from ber_torchrl.episodes import EPISODE_WINDOW, paper_episode
 from ber_torchrl.learners import Learner
 from ber_torchrl.replay.base import Replay
 from ber_torchrl.run_directory import (
@@ -51,11 +52,25 @@ class LoopState:
 
     epoch: int = 0  # the next epoch to run
     env_steps: int = 0
-    successes: list[float] = field(default_factory=list)  # the moving window
-    epochs_to_90: int | None = None
+    window: list[float] = field(default_factory=list)  # the last 50 episodes' successes
+    episodes_to_90: int | None = None  # the episode at which the window reached 90 %
+    epochs_to_90: int | None = None  # the epoch (from 0) that holds it
     env_steps_to_90: int | None = None  # env steps (forward and backward) by then
     wall_s: float = 0.0
     recording_id: str = ""  # the run's Rerun recording id ("": the run name, as runs before)
+
+
+def upgrade_loop(loop: dict[str, Any], num_envs: int) -> dict[str, Any]:
+    """A checkpoint's loop counters as they read today. Checkpoints written before the loop
+    recorded each episode's success kept ``successes``: the last ⌈50 / B⌉ epochs' success
+    fractions. Each becomes B episodes of that fraction, so the window's mean is exact again
+    once 50 new episodes have run; the episode reaching 90 % is its epoch's last."""
+    if "successes" in loop:
+        fractions = loop.pop("successes")
+        loop["window"] = [f for f in fractions for _ in range(num_envs)][-EPISODE_WINDOW:]
+        epoch = loop.get("epochs_to_90")
+        loop["episodes_to_90"] = None if epoch is None else paper_episode(epoch + 1, num_envs)
+    return loop
 
 
 def save_checkpoint(
@@ -154,7 +169,7 @@ def restore_checkpoint(
         ("optimizer", lambda: learner.optimizer.load_state_dict(state["optimizer"])),
         ("replay", lambda: replay.load_state_dict(state["replay"])),
         ("rng", lambda: _restore_rng(state["rng"], env)),
-        ("loop", lambda: LoopState(**state["loop"])),
+        ("loop", lambda: LoopState(**upgrade_loop(state["loop"], env.batch_size.numel()))),
     )
     for part, restore in steps:
         try:

@@ -36,7 +36,7 @@ from ber_torchrl.checkpoint import (
     save_snapshot,
 )
 from ber_torchrl.config import Config
-from ber_torchrl.episodes import SUCCESS_LEVEL, paper_episode, window_epochs
+from ber_torchrl.episodes import SUCCESSES_COLUMN, extend_window, paper_episode, parse_successes
 from ber_torchrl.evaluation.protocol import greedy_figures
 from ber_torchrl.learners import Learner
 from ber_torchrl.replay.base import Replay
@@ -197,9 +197,9 @@ def train(
             "epochs": loop.epoch,
             "env_steps": loop.env_steps,
             "wall_s": loop.wall_s,
-            "final_success_mean50": float(np.mean(loop.successes)),
+            "final_success_mean50": float(np.mean(loop.window)),
             "epochs_to_90": loop.epochs_to_90,
-            "episodes_to_90": _episodes(loop.epochs_to_90, config.task.num_envs),
+            "episodes_to_90": loop.episodes_to_90,
             "env_steps_to_90": loop.env_steps_to_90,
             **(greedy_test(config, learner, config.eval_episodes) if config.eval_episodes else {}),
         }
@@ -243,7 +243,6 @@ class _Run:
         self.checkpoint_epoch: int | None = None  # the epoch of the checkpoint on disk
         self.committed = False  # config.yaml is this run's, and summary.json no longer stale
         self.at_boundary = True  # the state is between epochs: a checkpoint may be taken
-        self.window = window_epochs(config.task.num_envs)
         self.started = time.perf_counter()
         self.checkpointed = time.monotonic()
 
@@ -272,11 +271,13 @@ class _Run:
             epoch, self.env, self.learner, self.replay, algo.warmup_epochs, algo.updates_per_epoch
         )
         loop.env_steps += figures.pop("env_steps")
-        loop.successes = (loop.successes + [figures["success"]])[-self.window :]
-        success_mean = float(np.mean(loop.successes))
-        full = len(loop.successes) == self.window
-        if loop.epochs_to_90 is None and full and success_mean >= SUCCESS_LEVEL:
+        episodes = parse_successes(figures[SUCCESSES_COLUMN])
+        before = paper_episode(epoch, config.task.num_envs)
+        reached = loop.episodes_to_90
+        loop.window, loop.episodes_to_90 = extend_window(loop.window, episodes, before, reached)
+        if reached is None and loop.episodes_to_90 is not None:
             loop.epochs_to_90, loop.env_steps_to_90 = epoch, loop.env_steps
+        success_mean = float(np.mean(loop.window))
         loop.epoch, loop.wall_s = epoch + 1, time.perf_counter() - self.started
         self.at_boundary = True
         logger.log_epoch(

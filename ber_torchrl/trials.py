@@ -12,6 +12,8 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from ber_torchrl.episodes import SUCCESSES_COLUMN, success_string
+
 if TYPE_CHECKING:
     from ber_torchrl.replay.base import Replay
 
@@ -70,8 +72,9 @@ def epoch_trials(
     policy: TensorDictModuleBase,
     replay: Replay,
     check: Callable[[TensorDictBase], None] = lambda trial: None,
-) -> tuple[TensorDictBase, dict[str, float]]:
-    """One epoch's trials, stored in ``replay``; returns the forward trial and its figures.
+) -> tuple[TensorDictBase, dict[str, float | str]]:
+    """One epoch's trials, stored in ``replay``; returns the forward trial and its figures
+    (means over the batch, and each episode's success in episode order: ``SUCCESSES_COLUMN``).
 
     The forward trial from fresh starts and goals (lines 6-13), then, for the episodes
     ``replay.backward_trial_rows()`` names, a backward trial from the goal back to the start
@@ -84,7 +87,7 @@ def epoch_trials(
         check(trajectory)
         replay.extend(trajectory)
         stats = trial_stats(trajectory, env)
-        figures: dict[str, float] = {"env_steps": int(stats["length"].sum())}
+        figures: dict[str, float | str] = {"env_steps": int(stats["length"].sum())}
         figures.update(replay.epoch_figures())
         rows = replay.backward_trial_rows()
         if rows is not None:
@@ -101,4 +104,6 @@ def epoch_trials(
     figures.update(
         {key: value.float().mean().item() for key, value in stats.items() if key != "length"}
     )
+    # row b of the batch is the epoch's episode b + 1: the paper's window needs their order
+    figures[SUCCESSES_COLUMN] = success_string(stats["success"].flatten().tolist())
     return trajectory, figures

@@ -16,6 +16,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from ber_torchrl.checkpoint import CHECKPOINT_NAME, POLICY_NAME
 from ber_torchrl.config import SNAKE_TASKS, Config, ConfigError
+from ber_torchrl.episodes import SUCCESSES_COLUMN, parse_successes
 from ber_torchrl.saved_config import load_run_config
 
 
@@ -29,6 +30,9 @@ class Run:
     config: DictConfig
     metrics: dict[str, np.ndarray]
     summary: dict
+    #: each training episode's success, in episode order; None for a run recorded before
+    #: the loop kept them (metrics.csv without ``episode_successes`` in every row)
+    episode_successes: np.ndarray | None = None
 
 
 def note(message: str) -> None:
@@ -80,10 +84,14 @@ def load_run(path: Path) -> Run:
     summary, rows = _read_outputs(path, config)
     try:
         rows = rows[: summary["epochs"]]  # later rows: a resume under way
+        cells = [row.pop(SUCCESSES_COLUMN, None) or "" for row in rows]
         metrics = {key: np.array([_number(row[key]) for row in rows]) for key in rows[0]}
+        successes = None
+        if all(cells):
+            successes = np.array([s for cell in cells for s in parse_successes(cell)])
     except (ValueError, IndexError) as error:
         raise RunError(f"{path}: unreadable metrics.csv ({error})") from None
-    return Run(path, config, metrics, summary)
+    return Run(path, config, metrics, summary, successes)
 
 
 #: JSON number (one type: a float may be written as an integer), integer, integer or null.

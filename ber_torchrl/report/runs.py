@@ -10,7 +10,12 @@ from collections import defaultdict
 import numpy as np
 from omegaconf import OmegaConf
 
-from ber_torchrl.episodes import paper_episode, window_epochs
+from ber_torchrl.episodes import (
+    EPISODE_WINDOW,
+    first_episode_reaching,
+    paper_episode,
+    window_epochs,
+)
 from ber_torchrl.evaluation.runs import Run
 
 
@@ -47,19 +52,43 @@ def episodes_per_epoch(run: Run) -> int:
 
 
 def run_window(run: Run) -> int:
-    """The paper's 50-episode window of training success, in this run's epochs."""
+    """The paper's 50-episode window of training success, in this run's epochs (the
+    smoothing of the per-epoch curves; the success window itself is :func:`window_episodes`)."""
     return window_epochs(episodes_per_epoch(run))
+
+
+def window_episodes(run: Run) -> int:
+    """The episodes in this run's window of training success: the paper's 50, or for a run
+    recorded before per-episode successes, the ⌈50 / B⌉ whole epochs' (56 for B = 8)."""
+    if run.episode_successes is not None:
+        return EPISODE_WINDOW
+    return run_window(run) * episodes_per_epoch(run)
+
+
+def success_curve(run: Run) -> np.ndarray:
+    """The moving training success at the end of each epoch, over :func:`window_episodes`."""
+    if run.episode_successes is None:
+        return moving_average(run.metrics["success"], run_window(run))
+    per_episode = moving_average(run.episode_successes, EPISODE_WINDOW)
+    ends = paper_episode(np.arange(1, len(run.metrics["success"]) + 1), episodes_per_epoch(run))
+    return per_episode[ends - 1]
 
 
 def episodes_to_reach(run: Run, level: float) -> int | None:
     """Episodes until the moving training success over the last 50 episodes first reaches
-    ``level`` (None: never)."""
+    ``level`` (None: never); over :func:`window_episodes` for a run recorded before."""
+    if run.episode_successes is not None:
+        return first_episode_reaching(run.episode_successes, level)
     epoch = epochs_to_reach(run.metrics["success"], level, run_window(run))
     return None if epoch is None else paper_episode(epoch + 1, episodes_per_epoch(run))
 
 
 def seed_curve(runs: list[Run], column: str, window: int) -> tuple[np.ndarray, np.ndarray]:
-    """Mean and std over seeds of the moving-averaged column (truncated to the shortest)."""
+    """Mean and std over seeds of the moving-averaged column (truncated to the shortest); the
+    success column's moving average is each run's :func:`success_curve`."""
     length = min(len(run.metrics[column]) for run in runs)
-    curves = np.stack([moving_average(run.metrics[column][:length], window) for run in runs])
+    if column == "success":
+        curves = np.stack([success_curve(run)[:length] for run in runs])
+    else:
+        curves = np.stack([moving_average(run.metrics[column][:length], window) for run in runs])
     return curves.mean(0), curves.std(0)

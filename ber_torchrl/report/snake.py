@@ -51,6 +51,8 @@ from ber_torchrl.report.runs import (  # noqa: E402
     group_runs,
     run_window,
     seed_curve,
+    success_curve,
+    window_episodes,
 )
 from ber_torchrl.trials import MASK_KEY  # noqa: E402
 
@@ -101,7 +103,8 @@ def plot_curves(task: str, groups: dict[tuple, list[Run]], out: Path) -> Path:
 
 def training_rows(groups: dict[tuple, list[Run]]) -> list[dict]:
     """Per (task, algo): the last window's mean of each curve and the greedy test figures of
-    ``summary.json``, mean over seeds."""
+    ``summary.json``, mean over seeds; ``window_episodes``: the success window's episodes
+    (50, or 56 for runs of 8 episodes an epoch recorded before per-episode successes)."""
     rows = []
     for (task, algo), runs in groups.items():
         row = {
@@ -110,9 +113,15 @@ def training_rows(groups: dict[tuple, list[Run]]) -> list[dict]:
             "seeds": len(runs),
             "epochs": int(min(len(run.metrics["epoch"]) for run in runs)),
         }
+        row["window_episodes"] = "/".join(sorted({str(window_episodes(run)) for run in runs}))
         for column, _ in CURVES:
             row[f"final_{column}_mean50"] = np.mean(
-                [run.metrics[column][-run_window(run) :].mean() for run in runs]
+                [
+                    success_curve(run)[-1]
+                    if column == "success"
+                    else run.metrics[column][-run_window(run) :].mean()
+                    for run in runs
+                ]
             )
         for key in ("eval_success", "eval_return", "eval_velocity"):
             row[key] = np.mean([run.summary.get(key, np.nan) for run in runs])

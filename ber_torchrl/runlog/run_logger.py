@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
-from ber_torchrl.run_directory import METRICS_NAME, write_text_atomically
+from ber_torchrl.run_directory import METRICS_NAME, write_atomically, write_text_atomically
 from ber_torchrl.runlog.progress import Progress
 
 APPLICATION_ID = "ber_torchrl"
@@ -51,6 +51,7 @@ class RunLogger:
         self._csv_file = None
         self._csv_writer: csv.DictWriter | None = None
         self._metrics_size = 0  # metrics.csv's size once the resumed run's rows are dropped
+        self._before_columns: bytes | None = None  # metrics.csv then, if columns were added
         if start_epoch > 0:
             self._keep_rows_before(start_epoch)
         self.recording: rr.RecordingStream | None = None
@@ -81,12 +82,33 @@ class RunLogger:
         self._csv_file = self.metrics_path.open("a", newline="")
         self._csv_writer = csv.DictWriter(self._csv_file, fieldnames=fieldnames)
 
-    def log_epoch(self, row: dict[str, float]) -> None:
-        """Append one epoch's row (its ``epoch`` key sets the Rerun time)."""
+    def _add_columns(self, names: list[str]) -> None:
+        """Rewrite metrics.csv (atomically) with new empty columns: a run resumed by a version
+        that logs more than the one that started it."""
+        self._csv_file.close()
+        if self._metrics_size and self._before_columns is None:  # for discard()
+            self._before_columns = self.metrics_path.read_bytes()[: self._metrics_size]
+        with self.metrics_path.open(newline="") as f:
+            rows = list(csv.DictReader(f))
+        fieldnames = [*self._csv_writer.fieldnames, *names]
+        text = io.StringIO(newline="")
+        writer = csv.DictWriter(text, fieldnames=fieldnames, restval="")
+        writer.writeheader()
+        writer.writerows(rows)
+        write_text_atomically(self.metrics_path, text.getvalue())
+        self._csv_file = self.metrics_path.open("a", newline="")
+        self._csv_writer = csv.DictWriter(self._csv_file, fieldnames=fieldnames)
+
+    def log_epoch(self, row: dict[str, float | str]) -> None:
+        """Append one epoch's row (its ``epoch`` key sets the Rerun time; text cells, such as
+        ``episode_successes``, go to metrics.csv only)."""
         if self._csv_writer is None:
             self._csv_file = self.metrics_path.open("w", newline="")
             self._csv_writer = csv.DictWriter(self._csv_file, fieldnames=list(row))
             self._csv_writer.writeheader()
+        new = [key for key in row if key not in self._csv_writer.fieldnames]
+        if new:
+            self._add_columns(new)
         missing = {k for k, v in row.items() if isinstance(v, float) and math.isnan(v)}
         try:
             self._csv_writer.writerow({k: "" if k in missing else v for k, v in row.items()})
@@ -96,7 +118,7 @@ class RunLogger:
         if self.recording is not None:
             self.recording.set_time("epoch", sequence=int(row["epoch"]))
             for key, value in row.items():
-                if key != "epoch" and key not in missing:
+                if key != "epoch" and key not in missing and not isinstance(value, str):
                     self.recording.log(f"train/{key}", rr.Scalars(float(value)))
         self.progress.update(row.get("success_mean50", row["success"]))
 
@@ -134,7 +156,10 @@ class RunLogger:
         """Take back what this resumed run added: its rows of ``metrics.csv`` and its piece of
         the recording; used when the resume fails before its first checkpoint."""
         self.close()
-        if self._metrics_size and self.metrics_path.is_file():
+        if self._before_columns is not None:
+            before = self._before_columns
+            write_atomically(self.metrics_path, lambda f: f.write(before))
+        elif self._metrics_size and self.metrics_path.is_file():
             os.truncate(self.metrics_path, self._metrics_size)
         if self.recording_path is not None and self.recording_path.name != "run.rrd":
             self.recording_path.unlink(missing_ok=True)

@@ -48,17 +48,17 @@ OmegaConf.register_new_resolver("run_dir", _run_dir)
 
 
 def _with_run_groups(argv: list[str]) -> list[str]:
-    """``resume=<dir>`` alone composes the run's own algo and task groups (from its
-    config.yaml), so that overrides of their keys given with it compose too."""
+    """``resume=<dir>`` (or ``branch=<dir>``) alone composes that run's own algo and task
+    groups (from its config.yaml), so that overrides of their keys given with it compose."""
     try:
         overrides = OverridesParser.create().parse_overrides(
             [a for a in argv[1:] if not a.startswith("-")]
         )
     except HydraException:
         return argv  # the command-line check names the bad override
-    resume = [str(o.value()) for o in overrides if o.key_or_group == "resume"]
-    saved = Path(resume[-1]) / "config.yaml" if resume else None
-    if saved is None or not saved.is_file():
+    runs = [str(o.value()) for o in overrides if o.key_or_group in ("resume", "branch")]
+    saved = next((p for r in reversed(runs) if (p := Path(r) / "config.yaml").is_file()), None)
+    if saved is None:
         return argv
     names = OmegaConf.load(saved)
     given = {o.key_or_group for o in overrides}
@@ -94,7 +94,8 @@ def main(cfg: DictConfig) -> dict:
 
 def _train(plan: launch.Launch, sweep: bool) -> dict:
     from ber_torchrl.checkpoint import CheckpointError  # torch loads here
-    from ber_torchrl.training import NumericsError, OutOfMemory, WriteFailed, train
+    from ber_torchrl.failures import BranchFailed, NumericsError, OutOfMemory, WriteFailed
+    from ber_torchrl.training import train
 
     logging.getLogger("torchrl").setLevel(logging.WARNING)  # its INFO lines break the bar
     config, run_dir = plan.config, plan.run_dir
@@ -122,6 +123,8 @@ def _train(plan: launch.Launch, sweep: bool) -> dict:
         launch.fail(str(error), Exit.WRITE_FAILED)
     except OutOfMemory as error:
         launch.fail(str(error), Exit.OUT_OF_MEMORY)
+    except BranchFailed as error:
+        launch.fail(str(error), Exit.BRANCH_FAILED)
     except Exception as error:  # a bug: its traceback, then what is on disk
         traceback.print_exc()
         notes = " ".join(getattr(error, "__notes__", []))
@@ -131,7 +134,9 @@ def _train(plan: launch.Launch, sweep: bool) -> dict:
             Exit.BUG,
         )
     if "stopped_at_epoch" in result:
-        print(launch.stop_line(result["stopped_at_epoch"], run_dir), flush=True)
+        print(
+            launch.stop_line(result["stopped_at_epoch"], run_dir, result["replaying"]), flush=True
+        )
         sys.exit(128 + result["signal"])
     print(launch.end_line(result, run_dir), flush=True)
     return result

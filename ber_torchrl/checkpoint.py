@@ -77,7 +77,15 @@ def save_checkpoint(
     run_dir: Path, config: Config, loop: LoopState, learner: Learner, replay: Replay, env: EnvBase
 ) -> Path:
     """Write ``run_dir/checkpoint.pt`` atomically (temporary file, fsync, rename)."""
-    state = {
+    state = checkpoint_state(config, loop, learner, replay, env)
+    return write_atomically(Path(run_dir) / CHECKPOINT_NAME, lambda f: torch.save(state, f))
+
+
+def checkpoint_state(
+    config: Config, loop: LoopState, learner: Learner, replay: Replay, env: EnvBase
+) -> dict[str, Any]:
+    """Every part of a checkpoint (:data:`PARTS`), as :func:`restore_checkpoint` takes them."""
+    return {
         "format": FORMAT,
         "identity": run_identity(config),
         "loop": asdict(loop),
@@ -92,7 +100,6 @@ def save_checkpoint(
             "env": env.rng.get_state(),
         },
     }
-    return write_atomically(Path(run_dir) / CHECKPOINT_NAME, lambda f: torch.save(state, f))
 
 
 def snapshot_path(run_dir: Path, epoch: int) -> Path:
@@ -181,6 +188,38 @@ def restore_checkpoint(
             ) from None
     learner.updates = state.get("learner_updates", 0)
     return loop
+
+
+#: Entries of the loss's and the exploration's state that are settings, not learnt state:
+#: a branch takes these from its own config (the last dotted part of the state key). The
+#: Gaussian noise's ``sigma`` is constant here (``sigma_init == sigma_end``), so a setting;
+#: DQN's annealed ε is state: a branch's ``eps_*`` anneal on from the parent's ε.
+SETTINGS = ("gamma", "eps_init", "eps_end", "sigma_init", "sigma_end", "sigma", "mean", "std")
+
+
+def learner_settings(learner: Learner) -> dict[str, Any]:
+    """The hyperparameters held in a learner's state (:data:`SETTINGS`, and each optimiser
+    group's lr, betas, …): what :func:`restore_checkpoint` would overwrite with the saved."""
+    tensors = {
+        (name, key): tensor.detach().clone()
+        for name, module in (("loss", learner.loss), ("explore", learner.explore_policy))
+        for key, tensor in module.state_dict().items()
+        if key.rsplit(".", 1)[-1] in SETTINGS
+    }
+    groups = [{k: v for k, v in g.items() if k != "params"} for g in learner.optimizer.param_groups]
+    return {"tensors": tensors, "groups": groups}
+
+
+def apply_learner_settings(learner: Learner, settings: dict[str, Any]) -> None:
+    """Put back what :func:`learner_settings` took (a branch's own hyperparameters)."""
+    modules = {"loss": learner.loss, "explore": learner.explore_policy}
+    for (name, key), value in settings["tensors"].items():
+        module = modules[name]
+        named = {**dict(module.named_buffers()), **dict(module.named_parameters())}
+        with torch.no_grad():
+            named[key].copy_(value)
+    for group, saved in zip(learner.optimizer.param_groups, settings["groups"], strict=True):
+        group.update(saved)
 
 
 def _restore_rng(rng: dict[str, Any], env: EnvBase) -> None:

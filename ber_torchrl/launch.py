@@ -26,6 +26,7 @@ from typing import Any
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf, open_dict, read_write
 
+from ber_torchrl.branch import branched_config
 from ber_torchrl.config import Config, ConfigError, validate
 from ber_torchrl.run_directory import (
     CHECKPOINT_NAME,
@@ -48,6 +49,7 @@ class Exit(IntEnum):
     IN_USE = 4  # the run directory belongs to another live run
     WRITE_FAILED = 5  # a write failed (disk full, quota, permissions); earlier files intact
     OUT_OF_MEMORY = 6  # a buffer or batch could not be allocated
+    BRANCH_FAILED = 7  # a branch's replay differs from its parent (other code or settings)
     BUG = 70  # an unexpected exception: its traceback, after a checkpoint where possible
 
 
@@ -164,7 +166,7 @@ def prepare(cfg: DictConfig, overrides: Sequence[str], run_dir: Path) -> Launch:
     started = any(p.exists() for n in RUN_FILES for p in [run_dir / n])
     if not started:
         _check_writable(run_dir)
-        return Launch(config, run_dir, "fresh")
+        return Launch(_new_run(config, cfg, overrides, run_dir), run_dir, "fresh")
     if resume is None:
         if not config.overwrite:
             kind = "finished" if (run_dir / SUMMARY_NAME).is_file() else "stopped"
@@ -172,14 +174,20 @@ def prepare(cfg: DictConfig, overrides: Sequence[str], run_dir: Path) -> Launch:
                 f"{run_dir} already holds a {kind} run; pass resume=auto to continue it or "
                 "overwrite=true to start afresh"
             )
-        return Launch(config, run_dir, "restart")
-    if not (run_dir / CHECKPOINT_NAME).is_file():
-        return Launch(config, run_dir, "restart")  # killed before its first checkpoint
+        return Launch(_new_run(config, cfg, overrides, run_dir), run_dir, "restart")
+    if not (run_dir / CHECKPOINT_NAME).is_file():  # killed before its first checkpoint
+        return Launch(_new_run(config, cfg, overrides, run_dir), run_dir, "restart")
     if (run_dir / CONFIG_NAME).is_file():
         config = resumed_config(run_dir, cfg, overrides)
     finished = _finished_epochs(run_dir)
     plan = "finished" if finished is not None and finished >= config.epochs else "resume"
     return Launch(config, run_dir, plan)
+
+
+def _new_run(config: Config, cfg: DictConfig, overrides: Sequence[str], run_dir: Path) -> Config:
+    """The config a run starts from: the command line's, or for ``branch=<run dir>`` its
+    parent's with the command line's overrides (:func:`branch.branched_config`)."""
+    return config if config.branch is None else branched_config(cfg, overrides, run_dir)
 
 
 class NewRunDir(Callback):
@@ -217,6 +225,12 @@ def describe(config: Config) -> str:
 def start_line(config: Config, run_dir: Path, from_epoch: int = 0) -> str:
     if from_epoch:
         epochs = f"epochs {from_epoch} → {config.epochs} (resumed from its checkpoint)"
+    elif config.branch is not None:
+        n = config.branch_epoch
+        epochs = (
+            f"{config.epochs} epochs, branched from {config.branch} at epoch {n} "
+            f"(its epochs 0-{n - 1} replayed first)"
+        )
     else:
         epochs = f"{config.epochs} epochs"
     return f"train: {describe(config)}, {epochs}, into {run_dir}"
@@ -255,6 +269,11 @@ def resume_command(run_dir: Path) -> str:
     return f"python train.py {override_argument('resume', str(run_dir))}"
 
 
-def stop_line(epoch: int, run_dir: Path) -> str:
+def stop_line(epoch: int, run_dir: Path, replaying: bool = False) -> str:
+    if replaying:
+        return (
+            f"stopped at epoch {epoch} while replaying the branch's parent, before its first "
+            "checkpoint; the same command with overwrite=true starts the branch again"
+        )
     command = resume_command(run_dir)
     return f"stopped at epoch {epoch}, checkpoint written; continue with `{command}`"

@@ -62,6 +62,8 @@ def upgrade_saved(saved: dict[str, Any]) -> dict[str, Any]:
       ``algo.ber.schedule.name: paper``, meaning the task's schedule: ``step`` for the bit
       flip, ``exponential`` for the snake (both with their defaults).
     * ``algo.ber.backward_draws`` was called ``backward_replay``, the name of R_b itself.
+    * Runs saved before branches existed have no ``branch``/``branch_epoch``/``branch_seed``:
+      not a branch; nor ``schedule_epochs``: their schedules spanned their ``epochs``.
     """
     ber = saved.get("algo", {}).get("ber", {})
     schedule = ber.get("schedule", {})
@@ -70,6 +72,10 @@ def upgrade_saved(saved: dict[str, Any]) -> dict[str, Any]:
         schedule["name"] = "step" if bitflip else "exponential"
     if "backward_replay" in ber:
         ber["backward_draws"] = ber.pop("backward_replay")
+    saved.setdefault("branch", None)
+    saved.setdefault("branch_epoch", None)
+    saved.setdefault("branch_seed", None)
+    saved.setdefault("schedule_epochs", None)
     return saved
 
 

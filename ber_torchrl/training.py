@@ -10,7 +10,6 @@ is checkpointed at an epoch boundary; ``resume`` continues it from there.
 
 from __future__ import annotations
 
-import errno
 import json
 import signal
 import time
@@ -27,9 +26,14 @@ from omegaconf import OmegaConf
 from tensordict import TensorDictBase
 from torchrl.envs import EnvBase
 
+from ber_torchrl.branch import first_difference, lineage
 from ber_torchrl.build import env_from_config, learner_from_config, replay_from_config
 from ber_torchrl.checkpoint import (
+    CheckpointError,
     LoopState,
+    apply_learner_settings,
+    checkpoint_state,
+    learner_settings,
     read_checkpoint,
     restore_checkpoint,
     save_checkpoint,
@@ -38,6 +42,7 @@ from ber_torchrl.checkpoint import (
 from ber_torchrl.config import Config
 from ber_torchrl.episodes import SUCCESSES_COLUMN, extend_window, paper_episode, parse_successes
 from ber_torchrl.evaluation.protocol import greedy_figures
+from ber_torchrl.failures import BranchFailed, NumericsError, is_bug, run_failure
 from ber_torchrl.learners import Learner
 from ber_torchrl.replay.base import Replay
 from ber_torchrl.run_directory import (
@@ -48,10 +53,6 @@ from ber_torchrl.run_directory import (
 )
 from ber_torchrl.runlog import RunLogger
 from ber_torchrl.trials import MASK_KEY, epoch_trials
-
-
-class NumericsError(RuntimeError):
-    """A NaN or inf in the run; the message names the epoch and the quantity."""
 
 
 def seed_everything(seed: int) -> None:
@@ -153,17 +154,12 @@ def train(
     checkpoint).
     """
     run_dir = Path(run_dir)
-    torch.set_num_threads(config.threads)
     seed_everything(config.seed)
-    env = env_from_config(
-        config.task, config.task.num_envs, config.seed, config.device, epochs=config.epochs
-    )
-    learner = learner_from_config(env, config.algo, config.epochs)
-    replay = replay_from_config(env, config.algo, config.seed, learner.advantage)
-    run = _Run(config, run_dir, learner, replay, env)
+    run = _Run(config, run_dir, [(config, 0)] if resume else lineage(config))
     if resume:
         path = run_dir / CHECKPOINT_NAME
-        run.loop = restore_checkpoint(read_checkpoint(run_dir, config), learner, replay, env, path)
+        state = read_checkpoint(run_dir, config)
+        run.loop = restore_checkpoint(state, run.learner, run.replay, run.env, path)
         run.checkpoint_epoch = run.loop.epoch
         run.started -= run.loop.wall_s
     else:
@@ -188,10 +184,15 @@ def train(
             for epoch in range(loop.epoch, config.epochs):
                 run.epoch(epoch)
                 if stop:
-                    if run.checkpoint_epoch != loop.epoch:
+                    replaying = run.replaying
+                    if not replaying and run.checkpoint_epoch != loop.epoch:
                         run.save_checkpoint()
                     run.logger.close()
-                    return {"stopped_at_epoch": loop.epoch, "signal": stop[0]}
+                    return {
+                        "stopped_at_epoch": loop.epoch,
+                        "signal": stop[0],
+                        "replaying": replaying,
+                    }
         run.save_checkpoint()
         summary = {
             "epochs": loop.epoch,
@@ -201,7 +202,11 @@ def train(
             "epochs_to_90": loop.epochs_to_90,
             "episodes_to_90": loop.episodes_to_90,
             "env_steps_to_90": loop.env_steps_to_90,
-            **(greedy_test(config, learner, config.eval_episodes) if config.eval_episodes else {}),
+            **(
+                greedy_test(config, run.learner, config.eval_episodes)
+                if config.eval_episodes
+                else {}
+            ),
         }
         write_text_atomically(run_dir / SUMMARY_NAME, json.dumps(summary, indent=2) + "\n")
         run.logger.close(summary)
@@ -210,34 +215,29 @@ def train(
         raise run.failed(error) from None
 
 
-class WriteFailed(RuntimeError):
-    """A write into the run directory failed (disk full, quota, permissions); the message
-    names the file and says what on disk is intact."""
-
-
-class OutOfMemory(RuntimeError):
-    """A buffer or batch could not be allocated; the message names the sizes to lower."""
-
-
-#: OSError numbers of a write that the disk or the user refused, not a bug.
-_WRITE_ERRNOS = {
-    errno.ENOSPC,
-    errno.EDQUOT,
-    errno.EFBIG,
-    errno.EROFS,
-    errno.EACCES,
-    errno.EPERM,
-    errno.EIO,
-}
+def build_parts(config: Config) -> tuple[Learner, Replay, EnvBase]:
+    """The learner, the replay and the env of a run, fresh (torch's generator as it is)."""
+    torch.set_num_threads(config.threads)
+    env = env_from_config(
+        config.task, config.task.num_envs, config.seed, config.device, epochs=config.span
+    )
+    learner = learner_from_config(env, config.algo, config.span)
+    replay = replay_from_config(env, config.algo, config.seed, learner.advantage)
+    return learner, replay, env
 
 
 class _Run:
     """One run's state between epochs: the loop counters, the last checkpoint on disk, and
-    whether the directory's config and summary are this run's yet (:meth:`commit`)."""
+    whether the directory's config and summary are this run's yet (:meth:`commit`).
 
-    def __init__(self, config: Config, run_dir: Path, learner: Learner, replay: Replay, env):
+    ``segments`` are the configs its epochs run with (``branch.lineage``): a branch runs its
+    parent's first, and hands the state over to its own at its branch epoch."""
+
+    def __init__(self, config: Config, run_dir: Path, segments: list[tuple[Config, int]]):
         self.config, self.run_dir = config, run_dir
-        self.learner, self.replay, self.env = learner, replay, env
+        self.current = segments[0][0]  # the config the epochs now run with
+        self.upcoming = segments[1:]  # the hand-overs still to come: (config, epoch)
+        self.learner, self.replay, self.env = build_parts(self.current)
         self.loop = LoopState()
         self.logger: RunLogger | None = None
         self.checkpoint_epoch: int | None = None  # the epoch of the checkpoint on disk
@@ -253,6 +253,41 @@ class _Run:
         (self.run_dir / SUMMARY_NAME).unlink(missing_ok=True)
         self.committed = True
 
+    @property
+    def replaying(self) -> bool:
+        """Still replaying a branch's parent: no checkpoint, which would carry the branch's
+        settings over its parent's state."""
+        return bool(self.upcoming)
+
+    def hand_over(self) -> None:
+        """At a branch epoch: the state so far (a checkpoint's parts) into a learner, replay
+        and env built from the next settings. After the last, the replayed epochs are checked
+        against the parent's metrics.csv, and the branch's first checkpoint is written."""
+        config, epoch = self.upcoming.pop(0)
+        state = checkpoint_state(self.current, self.loop, self.learner, self.replay, self.env)
+        self.learner = self.replay = self.env = None  # the parent's replay freed first
+        self.learner, self.replay, self.env = build_parts(config)
+        self.current = config
+        settings = learner_settings(self.learner)  # the branch's hyperparameters win
+        try:
+            restore_checkpoint(state, self.learner, self.replay, self.env, self.run_dir)
+            apply_learner_settings(self.learner, settings)
+        except CheckpointError as error:
+            raise BranchFailed(
+                f"branch: the state at epoch {epoch} does not fit: {error}"
+            ) from None
+        if self.replaying:
+            return
+        if config.branch_seed is not None:  # a placebo: other minibatches and noise from here
+            seed_everything(config.branch_seed)
+        difference = first_difference(Path(config.branch), self.run_dir, epoch)
+        if difference is not None:
+            raise BranchFailed(
+                f"branch: the replay of {config.branch} differs from it at {difference}; it "
+                "was made by other code or settings, so this would be no counterfactual of it"
+            )
+        self.save_checkpoint()
+
     def save_checkpoint(self) -> None:
         loop = self.loop
         save_checkpoint(self.run_dir, self.config, loop, self.learner, self.replay, self.env)
@@ -262,11 +297,13 @@ class _Run:
 
     def epoch(self, epoch: int) -> None:
         """Run epoch ``epoch``, log it, and checkpoint when it is due."""
+        if self.upcoming and epoch == self.upcoming[0][1]:
+            self.hand_over()
         config, loop, logger = self.config, self.loop, self.logger
         if epoch in config.snapshot_epochs:
             save_snapshot(self.run_dir, epoch, self.learner)
         self.at_boundary = False
-        algo = config.algo
+        algo = self.current.algo
         trajectory, figures, losses = run_epoch(
             epoch, self.env, self.learner, self.replay, algo.warmup_epochs, algo.updates_per_epoch
         )
@@ -296,7 +333,7 @@ class _Run:
         if epoch % config.rerun.episode_every == 0 or epoch == config.epochs - 1:
             log_episode(logger, epoch, trajectory, self.env)
         due = time.monotonic() - self.checkpointed >= 60 * config.checkpoint_minutes
-        if due or loop.epoch % config.checkpoint_every == 0:
+        if not self.replaying and (due or loop.epoch % config.checkpoint_every == 0):
             self.save_checkpoint()
 
     def failed(self, error: BaseException) -> BaseException:
@@ -304,12 +341,9 @@ class _Run:
         (a bug, or a stop) after a checkpoint where the state allows one. Then the log is
         closed, and a resumed run that still has no checkpoint of its own is rolled back
         (:meth:`RunLogger.discard`)."""
-        write_failed = isinstance(error, OSError) and error.errno in _WRITE_ERRNOS
-        out_of_memory = _is_out_of_memory(error)
         # a bug's state, between epochs, is worth keeping; a NaN's is not
-        bug = isinstance(error, Exception) and not isinstance(error, NumericsError)
-        bug = bug and not (write_failed or out_of_memory)
-        if bug and self.at_boundary and self.checkpoint_epoch != self.loop.epoch:
+        boundary = self.at_boundary and not self.replaying
+        if is_bug(error) and boundary and self.checkpoint_epoch != self.loop.epoch:
             try:
                 self.save_checkpoint()
             except Exception:  # the bug's own traceback matters more
@@ -319,37 +353,18 @@ class _Run:
                 self.logger.close()
             else:
                 self.logger.discard()
-        last = self._last_checkpoint()
-        if write_failed:
-            where = error.filename or "a file of the run"
-            intact = "summary.json and config.yaml are as they were; " if not self.committed else ""
-            return WriteFailed(
-                f"could not write {where}: {error.strerror}; its temporary file is removed, "
-                f"{intact}{last}"
-            )
-        if out_of_memory:
-            algo = self.config.algo
-            return OutOfMemory(
-                f"out of memory at epoch {self.loop.epoch} (algo.buffer_size={algo.buffer_size}, "
-                f"algo.batch_size={algo.batch_size}, task.num_envs={self.config.task.num_envs}): "
-                f"lower them; {last}"
-            )
-        if isinstance(error, Exception):
-            error.add_note(last)
-        return error
+        algo, task = self.config.algo, self.config.task
+        sizes = (
+            f"algo.buffer_size={algo.buffer_size}, algo.batch_size={algo.batch_size}, "
+            f"task.num_envs={task.num_envs}"
+        )
+        return run_failure(error, self.loop.epoch, sizes, self.committed, self._last_checkpoint())
 
     def _last_checkpoint(self) -> str:
         if self.checkpoint_epoch is None:
             return "no checkpoint yet"
         path = self.run_dir / CHECKPOINT_NAME
         return f"the last checkpoint, {path}, is at epoch {self.checkpoint_epoch}"
-
-
-def _is_out_of_memory(error: BaseException) -> bool:
-    """torch's CPU and CUDA allocation failures, and Python's own."""
-    if isinstance(error, MemoryError | torch.OutOfMemoryError):
-        return True
-    return isinstance(error, RuntimeError) and "can't allocate memory" in str(error)
 
 
 def _episodes(epoch: int | None, num_envs: int) -> int | None:

@@ -25,10 +25,13 @@ hydra:
       Main keys (all of them: the dataclasses in ber_torchrl/config/; README "Configs"):
         algo=dqn|ddpg|td3|sac|ppo|her|ber|ber_her    the learner and its replay
         task=bitflip|fixed_target|random_target      the bit flip, or the snake robot
+        task=plugin +task.env._target_=mypkg.MyEnv   an env of your own (docs/own_env.md)
         seed=0   epochs=2000   task.n_bits=8   algo.base=auto|dqn|ddpg|td3|sac
         task.num_envs=1   task.robot.wiring=per_actuator|per_section   (the snake)
         checkpoint_every=100   checkpoint_minutes=5   progress_seconds=60
         resume=<run dir>|auto   overwrite=true       continue a run, or start afresh over one
+        branch=<run dir> branch_epoch=N              replay a run to epoch N, then go on with
+                                                     the other overrides (README "Counterfactual branches")
 
       Examples:
         python train.py algo=ber task=bitflip task.n_bits=12 seed=1

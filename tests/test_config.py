@@ -198,7 +198,15 @@ def test_a_runs_identity_is_its_config_less_one_list_of_resumable_keys(config_fa
     from ber_torchrl.saved_config import LAUNCH_KEYS, RESUMABLE_KEYS, run_identity
 
     identity = run_identity(config_factory("algo=ber"))
-    assert set(identity) == {"algo", "task", "seed"}
+    assert set(identity) == {
+        "algo",
+        "task",
+        "seed",
+        "schedule_epochs",
+        "branch",
+        "branch_epoch",
+        "branch_seed",
+    }
     names = {field.name for field in fields(Config)}
     assert set(identity) | set(RESUMABLE_KEYS) | set(LAUNCH_KEYS) == names
     assert not set(identity) & set(RESUMABLE_KEYS)

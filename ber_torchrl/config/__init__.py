@@ -84,6 +84,9 @@ class Config:
     task: Any = MISSING  # a TaskConfig subclass, from conf/task/
     seed: int = 0
     epochs: int = 2000
+    # the epochs the run's schedules span (the random-target curriculum, DQN's ε decay);
+    # None: ``epochs``. A branch keeps its parent's, so that a short branch sees what it saw.
+    schedule_epochs: int | None = None
     eval_episodes: int = 100  # greedy test episodes at the end of the run
     device: str = "cpu"
     threads: int = 1  # torch threads; small networks run fastest single-threaded
@@ -94,11 +97,19 @@ class Config:
     snapshot_epochs: list[int] = field(default_factory=lambda: [0, 100, 500, 1000])
     resume: str | None = None  # a run directory to continue, or "auto" (see README)
     overwrite: bool = False  # allow starting afresh in a directory holding a run
+    branch: str | None = None  # a run directory whose first branch_epoch epochs this replays
+    branch_epoch: int | None = None  # ... and from which it runs with its own overrides
+    branch_seed: int | None = None  # a placebo branch: other draws from branch_epoch on
     rerun: RerunConfig = field(default_factory=RerunConfig)
 
     def __post_init__(self) -> None:
         require(0 <= self.seed <= MAX_SEED, "seed", f"must be in [0, {MAX_SEED}], got {self.seed}")
         require(self.epochs >= 1, "epochs", f"must be >= 1, got {self.epochs}")
+        require(
+            self.schedule_epochs is None or self.schedule_epochs >= 1,
+            "schedule_epochs",
+            f"must be >= 1, got {self.schedule_epochs}",
+        )
         require(self.eval_episodes >= 0, "eval_episodes", "must be >= 0")
         require(self.threads >= 1, "threads", f"must be >= 1, got {self.threads}")
         require(self.checkpoint_every >= 1, "checkpoint_every", "must be >= 1")
@@ -110,6 +121,19 @@ class Config:
             f"must be epochs >= 0, got {self.snapshot_epochs}",
         )
         _check_device(self.device)
+        if self.branch_epoch is not None:
+            require(self.branch is not None, "branch_epoch", "set only with branch=<run dir>")
+            require(
+                self.branch_epoch >= 0, "branch_epoch", f"must be >= 0, got {self.branch_epoch}"
+            )
+        if self.branch_seed is not None:
+            require(self.branch is not None, "branch_seed", "set only with branch=<run dir>")
+            require(0 <= self.branch_seed <= MAX_SEED, "branch_seed", f"must be in [0, {MAX_SEED}]")
+
+    @property
+    def span(self) -> int:
+        """The epochs the run's schedules span: ``schedule_epochs``, else ``epochs``."""
+        return self.schedule_epochs or self.epochs
 
 
 def _check_device(device: str) -> None:

@@ -119,7 +119,7 @@ def load_controller(run_dir: Path, weights: Path | None = None) -> TrainedContro
     check_run_dir(run_dir)
     config = load_config(run_dir)
     env = env_from_config(config.task, 1, seed=config.seed, device=config.device, evaluation=True)
-    learner = learner_from_config(env, config.algo, config.epochs)
+    learner = learner_from_config(env, config.algo, config.span)
     controller = TrainedController(run_dir, config, env, learner)
     if weights is not None:
         load_weights(controller, weights)

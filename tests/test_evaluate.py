@@ -117,7 +117,7 @@ def test_table_has_one_column_per_algorithm_and_the_four_metrics(evaluation):
     rows = _rows(evaluation / "table1_fixed_target.csv")
     assert [row["metric"] for row in rows] == [label for label, _, _ in METRICS] + ["seeds"]
     assert list(rows[0]) == ["metric"] + [
-        f"{a}_{s}" for a in ("ppo", "ddpg", "ber", "planner") for s in ("mean", "std")
+        f"{a}_{s}" for a in ("ppo", "ddpg", "ber", "planner") for s in ("mean", "sd")
     ]
     assert rows[-1]["ddpg_mean"] == "2" and rows[-1]["ber_mean"] == "1"
     markdown = (evaluation / "table1_fixed_target.md").read_text()
@@ -197,7 +197,8 @@ def test_table_averages_the_seeds(evaluation):
     table = {row["metric"]: row for row in _rows(evaluation / "table1_fixed_target.csv")}
     row = table["average distance (m/m)"]
     assert float(row["ddpg_mean"]) == pytest.approx(np.mean(distance), rel=1e-4)
-    assert float(row["ddpg_std"]) == pytest.approx(np.std(distance), rel=1e-3, abs=1e-6)
+    assert float(row["ddpg_sd"]) == pytest.approx(np.std(distance, ddof=1), rel=1e-3, abs=1e-6)
+    assert row["planner_sd"] == ""  # one "seed": no spread to give
 
 
 def test_figures_equal_a_direct_greedy_trial(runs, evaluation):
@@ -303,6 +304,44 @@ def test_statistics_pool_seeds_and_pair_ber_with_each_baseline_on_shared_seeds(e
     assert f"| ddpg | {2 * TARGETS} | {successes} |" in text  # both seeds pooled
     assert f"| ber vs ddpg | {TARGETS} |" in text  # only seed 0 is shared
     assert f"| ber vs ppo | {TARGETS} |" in text and "ber vs planner" not in text
+
+
+def test_the_statistics_speak_of_seeds_and_say_what_the_paired_tests_test(evaluation):
+    text = (evaluation / "statistics_fixed_target.md").read_text()
+    assert "| ddpg | 2 |" in text and "stratified bootstrap over seeds" in text
+    # BER has one seed here: too few for an interval of its difference over seeds
+    assert "BER against each baseline over seeds" not in text
+    assert "not the algorithms" in text.split("McNemar")[1]  # said beside the p-values
+
+
+def test_the_tables_rebuilt_from_per_target_csv_are_those_of_the_evaluation(evaluation, tmp_path):
+    from ber_torchrl.report.__main__ import main as report
+
+    assert report(["table1", str(evaluation), "--out", str(tmp_path)]) == 0
+    for name in ("table1_fixed_target.csv", "success_by_angle_fixed_target.csv"):
+        rebuilt, evaluated = _rows(tmp_path / name), _rows(evaluation / name)
+        assert [list(row) for row in rebuilt] == [list(row) for row in evaluated]
+        for ours, theirs in zip(rebuilt, evaluated, strict=True):  # per_target.csv: 6 digits
+            for key, cell in theirs.items():
+                same = cell == ours[key] or float(cell) == pytest.approx(float(ours[key]), 1e-4)
+                assert same, (name, key)
+    wilson = [
+        (p / "statistics_fixed_target.md").read_text().split("Wilson")[2].split("\n\n")[1]
+        for p in (evaluation, tmp_path)
+    ]
+    assert wilson[0] == wilson[1]
+
+
+def test_a_rebuild_without_a_per_target_csv_is_a_one_line_error(tmp_path, capsys):
+    from ber_torchrl.report.__main__ import main as report
+
+    (tmp_path / "other.csv").write_text("a,b\n1,2\n")
+    assert report(["table1", str(tmp_path), "--out", str(tmp_path / "out")]) == 2
+    assert report(["table1", str(tmp_path / "other.csv"), "--out", str(tmp_path / "out")]) == 2
+    errors = capsys.readouterr().err.splitlines()
+    assert errors[0] == f"error: {tmp_path / 'per_target.csv'}: no such file"
+    assert errors[1].endswith("not a per_target.csv of python -m ber_torchrl.evaluate")
+    assert not (tmp_path / "out").exists()
 
 
 def test_a_snapshot_is_tested_in_place_of_the_final_networks(runs, tmp_path):

@@ -80,6 +80,16 @@ def test_training_table_has_a_row_per_task_and_algo(report):
     assert "| fixed_target | ber |" in (out / "snake_training.md").read_text()
 
 
+def test_run_table_has_a_row_per_run_and_the_legend_names_the_sd(report):
+    out, written, _ = report
+    with (out / "snake_runs.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert sorted(row["algo"] for row in rows) == ["ber", "ddpg", "ppo"]
+    assert {"to_90_in_50", "collapses", "window_episodes"} <= set(rows[0])
+    assert "mean ± sample SD (ddof = 1)" in (out / "snake_training.md").read_text()
+    assert out / "snake_comparisons.md" not in written  # one seed each: nothing over seeds
+
+
 def test_q_map_takes_the_max_over_candidates_and_the_actor(runs):
     controller = load_controller(runs["ddpg"])
     xs, ys = np.array([-0.5, 0.5]), np.array([0.0])

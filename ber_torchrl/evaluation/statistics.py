@@ -1,12 +1,19 @@
 """Statistics for Table I: how sure the success rates are, and whether BER differs from a
 baseline on the same test targets.
 
-- A success rate over n test episodes (targets × seeds) gets Wilson's 95 % score interval,
-  which stays inside [0, 1] and is sound near 0 and 100 %, where Table I's rates sit.
+- Over seeds (the algorithm): each seed's success rate over the targets, their mean, sample
+  SD and interquartile mean, and a stratified bootstrap interval over seeds
+  (``evaluation.seed_statistics``), also of BER's difference from each baseline.
+- Over episodes (these controllers): a success rate over n test episodes (targets × seeds)
+  gets Wilson's 95 % score interval, which stays inside [0, 1] and is sound near 0 and 100 %.
+  It takes the (seed, target) pairs as independent, so it speaks of the trained controllers
+  on these targets, not of the algorithm: three seeds at 100, 76 and 100 % pool to a narrow
+  86.5-95.4 %.
 - Two controllers tried on the same (seed, target) pairs are compared pair by pair: success
   with McNemar's exact test (only the discordant pairs carry information; under the null
   each is equally likely either way, a fair binomial), velocity with a paired sign-flip
-  permutation test of the mean difference.
+  permutation test of the mean difference. These too test the controllers, not the
+  algorithms (:data:`CONTROLLER_CAVEAT`).
 """
 
 from __future__ import annotations
@@ -14,6 +21,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from ber_torchrl.evaluation.seed_statistics import iqm, sample_sd, stratified_bootstrap
 
 Z_95 = 1.959963984540054  # the standard normal's 97.5 % quantile
 
@@ -50,6 +59,80 @@ def paired_permutation(differences: np.ndarray, rounds: int = 20_000, seed: int 
 #: Per algorithm, per seed ("" for the planner), per test target: success (0/1) and velocity.
 Outcomes = dict[str, dict[object, dict[str, np.ndarray]]]
 
+#: What every p-value of a paired test over (seed, target) pairs is, said where it is shown.
+CONTROLLER_CAVEAT = (
+    "These tests take the (seed, target) pairs as independent: they test these trained "
+    "controllers on these targets, not the algorithms (for those, the intervals over seeds)."
+)
+
+
+def _ratio(a: np.ndarray, b: np.ndarray, axis: int) -> np.ndarray:
+    return a.mean(axis) / b.mean(axis)
+
+
+def _difference(a: np.ndarray, b: np.ndarray, axis: int) -> np.ndarray:
+    return a.mean(axis) - b.mean(axis)
+
+
+def _interval(low: float, high: float, scale: float = 100.0, digits: int = 1) -> str:
+    return f"{scale * low:.{digits}f} - {scale * high:.{digits}f}"
+
+
+def seed_rows(outcomes: Outcomes) -> list[dict]:
+    """Per algorithm: each seed's test success (% of the targets), their mean, sample SD and
+    IQM, and the bootstrap 95 % interval of the mean over seeds."""
+    rows = []
+    for algo, seeds in outcomes.items():
+        rates = np.array([run["success"].mean() for run in seeds.values()])
+        several = len(rates) > 1
+        rows.append(
+            {
+                "algo": algo,
+                "seeds": len(rates),
+                "success per seed (%)": ", ".join(f"{100 * r:.0f}" for r in rates),
+                "mean (%)": f"{100 * rates.mean():.1f}",
+                "sample SD": f"{100 * sample_sd(rates):.1f}" if several else "",
+                "IQM (%)": f"{100 * iqm(rates):.1f}",
+                "95 % interval of the mean, over seeds (%)": (
+                    _interval(*stratified_bootstrap([rates], np.mean)) if several else ""
+                ),
+            }
+        )
+    return rows
+
+
+def seed_difference_rows(outcomes: Outcomes, reference: str) -> list[dict]:
+    """``reference`` against each other algorithm with two seeds or more, over seeds: the
+    difference of mean test success and the ratio of mean velocity, each with its stratified
+    bootstrap 95 % interval (each algorithm's seeds resampled within it)."""
+    per_seed = {
+        algo: {
+            k: np.array([run[k].mean() for run in seeds.values()]) for k in ("success", "velocity")
+        }
+        for algo, seeds in outcomes.items()
+    }
+    first = per_seed.get(reference)
+    rows = []
+    for algo, second in per_seed.items():
+        if (
+            first is None
+            or algo == reference
+            or min(len(first["success"]), len(second["success"])) < 2
+        ):
+            continue
+        success = [first["success"], second["success"]]
+        velocity = [first["velocity"], second["velocity"]]
+        rows.append(
+            {
+                "comparison": f"{reference} vs {algo}",
+                "success difference (points)": f"{100 * _difference(*success, axis=0):+.1f}",
+                "success 95 % interval": _interval(*stratified_bootstrap(success, _difference)),
+                "velocity ratio": f"{_ratio(*velocity, axis=0):.3f}",
+                "velocity 95 % interval": _interval(*stratified_bootstrap(velocity, _ratio), 1, 3),
+            }
+        )
+    return rows
+
 
 def interval_rows(outcomes: Outcomes) -> list[dict]:
     """Per algorithm: test episodes, successes, the success rate and its 95 % interval."""
@@ -63,7 +146,7 @@ def interval_rows(outcomes: Outcomes) -> list[dict]:
                 "episodes": len(success),
                 "successes": int(success.sum()),
                 "success (%)": f"{100 * success.mean():.1f}",
-                "95 % interval (%)": f"{100 * low:.1f} - {100 * high:.1f}",
+                "Wilson 95 % interval, episodes pooled (%)": _interval(low, high),
             }
         )
     return rows

@@ -1,7 +1,9 @@
-"""python -m ber_torchrl.report bitflip|snake <run dirs> [--out DIR]: figures and tables.
+"""python -m ber_torchrl.report bitflip|snake <run dirs> [--out DIR]: figures and tables;
+python -m ber_torchrl.report table1 <per_target.csv> [--out DIR]: Table I again, untested.
 
-The figures themselves are made in ``report/bitflip.py`` and ``report/snake.py``; this module
-is their command line, which answers ``--help`` before torch loads (``DESCRIPTIONS``).
+The figures themselves are made in ``report/bitflip.py`` and ``report/snake.py``, Table I in
+``evaluation/study.py``; this module is their command line, which answers ``--help`` before
+torch loads (``DESCRIPTIONS``).
 """
 
 from __future__ import annotations
@@ -21,7 +23,8 @@ bitflip_curves.png and bitflip_table.md, for snake fig6_fixed_target.png to
 fig9_<task>.png and snake_training.md, among others; the help of each study
 (python -m ber_torchrl.report snake --help) lists its files. A run whose
 summary.json is damaged stops the command with a one-line error (exit status 2)
-before anything is written."""
+before anything is written. table1 rebuilds python -m ber_torchrl.evaluate's
+Table I and statistics from the per_target.csv it wrote, testing nothing."""
 
 #: study: (one line for the list of studies, what its --help says, its examples)
 STUDIES = {
@@ -33,9 +36,10 @@ directories or folders holding them), grouped by the number of bits n and the
 algorithm.
 
 Writes into --out: bitflip_curves.png (return and success rate against epochs,
-50-episode moving average, mean ± std over seeds), bitflip_table.md and .csv
-(per n and algorithm: the epochs to a moving success of 90 %, the test success,
-the time taken) and bitflip_runs.csv (the same figures run by run).""",
+50-episode moving average, mean ± sample SD over seeds), bitflip_table.md and
+.csv (per n and algorithm: the episodes to a moving success of 90 % over the
+last 50, mean ± sample SD over the seeds that reached it, the test success, the
+time taken) and bitflip_runs.csv (the same figures run by run).""",
         "python -m ber_torchrl.report bitflip runs/bitflip --out docs/results/bitflip",
     ),
     "snake": (
@@ -45,16 +49,32 @@ The soft-snake study (the paper's Figs. 6-9) from finished snake runs (run
 directories or folders holding them), grouped by training task and algorithm.
 
 Writes into --out: fig6_fixed_target.png and fig8_random_target.png (return,
-success rate, distance and deflection against episodes, mean ± std over seeds),
-fig7_<task>_seed<s>.png and .csv (the greatest Q-value over positions around
-the target at each network snapshot, BER against DDPG), fig9_<task>.png (the
-paths of each algorithm's median controller to three targets),
-snake_training.md and .csv (the final training figures, and the episodes to a
-moving training success of 50 % and 90 %) and report.rrd (every figure as a
-Rerun image). Table I itself comes from python -m ber_torchrl.evaluate.""",
+success rate, distance and deflection against episodes, mean ± sample SD over
+seeds), fig7_<task>_seed<s>.png and .csv (the greatest Q-value over positions
+around the target at each network snapshot, BER against DDPG), fig9_<task>.png
+(the paths of each algorithm's median controller to three targets),
+snake_training.md and .csv (the final training figures, the episodes to a
+moving training success of 50 % and 90 % with their interquartile mean and
+bootstrap interval over seeds, and the collapses), snake_runs.md and .csv (the
+same run by run), snake_comparisons.md (BER against each algorithm over seeds,
+with the Mann-Whitney test) and report.rrd (every figure as a Rerun image).
+Table I itself comes from python -m ber_torchrl.evaluate.""",
         "python -m ber_torchrl.report snake docs/results/snake/paper_budget/runs --out report",
     ),
+    "table1": (
+        "Table I and its statistics again from an evaluation's per_target.csv",
+        """\
+Table I, the success by angle and the statistics (statistics_<task>.md) of
+python -m ber_torchrl.evaluate again, from the per_target.csv it wrote (the
+figures of each controller's test episode to each target), without testing
+anything: for a study whose runs or snapshots are gone, or after a change to
+the statistics. The files given must share their targets. The preamble leaves
+out evaluate's notes (the planner's time per episode, the snapshot tested).""",
+        "python -m ber_torchrl.report table1 docs/results/snake --out docs/results/snake",
+    ),
 }
+#: What each study reads (the positional arguments).
+INPUTS = {"table1": "per_target.csv files, or folders holding one"}
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -76,7 +96,8 @@ def _parser() -> argparse.ArgumentParser:
             epilog=f"example:\n  {example}",
             formatter_class=argparse.RawDescriptionHelpFormatter,
         )
-        study.add_argument("runs", nargs="+", type=Path, help="run or sweep directories")
+        inputs = INPUTS.get(name, "run or sweep directories")
+        study.add_argument("runs", nargs="+", type=Path, help=inputs)
         study.add_argument("--out", default=argparse.SUPPRESS, **out)  # else the one above
     return parser
 
@@ -84,10 +105,16 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)  # before torch loads, so --help answers at once
     from ber_torchrl.evaluation.runs import RunError
+    from ber_torchrl.evaluation.study import rebuild_tables
     from ber_torchrl.report.bitflip import report_bitflip
     from ber_torchrl.report.snake import report_snake
 
-    report = {"bitflip": report_bitflip, "snake": report_snake}[args.study]
+    report = {
+        "bitflip": report_bitflip,
+        "snake": report_snake,
+        "table1": rebuild_tables,
+    }
+    report = report[args.study]
     try:
         written = report(args.runs, args.out)
     except RunError as error:

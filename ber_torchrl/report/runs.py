@@ -1,11 +1,15 @@
-"""Runs grouped by setting, and their training curves over the paper's 50-episode window.
+"""Runs grouped by setting, their training curves over the paper's 50-episode window, when
+they reach a level of it (exactly, or bounded for runs that kept only each epoch's fraction)
+and when they collapse.
 
 Finding and reading the runs is ``ber_torchrl.evaluation.runs``'s.
 """
 
 from __future__ import annotations
 
+import math
 from collections import defaultdict
+from dataclasses import dataclass
 
 import numpy as np
 from omegaconf import OmegaConf
@@ -57,19 +61,29 @@ def run_window(run: Run) -> int:
     return window_epochs(episodes_per_epoch(run))
 
 
+def known_successes(run: Run) -> np.ndarray | None:
+    """Each training episode's success in episode order: as the run recorded them, or for a
+    run of one episode per epoch its per-epoch successes; None where a run recorded before
+    per-episode successes ran several episodes an epoch (only their fraction is known)."""
+    if run.episode_successes is not None:
+        return run.episode_successes
+    return run.metrics["success"] if episodes_per_epoch(run) == 1 else None
+
+
 def window_episodes(run: Run) -> int:
     """The episodes in this run's window of training success: the paper's 50, or for a run
     recorded before per-episode successes, the ⌈50 / B⌉ whole epochs' (56 for B = 8)."""
-    if run.episode_successes is not None:
+    if known_successes(run) is not None:
         return EPISODE_WINDOW
     return run_window(run) * episodes_per_epoch(run)
 
 
 def success_curve(run: Run) -> np.ndarray:
     """The moving training success at the end of each epoch, over :func:`window_episodes`."""
-    if run.episode_successes is None:
+    successes = known_successes(run)
+    if successes is None:
         return moving_average(run.metrics["success"], run_window(run))
-    per_episode = moving_average(run.episode_successes, EPISODE_WINDOW)
+    per_episode = moving_average(successes, EPISODE_WINDOW)
     ends = paper_episode(np.arange(1, len(run.metrics["success"]) + 1), episodes_per_epoch(run))
     return per_episode[ends - 1]
 
@@ -77,18 +91,94 @@ def success_curve(run: Run) -> np.ndarray:
 def episodes_to_reach(run: Run, level: float) -> int | None:
     """Episodes until the moving training success over the last 50 episodes first reaches
     ``level`` (None: never); over :func:`window_episodes` for a run recorded before."""
-    if run.episode_successes is not None:
-        return first_episode_reaching(run.episode_successes, level)
+    successes = known_successes(run)
+    if successes is not None:
+        return first_episode_reaching(successes, level)
     epoch = epochs_to_reach(run.metrics["success"], level, run_window(run))
     return None if epoch is None else paper_episode(epoch + 1, episodes_per_epoch(run))
 
 
+def reach_bounds(run: Run, level: float) -> tuple[int | None, int | None]:
+    """The first episode whose window of the last 50 reaches ``level``, as (earliest, latest)
+    over every order of the episodes inside each epoch: both that episode for a run that
+    recorded its episodes in order. An epoch's fraction fixes how many of its B episodes
+    succeeded (k), not which: a window holding c of them counts between max(0, k − (B − c))
+    and min(k, c). Some order reaches the level at the first window whose most does, and none
+    before it (earliest); every order has reached it by the first window whose least does
+    (latest). None: no order reaches it, or not every order does."""
+    if known_successes(run) is not None:
+        exact = episodes_to_reach(run, level)
+        return exact, exact
+    per_epoch = episodes_per_epoch(run)
+    wins = np.rint(run.metrics["success"] * per_epoch).astype(int)
+    need = math.ceil(level * EPISODE_WINDOW - 1e-9)
+    bounds: list[int | None] = [None, None]
+    for end in range(EPISODE_WINDOW, len(wins) * per_epoch + 1):
+        start = end - EPISODE_WINDOW  # the window holds episodes start + 1 … end
+        most = least = 0
+        for epoch in range(start // per_epoch, (end - 1) // per_epoch + 1):
+            held = min(end, (epoch + 1) * per_epoch) - max(start, epoch * per_epoch)
+            most += min(wins[epoch], held)
+            least += max(0, wins[epoch] - (per_epoch - held))
+        if bounds[0] is None and most >= need:
+            bounds[0] = end
+        if least >= need:
+            bounds[1] = end
+            break
+    return bounds[0], bounds[1]
+
+
+#: A collapse: the moving training success falls below ``COLLAPSE_BELOW`` after it reached
+#: ``COLLAPSE_AFTER`` (issue 22); the next one counts once it has reached that again.
+COLLAPSE_AFTER, COLLAPSE_BELOW = 0.5, 0.2
+
+
+@dataclass(frozen=True)
+class Collapse:
+    """One collapse of a run's moving training success (episodes at the ends of epochs)."""
+
+    peak: float  # the highest moving success before the fall
+    fell: int  # the first episode with the moving success below COLLAPSE_BELOW
+    low: float  # the lowest it went
+    recovered: int | None  # the first episode back at COLLAPSE_AFTER (None: never)
+
+    def __str__(self) -> str:
+        fall = f"{self.peak:.2f} → below {COLLAPSE_BELOW:g} at {self.fell} (low {self.low:.2f})"
+        if self.recovered is None:
+            return f"{fall}, not back"
+        return f"{fall}, back at {COLLAPSE_AFTER:g} by {self.recovered}"
+
+
+def collapses(run: Run) -> list[Collapse]:
+    """The collapses of the run's :func:`success_curve`, in order."""
+    curve = success_curve(run)
+    ends = paper_episode(np.arange(1, len(curve) + 1), episodes_per_epoch(run))
+    found: list[Collapse] = []
+    peak = fell = None  # the peak since the curve reached COLLAPSE_AFTER; the fall under way
+    low = math.inf
+    for episode, value in zip(ends.tolist(), curve.tolist(), strict=True):
+        if fell is not None:  # down: wait for the recovery
+            low = min(low, value)
+            if value >= COLLAPSE_AFTER:
+                found.append(Collapse(peak, fell, low, episode))
+                peak, fell = value, None
+        elif peak is not None and value < COLLAPSE_BELOW:
+            fell, low = episode, value
+        elif peak is not None or value >= COLLAPSE_AFTER:
+            peak = max(peak or 0.0, value)
+    if fell is not None:
+        found.append(Collapse(peak, fell, low, None))
+    return found
+
+
 def seed_curve(runs: list[Run], column: str, window: int) -> tuple[np.ndarray, np.ndarray]:
-    """Mean and std over seeds of the moving-averaged column (truncated to the shortest); the
-    success column's moving average is each run's :func:`success_curve`."""
+    """Mean and sample SD (ddof = 1; 0 for one run) over seeds of the moving-averaged column
+    (truncated to the shortest); the success column's moving average is each run's
+    :func:`success_curve`."""
     length = min(len(run.metrics[column]) for run in runs)
     if column == "success":
         curves = np.stack([success_curve(run)[:length] for run in runs])
     else:
         curves = np.stack([moving_average(run.metrics[column][:length], window) for run in runs])
-    return curves.mean(0), curves.std(0)
+    spread = curves.std(0, ddof=1) if len(runs) > 1 else np.zeros(length)
+    return curves.mean(0), spread

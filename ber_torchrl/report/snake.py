@@ -2,15 +2,18 @@
 
 - ``fig6_fixed_target.png`` / ``fig8_random_target.png``: return, success rate, average
   distance and average deflection against episodes (the paper's 50-episode moving average,
-  mean ± std over seeds), one line per algorithm;
+  56 episodes for runs recorded before per-episode successes; mean ± sample SD over seeds),
+  one line per algorithm;
 - ``fig7_<task>_seed<s>.png``: the maximum Q-value over COM positions around the target at
   each snapshot (labelled by the episodes before it) and at the end, BER against DDPG with
   the same seed, and in numbers
   (``.csv``: each panel's peak, its distance from the target, the value at the target);
 - ``fig9_<task>.png``: the COM paths of each algorithm's median controller to three targets,
   with x and y against time;
-- ``snake_training.md`` / ``.csv``: the final training figures per (task, algo), and the
-  episodes each took to a moving training success of 50 % and 90 % over 50 episodes;
+- ``snake_training.md`` / ``.csv``, ``snake_runs.*``, ``snake_comparisons.md``: the final
+  training figures, the episodes to a moving training success of 50 % and 90 % and the
+  collapses, per (task, algo), run by run, and BER against each algorithm over seeds
+  (``report/training_table.py``);
 - ``report.rrd``: every PNG as an ``rr.Image`` under ``figures/<name>``.
 
 Over ~300 lines: one function per figure above, each short, and the figures share their
@@ -34,7 +37,7 @@ from ber_torchrl.checkpoint import snapshot_epochs, snapshot_path  # noqa: E402
 from ber_torchrl.config import SNAKE_TASKS  # noqa: E402
 from ber_torchrl.envs.snake import TASK_DEFAULTS  # noqa: E402
 from ber_torchrl.envs.snake_state import make_state  # noqa: E402
-from ber_torchrl.episodes import SUCCESS_LEVEL, paper_episode  # noqa: E402
+from ber_torchrl.episodes import paper_episode  # noqa: E402
 from ber_torchrl.evaluation.controllers import (  # noqa: E402
     Controller,
     TrainedController,
@@ -43,17 +46,16 @@ from ber_torchrl.evaluation.controllers import (  # noqa: E402
 )
 from ber_torchrl.evaluation.protocol import controller_trial  # noqa: E402
 from ber_torchrl.evaluation.runs import Run, find_runs, note  # noqa: E402
-from ber_torchrl.evaluation.tables import write_csv, write_markdown  # noqa: E402
+from ber_torchrl.evaluation.tables import write_csv  # noqa: E402
 from ber_torchrl.learners.actor_critic import q_critics  # noqa: E402
 from ber_torchrl.report.runs import (  # noqa: E402
     episodes_per_epoch,
-    episodes_to_reach,
     group_runs,
     run_window,
     seed_curve,
-    success_curve,
     window_episodes,
 )
+from ber_torchrl.report.training_table import write_training_tables  # noqa: E402
 from ber_torchrl.trials import MASK_KEY  # noqa: E402
 
 CURVES = (  # (metrics.csv column, panel title), Figs. 6 and 8 (A)-(D)
@@ -80,69 +82,32 @@ def _save(fig, path: Path) -> Path:
 # -- Figs. 6 and 8: learning curves ---------------------------------------------------
 
 
+def _windows(groups: dict[tuple, list[Run]], task: str) -> str:
+    """The success window of the task's runs: "50 episodes", or "50/56 episodes" where some
+    were recorded before per-episode successes (56: 7 epochs of 8)."""
+    sizes = {window_episodes(run) for (t, _), runs in groups.items() if t == task for run in runs}
+    return "/".join(map(str, sorted(sizes))) + " episodes"
+
+
 def plot_curves(task: str, groups: dict[tuple, list[Run]], out: Path) -> Path:
     fig, axes = plt.subplots(1, len(CURVES), figsize=(4 * len(CURVES), 3.4))
     for (run_task, algo), runs in groups.items():
         if run_task != task:
             continue
         for ax, (column, title) in zip(axes, CURVES, strict=True):
-            mean, std = seed_curve(runs, column, run_window(runs[0]))
+            mean, sd = seed_curve(runs, column, run_window(runs[0]))
             episodes = paper_episode(np.arange(len(mean)) + 1, episodes_per_epoch(runs[0]))
             ax.plot(episodes, mean, label=f"{algo} ({len(runs)} seeds)")
-            ax.fill_between(episodes, mean - std, mean + std, alpha=0.25)
+            ax.fill_between(episodes, mean - sd, mean + sd, alpha=0.25)
             ax.set_title(title)
             ax.set_xlabel("episode")
     axes[0].legend(fontsize=8)
     number = FIGURE_OF_TASK[task]
-    fig.suptitle(f"Fig. {number}, {task}: 50-episode moving average, mean ± std over seeds")
+    fig.suptitle(
+        f"Fig. {number}, {task}: moving average over {_windows(groups, task)}, "
+        "mean ± sample SD over seeds"
+    )
     return _save(fig, out / f"fig{number}_{task}.png")
-
-
-# -- the final training figures -------------------------------------------------------
-
-
-def training_rows(groups: dict[tuple, list[Run]]) -> list[dict]:
-    """Per (task, algo): the last window's mean of each curve and the greedy test figures of
-    ``summary.json``, mean over seeds; ``window_episodes``: the success window's episodes
-    (50, or 56 for runs of 8 episodes an epoch recorded before per-episode successes)."""
-    rows = []
-    for (task, algo), runs in groups.items():
-        row = {
-            "task": task,
-            "algo": algo,
-            "seeds": len(runs),
-            "epochs": int(min(len(run.metrics["epoch"]) for run in runs)),
-        }
-        row["window_episodes"] = "/".join(sorted({str(window_episodes(run)) for run in runs}))
-        for column, _ in CURVES:
-            row[f"final_{column}_mean50"] = np.mean(
-                [
-                    success_curve(run)[-1]
-                    if column == "success"
-                    else run.metrics[column][-run_window(run) :].mean()
-                    for run in runs
-                ]
-            )
-        for key in ("eval_success", "eval_return", "eval_velocity"):
-            row[key] = np.mean([run.summary.get(key, np.nan) for run in runs])
-        reached = [run.summary.get("epochs_to_90") for run in runs]
-        row["reached_90"] = f"{sum(r is not None for r in reached)}/{len(runs)}"
-        for level in (0.5, SUCCESS_LEVEL):
-            row[f"episodes_to_{level * 100:.0f}"] = _mean_over_reached(
-                [episodes_to_reach(run, level) for run in runs]
-            )
-        row["wall_s_mean"] = np.mean([run.summary["wall_s"] for run in runs])
-        rows.append({k: f"{v:.4g}" if isinstance(v, float) else v for k, v in row.items()})
-    return rows
-
-
-def _mean_over_reached(episodes: list[int | None]) -> str:
-    """'mean ± std (k/n)' over the seeds that reached the level; '–' if none did."""
-    reached = [e for e in episodes if e is not None]
-    if not reached:
-        return f"– (0/{len(episodes)})"
-    share = f"{len(reached)}/{len(episodes)}"
-    return f"{np.mean(reached):.0f} ± {np.std(reached):.0f} ({share})"
 
 
 # -- Fig. 7: maximum Q-value maps -------------------------------------------------------
@@ -375,9 +340,5 @@ def report_snake(paths: list[Path], out: Path, grid: int = 31, action_grid: int 
     pngs = [plot_curves(task, groups, out) for task in tasks]
     pngs += q_map_figures(groups, out, grid, action_grid)
     pngs += [plot_paths(task, groups, out) for task in tasks]
-    rows = training_rows(groups)
-    tables = [
-        write_markdown(out / "snake_training.md", rows),
-        write_csv(out / "snake_training.csv", rows),
-    ]
+    tables = write_training_tables(groups, out)
     return [*pngs, *tables, log_images(pngs, out / "report.rrd")]

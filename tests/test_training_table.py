@@ -1,0 +1,113 @@
+"""The training tables' figures over seeds: the 50-episode window bounded from per-epoch
+fractions, the collapses, and BER against a baseline over seeds, on runs made up here."""
+
+import numpy as np
+from omegaconf import OmegaConf
+
+from ber_torchrl.episodes import first_episode_reaching
+from ber_torchrl.evaluation.runs import Run
+from ber_torchrl.evaluation.seed_statistics import iqm, mann_whitney
+from ber_torchrl.report.runs import Collapse, collapses, episodes_to_reach, reach_bounds
+from ber_torchrl.report.training_table import comparison_rows, run_rows, training_rows
+
+
+def _run(successes, num_envs=1, recorded=True, seed=0, algo="ber"):
+    """A finished run of the given episode successes, B = ``num_envs`` an epoch; without
+    ``recorded`` it keeps only each epoch's fraction, as runs before the column did."""
+    successes = np.asarray(successes, dtype=float)
+    per_epoch = successes.reshape(-1, num_envs).mean(1)
+    epochs = len(per_epoch)
+    metrics = {"epoch": np.arange(epochs), "success": per_epoch}
+    metrics |= {key: np.zeros(epochs) for key in ("return", "distance", "deflection")}
+    summary = {"wall_s": 1.0, "epochs_to_90": None, "eval_success": 1.0}
+    config = {"seed": seed, "task": {"num_envs": num_envs, "name": "t"}, "algo": {"name": algo}}
+    return Run(None, OmegaConf.create(config), metrics, summary, successes if recorded else None)
+
+
+def _late_learner(zeros: int, length: int = 200) -> np.ndarray:
+    return np.r_[np.zeros(zeros), np.ones(length - zeros)]
+
+
+def test_a_run_that_recorded_its_episodes_is_bounded_by_its_exact_episode():
+    successes = (np.random.default_rng(0).random(400) < np.linspace(0, 1, 400)).astype(float)
+    exact = first_episode_reaching(successes, 0.9)
+    assert reach_bounds(_run(successes, 8), 0.9) == (exact, exact)
+
+
+def test_one_episode_an_epoch_is_exact_without_the_column():
+    run = _run(_late_learner(37), recorded=False)
+    assert reach_bounds(run, 0.9) == (82, 82) == (episodes_to_reach(run, 0.9),) * 2
+
+
+def test_the_bounds_of_the_issues_case_by_hand():
+    # BER's random-target seed 2: 8 epochs of 8 failures, 5 of 8 successes, then 7 of 8. The
+    # window ending at episode 109 holds 5 episodes of epoch 14: 40 + (4 or 5) successes; the
+    # one ending at 110 holds 6 of them: 40 + (5 or 6) >= 45 whatever their order.
+    epoch_14 = [1, 1, 1, 1, 1, 1, 1, 0]
+    successes = np.r_[np.zeros(64), np.ones(40), epoch_14, np.zeros(8)]
+    assert reach_bounds(_run(successes, 8, recorded=False), 0.9) == (109, 110)
+    assert reach_bounds(_run(successes, 8, recorded=False), 0.99) == (None, None)
+
+
+def test_every_order_inside_the_epochs_reaches_the_level_within_the_bounds():
+    rng = np.random.default_rng(1)
+    successes = (rng.random(480) < np.linspace(0.2, 1.0, 480)).astype(float)
+    earliest, latest = reach_bounds(_run(successes, 8, recorded=False), 0.9)
+    epochs = successes.reshape(-1, 8)
+    found = set()
+    for _ in range(300):
+        shuffled = np.array([rng.permutation(epoch) for epoch in epochs]).ravel()
+        found.add(first_episode_reaching(shuffled, 0.9))
+    assert earliest <= min(found) and max(found) <= latest
+    # the earliest is reached by the order that puts a cut epoch's successes in the window
+    assert earliest < latest
+
+
+def test_a_collapse_is_a_fall_below_a_fifth_after_reaching_a_half():
+    # the window of 50 holds all ones at episode 160, falls under 10 ones at 201, is back to
+    # 25 at 285
+    successes = np.r_[np.zeros(60), np.ones(100), np.zeros(100), np.ones(100)]
+    assert collapses(_run(successes)) == [Collapse(1.0, 201, 0.0, 285)]
+
+
+def test_neither_a_slow_start_nor_a_shallow_dip_is_a_collapse():
+    dip = np.r_[np.ones(100), np.tile([1, 1, 1, 0, 0], 40), np.ones(50)]  # down to 0.6
+    assert collapses(_run(np.r_[np.zeros(100), np.ones(100)])) == []
+    assert collapses(_run(dip)) == []
+
+
+def test_a_collapse_without_recovery_is_reported_open():
+    (collapse,) = collapses(_run(np.r_[np.ones(100), np.zeros(100)]))
+    assert collapse.recovered is None and "not back" in str(collapse)
+
+
+def _groups():
+    ber = [_run(_late_learner(z), seed=s) for s, z in enumerate((10, 30, 150))]
+    ddpg = [_run(_late_learner(z), seed=s, algo="ddpg") for s, z in enumerate((40, 60, 80))]
+    return {("t", "ber"): ber, ("t", "ddpg"): ddpg}
+
+
+def test_the_training_table_gives_the_sample_sd_and_the_iqm_over_seeds():
+    rows = {row["algo"]: row for row in training_rows(_groups())}
+    reached = [55, 75, 195]  # each run's zeros + 45
+    sd = np.std(reached, ddof=1)
+    assert rows["ber"]["episodes_to_90"] == f"{np.mean(reached):.0f} ± {sd:.0f} (3/3)"
+    assert rows["ber"]["to_90_in_50_iqm"] == f"{iqm(reached):.0f}"
+    assert rows["ber"]["collapses"] == "0 (0/3 runs)"
+
+
+def test_the_comparison_tests_the_seeds_of_both_algorithms():
+    (row,) = comparison_rows(_groups())
+    u, p = mann_whitney([55, 75, 195], [85, 105, 125])
+    assert row["comparison"] == "ber vs ddpg" and row["Mann-Whitney U"] == f"{u:g}"
+    assert row["p (exact, two-sided)"] == f"{p:.3f}"
+    assert (
+        row["median"] == "75 vs 105" and row["IQM difference"] == f"{iqm([55, 75, 195]) - 105:.0f}"
+    )
+
+
+def test_a_bounded_run_gives_its_range_and_an_exact_one_its_episode():
+    bounded = _run(np.r_[np.zeros(64), np.ones(40), [1, 1, 1, 1, 1, 1, 1, 0], np.ones(8)], 8, False)
+    rows = run_rows({("t", "ber"): [bounded, _run(_late_learner(37), seed=1)]})
+    assert [row["to_90_in_50"] for row in rows] == ["109 to 110", "82"]
+    assert rows[0]["window_episodes"] == 56 and rows[1]["window_episodes"] == 50

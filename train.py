@@ -115,7 +115,7 @@ def _train(plan: launch.Launch, sweep: bool) -> dict:
             bar=False if sweep else None,
             starting=lambda epoch: print(launch.start_line(config, run_dir, epoch), flush=True),
         )
-    except CheckpointError as error:
+    except (CheckpointError, ConfigError) as error:  # ConfigError: an env its task cannot build
         launch.fail(str(error))
     except NumericsError as error:
         launch.fail(f"{error}; {' '.join(getattr(error, '__notes__', []))}", Exit.NON_FINITE)

@@ -6,25 +6,19 @@ The envs, the learners and the replays take plain arguments; what each key of ``
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import torch
+from hydra.errors import InstantiationException
+from hydra.utils import instantiate
 from tensordict.nn import TensorDictModuleBase
 from torchrl.data import LazyTensorStorage, ReplayBuffer, TensorDictReplayBuffer
 from torchrl.envs import EnvBase
 
-from ber_torchrl.config import (
-    AlgoConfig,
-    BitFlipTaskConfig,
-    RobotConfig,
-    ScheduleConfig,
-    SnakeTaskConfig,
-    TaskConfig,
-)
-from ber_torchrl.envs.bitflip import BitFlipEnv
-from ber_torchrl.envs.physics.params import PneumaticParams
-from ber_torchrl.envs.reversible import ReversibleEnv, check_reversible
-from ber_torchrl.envs.snake import SoftSnakeEnv
+from ber_torchrl.config import AlgoConfig, ConfigError, ScheduleConfig, TaskConfig
+from ber_torchrl.envs.protocols import Curriculum, env_factory, missing_trainable_members
+from ber_torchrl.envs.reversible import ReversibleEnv, check_reversible, missing_methods
 from ber_torchrl.learners import Learner, action_space, make_learner
 from ber_torchrl.replay.base import Replay
 from ber_torchrl.replay.ber_replay import BERReplay, make_backward_replay
@@ -35,12 +29,43 @@ from ber_torchrl.replay.schedules import Constant, Schedule, make_schedule
 
 # -- the env ------------------------------------------------------------------------
 
+#: The replays that back-step, and so call the env's f.
+BER_REPLAYS = ("ber", "ber_her")
 
-def robot_from_config(robot: RobotConfig) -> PneumaticParams:
-    """The robot that ``task.robot`` describes (a mirror of the params, its wiring by name)."""
-    names = ("p_m", "b_m", "k_b", "period", "segments_per_section", "length", "density")
-    values = {name: getattr(robot, name) for name in (*names, "mu_f", "mu_b", "mu_t", "v_reg")}
-    return PneumaticParams(wiring=robot.wiring_table(), **values)
+
+def _env_factory(task: TaskConfig) -> tuple[str, Callable[..., EnvBase]]:
+    """``task.env._target_`` and what it names, imported."""
+    target = task.env_arguments().get("_target_")
+    if target is None:
+        raise ConfigError(
+            "task.env._target_: missing; name the env's class, such as "
+            "+task.env._target_=mypkg.MyEnv (docs/own_env.md)"
+        )
+    try:
+        return target, env_factory(target)
+    except (ImportError, TypeError) as error:
+        raise ConfigError(f"task.env._target_: {error}") from None
+
+
+def check_env_class(task: TaskConfig, algo: AlgoConfig) -> None:
+    """Before any env is built (which can take seconds): the class that ``task.env`` names
+    imports and has the contract's methods, f among them if ``algo`` back-steps; else a
+    ``ConfigError`` naming the key and the member. A factory function is checked once built."""
+    target, factory = _env_factory(task)
+    if not isinstance(factory, type):
+        return
+    missing = missing_methods(factory, back_step=False)
+    if missing:
+        raise ConfigError(
+            f"task.env._target_: {target} lacks {', '.join(missing)} (the env contract: "
+            "ber_torchrl/envs/reversible.py, docs/own_env.md)"
+        )
+    if algo.replay in BER_REPLAYS and missing_methods(factory):
+        raise ConfigError(
+            f"algo={algo.name}: BER back-steps with the env's f, and {target} "
+            "(task.env._target_) has no back_step_action; give it one (docs/own_env.md), "
+            "or train it with algo=her or algo=ddpg"
+        )
 
 
 def env_from_config(
@@ -51,34 +76,36 @@ def env_from_config(
     epochs: int = 1,
     evaluation: bool = False,
 ) -> EnvBase:
-    """One batched env of ``batch_size`` copies of the task, seeded.
-
-    ``epochs`` is the training length (the random-target curriculum spans it);
-    ``evaluation`` draws test targets from the whole task (the snake's whole half ring).
-    """
-    if isinstance(task, BitFlipTaskConfig):
-        return BitFlipEnv(
-            task.n_bits, batch_size=batch_size, max_steps=task.max_steps, seed=seed, device=device
-        )
-    if isinstance(task, SnakeTaskConfig):
-        return SoftSnakeEnv(
-            batch_size=batch_size,
-            task=task.name,
-            target=tuple(task.target),
-            params=robot_from_config(task.robot),
-            dt=task.dt,
-            max_steps=task.max_steps,
-            w_1=task.w_1,
-            w_2=task.w_2,
-            success_reward=task.success_reward,
-            success_radius=task.success_radius,
-            total_epochs=epochs,
-            evaluation=evaluation,
-            seed=seed,
-            physics=task.physics,
+    """One batched env of ``batch_size`` copies of the task, seeded: what ``task.env`` names,
+    built as ``envs.protocols`` says. ``epochs`` (the training length, which a curriculum
+    spans) and ``evaluation`` (test targets from the whole task) reach a ``Curriculum``."""
+    target, factory = _env_factory(task)
+    curriculum = isinstance(factory, type) and issubclass(factory, Curriculum)
+    extra = {"total_epochs": epochs, "evaluation": evaluation} if curriculum else {}
+    try:
+        env = instantiate(
+            task.env_arguments(),
+            batch_size=[batch_size],
             device=device,
+            **extra,
+            _convert_="all",
+            _recursive_=False,
         )
-    raise NotImplementedError(f"task={task.name} has no env")
+    except InstantiationException as error:
+        cause = error.__cause__ or error
+        raise ConfigError(f"task.env: building {target} failed ({cause!r})") from error
+    env.set_seed(seed)
+    missing = missing_trainable_members(env)
+    if missing:
+        raise ConfigError(
+            f"task.env._target_: {target} builds an env without {', '.join(missing)} "
+            "(ber_torchrl.envs.protocols.Trainable; docs/own_env.md)"
+        )
+    try:
+        check_reversible(env, back_step=False)
+    except TypeError as error:
+        raise ConfigError(f"task.env._target_: {error}") from None
+    return env
 
 
 # -- the learner --------------------------------------------------------------------
@@ -173,9 +200,7 @@ def replay_from_config(
     trial_schedule = schedule if ber.p_trial is None else Constant(ber.p_trial)
     if not ber.backward_trials:
         trial_schedule = Constant(0.0)
-    backward = make_backward_replay(
-        env, algo.buffer_size, cut_at_goal=ber.cut_at_goal, exact_action=ber.back_step == "exact"
-    )
+    backward = make_backward_replay(env, algo.buffer_size, cut_at_goal=ber.cut_at_goal)
     return BERReplay(
         forward,
         backward,

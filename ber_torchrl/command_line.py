@@ -5,7 +5,8 @@ it has made the sweep folder; its own parse and type errors are multi-line repor
 code 1. :func:`check_command_line` composes every job first, with Hydra's own parser, sweeper
 expansion and compose API, and turns the first failure into one line naming the key (and, for
 a sweep, the job): ``error: epochs: must be an integer, got 1.5``, exit code 2, before any
-directory exists. Nothing here imports torch.
+directory exists. Nothing here imports torch until the task's env class is checked
+(:func:`check_env`), once every key is.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from omegaconf.errors import (
     ValidationError,
 )
 
-from ber_torchrl.config import ConfigError
+from ber_torchrl.config import Config, ConfigError
 from ber_torchrl.launch import prepare, task_config
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
@@ -67,6 +68,8 @@ def check_command_line(argv: Sequence[str], config_name: str = "config") -> None
         job_overrides = jobs(args.overrides, args.multirun)
     except HydraException as error:  # a sweep the basic sweeper cannot expand
         raise ConfigError(_first_line(error)) from None
+    if args.config_dir is not None:
+        job_overrides = [_with_config_dir(o, args.config_dir) for o in job_overrides]
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         for number, overrides in enumerate(job_overrides):
             try:
@@ -89,7 +92,32 @@ def _check_job(config_name: str, overrides: list[str], number: int, multirun: bo
             run_dir = Path(str(cfg.hydra.sweep.dir)) / str(cfg.hydra.sweep.subdir)
         else:
             run_dir = Path(str(cfg.hydra.run.dir))
-    prepare(task_config(cfg), overrides, run_dir)
+    check_env(prepare(task_config(cfg), overrides, run_dir).config)
+
+
+def _with_config_dir(overrides: list[str], config_dir: str) -> list[str]:
+    """``--config-dir DIR`` (a user's own ``task/*.yaml``) as the compose API takes it: first
+    in ``hydra.searchpath``, before the entries the command line gives there."""
+    path = Path(config_dir).absolute()
+    if not path.is_dir():
+        raise ConfigError(f"--config-dir: {path} is not a directory")
+    parser, given = OverridesParser.create(), []
+    kept = []
+    for override in overrides:
+        if parser.parse_override(override).key_or_group == "hydra.searchpath":
+            given += list(parser.parse_override(override).value())
+        else:
+            kept.append(override)
+    entries = ",".join(repr(str(entry)) for entry in [f"file://{path}", *given])
+    return [*kept, f"hydra.searchpath=[{entries}]"]
+
+
+def check_env(config: Config) -> None:
+    """The task's env class imports and has what the run will call on it, checked on the
+    class (``build.check_env_class``); torch loads here, as the run would load it next."""
+    from ber_torchrl.build import check_env_class
+
+    check_env_class(config.task, config.algo)
 
 
 def _first_line(error: BaseException) -> str:

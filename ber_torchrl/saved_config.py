@@ -13,17 +13,7 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from ber_torchrl.config import (
-    SNAKE_TASKS,
-    AlgoConfig,
-    BitFlipTaskConfig,
-    Config,
-    ConfigError,
-    SnakeTaskConfig,
-    validate,
-)
-
-TASK_SCHEMAS = {"bitflip": BitFlipTaskConfig, **dict.fromkeys(SNAKE_TASKS, SnakeTaskConfig)}
+from ber_torchrl.config import SNAKE_TASKS, TASK_SCHEMAS, AlgoConfig, Config, ConfigError, validate
 
 
 def load_run_config(run_dir: str | Path) -> Config:
@@ -63,7 +53,9 @@ def upgrade_saved(saved: dict[str, Any]) -> dict[str, Any]:
       flip, ``exponential`` for the snake (both with their defaults).
     * ``algo.ber.backward_draws`` was called ``backward_replay``, the name of R_b itself.
     * Runs saved before branches existed have no ``branch``/``branch_epoch``/``branch_seed``:
-      not a branch; nor ``schedule_epochs``: their schedules spanned their ``epochs``.
+      not a branch;
+      nor ``schedule_epochs``: their schedules spanned their ``epochs``.
+    * Runs saved before envs became plug-ins: :func:`_upgrade_task`.
     """
     ber = saved.get("algo", {}).get("ber", {})
     schedule = ber.get("schedule", {})
@@ -76,19 +68,35 @@ def upgrade_saved(saved: dict[str, Any]) -> dict[str, Any]:
     saved.setdefault("branch_epoch", None)
     saved.setdefault("branch_seed", None)
     saved.setdefault("schedule_epochs", None)
+    _upgrade_task(saved)
     return saved
 
 
+def _upgrade_task(saved: dict[str, Any]) -> None:
+    """A task saved before envs became plug-ins has no ``schema`` and no ``env``: it is the bit
+    flip or the snake, by its name, and gets its schema's env; the snake's f was
+    ``algo.ber.back_step`` then, which ``task.back_step`` is now (the old key stays)."""
+    task = saved.get("task")
+    if not isinstance(task, dict) or "schema" in task:
+        return
+    name = task.get("name")
+    schema = "bitflip" if name == "bitflip" else "snake" if name in SNAKE_TASKS else None
+    if schema is None:
+        return  # not a task of ours: the plain schema reads it, or names what does not fit
+    task["schema"] = schema
+    task.setdefault("env", TASK_SCHEMAS[schema]().env)
+    if schema == "snake":
+        back_step = saved.get("algo", {}).get("ber", {}).get("back_step") or "paper"
+        task.setdefault("back_step", back_step)
+
+
 def typed_config(raw: DictConfig, origin: str) -> Config:
-    """A saved config (which carries no types: the schemas are merged under it, then
-    :func:`validate` checks it); ``origin`` names it in errors."""
+    """A saved config (which carries no types: the schemas are merged under it, the task's
+    by its ``task.schema``, then :func:`validate` checks it); ``origin`` names it in errors."""
     raw.pop("defaults", None)  # written by runs before the schema lost its defaults list
-    task_name = OmegaConf.select(raw, "task.name")
-    if task_name not in TASK_SCHEMAS:
-        raise ConfigError(f"{origin}: task.name {task_name!r} is unknown")
     raw = OmegaConf.create(upgrade_saved(OmegaConf.to_container(raw)))
-    typed = {
-        "task": OmegaConf.structured(TASK_SCHEMAS[task_name]),
-        "algo": OmegaConf.structured(AlgoConfig),
-    }
+    schema = OmegaConf.select(raw, "task.schema", default="task")
+    if schema not in TASK_SCHEMAS:
+        raise ConfigError(f"{origin}: task.schema {schema!r} is unknown")
+    typed = {"algo": OmegaConf.structured(AlgoConfig)}
     return validate(OmegaConf.merge(OmegaConf.structured(Config), typed, raw))

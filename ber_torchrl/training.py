@@ -40,6 +40,7 @@ from ber_torchrl.checkpoint import (
     save_snapshot,
 )
 from ber_torchrl.config import Config
+from ber_torchrl.envs.protocols import BodyView, Curriculum
 from ber_torchrl.episodes import SUCCESSES_COLUMN, extend_window, paper_episode, parse_successes
 from ber_torchrl.evaluation.protocol import greedy_figures
 from ber_torchrl.failures import BranchFailed, NumericsError, is_bug, run_failure
@@ -105,7 +106,8 @@ def run_epoch(
     curriculum, counted from 1), the trials, the updates. Returns the forward trial, the
     trials' figures and the mean of each loss term."""
     replay.set_epoch(epoch + 1)
-    env.set_epoch(epoch + 1)
+    if isinstance(env, Curriculum):
+        env.set_epoch(epoch + 1)
     check = partial(_check_finite, epoch, env=env)
     trajectory, figures = epoch_trials(env, learner.explore_policy, replay, check)
     losses = _optimise(epoch, learner, replay, warmup_epochs, updates_per_epoch)
@@ -374,14 +376,15 @@ def _episodes(epoch: int | None, num_envs: int) -> int | None:
 
 def log_episode(logger: RunLogger, epoch: int, trajectory: TensorDictBase, env) -> None:
     """The first env's episode: its states as a (time × state) tensor and its goal; for an
-    env with a body (the snake), the COM path, the target and the body shape at each step."""
+    env with a body (``BodyView``: the snake), the COM path, the target and the body shape
+    at each step."""
     row = trajectory[(0,) * (trajectory.ndim - 1)]
     row = row[row[MASK_KEY]]
     states = torch.cat([row[env.state_key][:1], row["next", env.state_key]])
     logger.log_tensor(epoch, "episode/states", states.cpu().numpy())
     logger.log_tensor(epoch, "episode/goal", row[env.goal_key][:1].cpu().numpy())
-    bodies = env.body_polyline(row["next"])
-    if bodies is not None:
+    if isinstance(env, BodyView):
+        bodies = env.body_polyline(row["next"])
         path = torch.cat([row[env.achieved_goal_key][:1], row["next", env.achieved_goal_key]])
         logger.log_lines(epoch, "episode/com_path", [path.cpu().numpy()])
         logger.log_points(epoch, "episode/target", row[env.goal_key][:1].cpu().numpy())

@@ -12,6 +12,7 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from ber_torchrl.envs.protocols import EpisodeMetrics
 from ber_torchrl.episodes import SUCCESSES_COLUMN, success_string
 
 if TYPE_CHECKING:
@@ -30,6 +31,7 @@ def run_trial(
     Rows that finish early are padded with the steps after their end (the env resets them);
     ``MASK_KEY`` marks the steps that belong to each row's first episode.
     ``start`` (reset input with a given start and goal) is how backward trials begin.
+    The trial runs for at most ``env.max_steps`` (``envs.protocols.Trainable``).
     """
     first = env.reset(start)
     trajectory = env.rollout(
@@ -48,7 +50,7 @@ def run_trial(
 
 def trial_stats(trajectory: TensorDictBase, env: EnvBase | None = None) -> dict[str, torch.Tensor]:
     """Per-episode return, success (reached the goal) and length, over the batch, plus the
-    env's own figures of merit (``episode_metrics``: the snake's distance...) when given."""
+    env's own figures of merit when it has them (``EpisodeMetrics``: the snake's distance...)."""
     mask = trajectory[MASK_KEY]
     reward = trajectory["next", "reward"].squeeze(-1)
     terminated = trajectory["next", "terminated"].squeeze(-1)
@@ -57,7 +59,7 @@ def trial_stats(trajectory: TensorDictBase, env: EnvBase | None = None) -> dict[
         "success": (terminated & mask).any(-1).float(),
         "length": mask.sum(-1),
     }
-    if env is not None:
+    if isinstance(env, EpisodeMetrics):
         stats.update(env.episode_metrics(trajectory, mask))
     return stats
 

@@ -15,7 +15,7 @@ from tensordict.nn import TensorDictModule
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from ber_torchrl.envs import ReversibleEnv
+from ber_torchrl.envs import BitFlipEnv, ReversibleEnv
 
 
 def point_policy_input(state, history, goal):
@@ -54,7 +54,7 @@ class PointEnv(ReversibleEnv, EnvBase):
             shape=b,
         )
 
-    def back_step_action(self, transition, exact=False):
+    def back_step_action(self, transition):
         action = transition["action"]
         return torch.cat([action[..., :2], -action[..., 2:]], -1)
 
@@ -113,6 +113,25 @@ class PointEnv(ReversibleEnv, EnvBase):
             done=terminated | truncated,
         )
         return out
+
+    def _set_seed(self, seed):
+        return None
+
+
+class WithoutBackStep(BitFlipEnv):
+    """A bit flip with no back-step map f: an env for HER and DQN, not for BER."""
+
+    back_step_action = None
+
+
+class WithoutReward(BitFlipEnv):
+    """A bit flip that lacks a member of the contract."""
+
+    compute_reward = None
+
+
+class WithoutRng(BitFlipEnv):
+    """A bit flip that keeps no generator of its own, which a checkpoint could not save."""
 
     def _set_seed(self, seed):
         return None

@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 from omegaconf import OmegaConf
 
-from ber_torchrl.build import robot_from_config
 from ber_torchrl.config import ConfigError
+from ber_torchrl.envs.physics.params import PneumaticParams
 from ber_torchrl.saved_config import load_run_config
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -104,7 +104,7 @@ def test_bad_robot_and_reward_values_raise_an_error_naming_the_key(config_factor
 
 def test_a_named_wiring_of_the_config_reaches_the_robot(config_factory):
     config = config_factory("task=random_target", "algo=ddpg", "task.robot.wiring=per_section")
-    robot = robot_from_config(config.task.robot)
+    robot = PneumaticParams.from_values(config.task.env_arguments()["params"])
     assert robot.wiring[:4] == ((1, 3), (2, 4), (3, 1), (4, 2))
 
 

@@ -56,11 +56,10 @@ def test_the_config_and_the_launcher_load_without_torch():
 def test_the_configs_robot_mirrors_the_physics_defaults():
     from dataclasses import fields
 
-    from ber_torchrl.build import robot_from_config
     from ber_torchrl.config import RobotConfig
     from ber_torchrl.envs.physics.params import PneumaticParams
 
-    assert robot_from_config(RobotConfig()) == PneumaticParams()
+    assert PneumaticParams.from_values(RobotConfig().env_arguments()) == PneumaticParams()
     mirrored = {f.name for f in fields(RobotConfig)} - {"wiring", "wirings"}
     assert mirrored == {f.name for f in fields(PneumaticParams)} - {"wiring", "gravity"}
 

@@ -7,7 +7,7 @@ from ber_torchrl.validation.snake_reversibility import measure, random_episodes
 
 def test_stored_twins_of_the_exact_map_undo_their_steps_better_than_the_papers():
     trajectory = random_episodes(batch=16, steps=12, seed=0)
-    paper, exact = measure(trajectory, exact=False), measure(trajectory, exact=True)
+    paper, exact = measure(trajectory, "paper"), measure(trajectory, "exact")
     assert exact["position"].median() < paper["position"].median()
     correlation = {
         name: torch.corrcoef(torch.stack([m["twin_turn"], m["simulated_turn"]]))[0, 1]

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING, DictConfig, OmegaConf
+from omegaconf import MISSING, DictConfig, OmegaConf, read_write
 
 from ber_torchrl.config.algos import (
     CONTINUOUS_BASES,
@@ -33,10 +33,12 @@ from ber_torchrl.config.algos import (
 from ber_torchrl.config.checks import ConfigError, require
 from ber_torchrl.config.tasks import (
     SNAKE_TASKS,
+    TASK_SCHEMAS,
     BitFlipTaskConfig,
     RobotConfig,
     SnakeTaskConfig,
     TaskConfig,
+    typed_task,
 )
 
 __all__ = [
@@ -45,6 +47,7 @@ __all__ = [
     "MAX_SEED",
     "REPLAYS",
     "SNAKE_TASKS",
+    "TASK_SCHEMAS",
     "AlgoConfig",
     "BERConfig",
     "BitFlipTaskConfig",
@@ -171,8 +174,35 @@ def _unknown_keys(given: Any, schema: Any, prefix: str = "") -> list[str]:
     return unknown
 
 
+def _with_typed_task(cfg: DictConfig) -> DictConfig:
+    """``cfg`` with its task typed by its schema (``tasks.typed_task``), every task key set."""
+    if OmegaConf.is_missing(cfg, "task") or not isinstance(cfg.task, DictConfig):
+        return cfg
+    task = typed_task(cfg.task)
+    if task is not cfg.task:
+        cfg = cfg.copy()
+        with read_write(cfg):
+            cfg.task = task
+    missing = sorted(key for key in OmegaConf.missing_keys(cfg) if key.startswith("task."))
+    if missing:  # one line naming the key, where OmegaConf would name only the schema
+        raise ConfigError(
+            f"{missing[0]}: has no value; set it in the task's yaml, or {missing[0]}=..."
+        )
+    return cfg
+
+
+def _move_back_step(config: Config) -> None:
+    """``algo.ber.back_step``, f's key before f became the snake's own option, still sets
+    ``task.back_step`` (and stays, so that a resume given it again matches the run); tasks
+    without the option ignore it, as the bit flip always did."""
+    back_step = config.algo.ber.back_step
+    if back_step is not None and hasattr(config.task, "back_step"):
+        config.task.back_step = back_step
+
+
 def validate(cfg: DictConfig) -> Config:
     """Build the typed config (running every ``__post_init__``) and check combinations."""
+    cfg = _with_typed_task(cfg)
     try:
         config: Config = OmegaConf.to_object(cfg)  # type: ignore[assignment]
     except ConfigError:
@@ -184,6 +214,7 @@ def validate(cfg: DictConfig) -> Config:
     )
     if unknown:
         raise ConfigError(unknown[0])
+    _move_back_step(config)
     base = config.algo.resolved_base(config.task.action_space)
     allowed = DISCRETE_BASES if config.task.action_space == "discrete" else CONTINUOUS_BASES
     require(
@@ -200,5 +231,5 @@ def register_configs() -> None:
     cs = ConfigStore.instance()
     cs.store(name="config_schema", node=Config)
     cs.store(group="schema", name="algo", node=AlgoConfig)
-    cs.store(group="schema", name="bitflip", node=BitFlipTaskConfig)
-    cs.store(group="schema", name="snake", node=SnakeTaskConfig)
+    for name, schema in TASK_SCHEMAS.items():
+        cs.store(group="schema", name=name, node=schema)

@@ -48,13 +48,13 @@ class BERConfig:
     p_trial: float | None = None  # P_b; None: P_b = P_{t,b}, as in the paper
     backward_draws: bool = True  # draw from R_b w.p. P_{t,b}; false: never (P_b keeps schedule)
     cut_at_goal: bool = True  # end each reversed episode at its first twin reaching the goal
-    back_step: str = "paper"  # f of the snake: paper (b_t, −c) | exact (b_{t−1}, −c)
+    back_step: str | None = None  # moved to task.back_step (the snake's f); still sets it
 
     def __post_init__(self) -> None:
         for key, value, allowed in (
             ("schedule.name", self.schedule.name, tuple(SCHEDULES)),
             ("schedule.count", self.schedule.count, SCHEDULE_COUNTS),
-            ("back_step", self.back_step, BACK_STEPS),
+            ("back_step", self.back_step, (None, *BACK_STEPS)),
         ):
             require_one_of(value, allowed, f"algo.ber.{key}")
         require_probability(self.p_trial, "algo.ber.p_trial")

@@ -74,7 +74,7 @@ class BitFlipEnv(ReversibleEnv, EnvBase):
 
     # -- the reversible-env contract -----------------------------------------
 
-    def back_step_action(self, transition: TensorDictBase, exact: bool = False) -> torch.Tensor:
+    def back_step_action(self, transition: TensorDictBase) -> torch.Tensor:
         """f(a) = a: flipping the same bit again undoes the step exactly."""
         return transition["action"]
 

@@ -1,25 +1,27 @@
-"""The reversible-env contract: what BER asks of an environment.
+"""The reversible-env contract: what BER asks of an environment, every member in one place.
 
 BER (paper Sec. II-B, Algorithm 1) turns each real transition (s_t, a_t, s_{t+1}) into a
-back-stepped one (s_{t+1}, ã_t, s_t) whose goal is the trajectory's own start s_0. To do
-that on any env it needs five things from it, gathered here:
+back-stepped one (s_{t+1}, ã_t, s_t) whose goal is the trajectory's own start s_0. A TorchRL
+``EnvBase`` of batch shape [*B], raw state [*B, S], goal [*B, G] and action [*B, A] answers:
 
-* ``back_step_action`` — ã_t = f(s_t, a_t, s_{t+1}), the action that (approximately,
-  Eq. 2) undoes a_t, read from the forward transition (so that f may use the state's
-  history as well as the raw states), as the paper gives it or as exactly as the env can;
-* ``achieved_goal`` — the goal-space image of a raw state (what "reaching s_0" means);
-* ``compute_reward`` and ``goal_reached`` — r(s, a, s', g) and the success test, vectorised
-  over any batch shape, so relabelled transitions get the env's own reward;
-* ``history_length`` and ``history_entry`` — how the sequential part of the state (an
-  action history) is rebuilt when time runs backwards, and ``with_episode_start`` for a
-  state that records where its episode began (a reversed episode begins at the end);
-* reset to a given start and goal (``reset`` with ``state_key`` and ``goal_key`` set in the
-  input tensordict and no ``"_reset"`` mask: a partial reset after a done draws afresh),
-  and ``backward_start``, which swaps a trial's start and goal, for backward trials.
+* ``back_step_action(transition)`` → ã_t [*B, A]: f, the action that takes s_{t+1} back to
+  ≈ s_t (Eq. 2), read from the forward transition (``action`` and the env's keys at the
+  root for s_t, under ``"next"`` for s_{t+1}). Only BER needs it;
+* ``achieved_goal(state)`` → [*B, G]: the goal-space image of a raw state;
+* ``goal_reached(achieved, goal)`` → bool [*B, 1], and ``compute_reward(s, a, s', g)`` →
+  [*B, 1], equal to what ``step`` returns: relabelled transitions get the env's own reward;
+* ``goal_conditioner()`` → a TensorDictModule writing ⊙, the policy input s ⊙ g under
+  ``observation_key``, from the raw keys, so that it never goes stale under relabelling;
+* a reset to a given start: ``reset(td)`` with ``state_key`` and ``goal_key`` set (and no
+  ``"_reset"`` mask: a partial reset after a done draws afresh) starts there. A backward
+  trial starts from ``backward_start`` (by default, the forward trial's goal and start
+  swapped);
+* the keys ``state_key``, ``goal_key``, ``achieved_goal_key`` and ``observation_key``.
 
-The replay stores raw states and goals under ``state_key``, ``goal_key`` and
-``achieved_goal_key``; the policy input s ⊙ g is rebuilt from them by
-:meth:`goal_conditioner` (a TensorDict module), so it never goes stale under relabelling.
+Optional, with defaults: an action history in the state (``history_length`` > 0 entries of
+``history_entry(a)`` [*B, d] under ``history_key``, most recent first, rebuilt for reversed
+time) and ``with_episode_start``, for a state that records where its episode began. What the
+loop, the checkpoint and the logger ask beside this: ``envs.protocols``.
 """
 
 from __future__ import annotations
@@ -33,13 +35,7 @@ from tensordict.utils import NestedKey
 
 
 class ReversibleEnv(abc.ABC):
-    """Mixin for TorchRL envs that BER can back-step.
-
-    Keys: raw state ``state_key``, desired goal ``goal_key``, achieved goal
-    ``achieved_goal_key``, policy input ``observation_key`` (s ⊙ g) and, when
-    ``history_length > 0``, the action history ``history_key`` laid out as
-    ``[..., history_length * d]``, most recent entry first.
-    """
+    """Mixin for TorchRL envs that BER can back-step (the module's contract, with defaults)."""
 
     state_key: NestedKey = "state"
     goal_key: NestedKey = "desired_goal"
@@ -49,21 +45,16 @@ class ReversibleEnv(abc.ABC):
     history_length: int = 0
 
     @abc.abstractmethod
-    def back_step_action(self, transition: TensorDictBase, exact: bool = False) -> torch.Tensor:
-        """ã = f(s_t, a_t, s_{t+1}): the action that takes s_{t+1} back to ≈ s_t.
-
-        ``transition`` holds forward transitions (``action`` and the env's keys at the root
-        for s_t, under ``"next"`` for s_{t+1}). ``exact`` asks for the env's most exact f
-        where it knows one better than the paper's; envs whose f is exact ignore it.
-        """
+    def back_step_action(self, transition: TensorDictBase) -> torch.Tensor:
+        """ã = f(s_t, a_t, s_{t+1}) [*B, A]: the action that takes s_{t+1} back to ≈ s_t."""
 
     @abc.abstractmethod
     def achieved_goal(self, state: torch.Tensor) -> torch.Tensor:
-        """The goal-space image of a raw state."""
+        """The goal-space image [*B, G] of a raw state [*B, S]."""
 
     @abc.abstractmethod
     def goal_reached(self, achieved_goal: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
-        """Success test, bool of shape ``[..., 1]``."""
+        """The success test, bool [*B, 1]."""
 
     @abc.abstractmethod
     def compute_reward(
@@ -73,7 +64,7 @@ class ReversibleEnv(abc.ABC):
         next_state: torch.Tensor,
         goal: torch.Tensor,
     ) -> torch.Tensor:
-        """r(s, a, s', g) of shape ``[..., 1]``, equal to what ``step`` would return."""
+        """r(s, a, s', g) [*B, 1], equal to what ``step`` would return."""
 
     @abc.abstractmethod
     def goal_conditioner(self) -> TensorDictModule:
@@ -102,41 +93,32 @@ class ReversibleEnv(abc.ABC):
         """The part of an action that enters the state's history (``[..., d]``)."""
         raise NotImplementedError(f"{type(self).__name__} keeps no action history")
 
-    # -- what the training loop asks of every env; the defaults suit a static task ---------
 
-    def set_epoch(self, epoch: int) -> None:  # noqa: B027 (an optional hook)
-        """Enter training epoch ``epoch`` (from 1), for tasks that change with it (a
-        curriculum); by default nothing changes."""
-
-    def episode_metrics(
-        self, trajectory: TensorDictBase, mask: torch.Tensor
-    ) -> dict[str, torch.Tensor]:
-        """The env's own figures of merit per episode (``[*B]`` each), beyond return,
-        success and length; ``mask`` marks each row's valid steps. None by default."""
-        return {}
-
-    def body_polyline(self, tensordict: TensorDictBase) -> torch.Tensor | None:
-        """A body's shape as world-frame points (``[*B, K, 2]``), for the episode view;
-        ``None`` for envs without a body."""
-        return None
+#: f, which only BER calls: an env without it trains with every other replay.
+BACK_STEP_METHOD = "back_step_action"
+#: What the learners (⊙), HER and BER call on every env, and the keys they read.
+GOAL_METHODS = ("achieved_goal", "goal_reached", "compute_reward", "goal_conditioner")
+REQUIRED_METHODS = (BACK_STEP_METHOD, *GOAL_METHODS)
+REQUIRED_KEYS = ("state_key", "goal_key", "achieved_goal_key", "observation_key")
 
 
-#: What BER calls on an env (``check_reversible``), and the keys it reads.
-REQUIRED_METHODS = (
-    "back_step_action",
-    "achieved_goal",
-    "goal_reached",
-    "compute_reward",
-    "goal_conditioner",
-)
-REQUIRED_KEYS = ("state_key", "goal_key", "achieved_goal_key")
+def missing_methods(env: object, back_step: bool = True) -> list[str]:
+    """The contract's methods that ``env`` lacks (all but f unless ``back_step``), then any
+    other it leaves abstract. ``env`` may be a class: a run checks its task's env class so
+    before any env is built, since building one can take seconds (the snake's)."""
+    names = REQUIRED_METHODS if back_step else GOAL_METHODS
+    env_class = env if isinstance(env, type) else type(env)
+    abstract = set(getattr(env_class, "__abstractmethods__", ()))
+    missing = [name for name in names if name in abstract or not callable(getattr(env, name, None))]
+    return missing + sorted(abstract - set(missing))
 
 
-def check_reversible(env: object) -> ReversibleEnv:
-    """Return ``env`` if it honours the contract, else raise naming what is missing: a method
-    that is not there or not callable, a key that is not set, or, for an env that keeps an
-    action history, a ``history_entry`` left as the mixin's placeholder."""
-    missing = [name for name in REQUIRED_METHODS if not callable(getattr(env, name, None))]
+def check_reversible(env: object, back_step: bool = True) -> ReversibleEnv:
+    """Return ``env`` if it honours the contract (all but f unless ``back_step``: what HER
+    needs), else raise naming what is missing: a method that is not there or not callable, a
+    key that is not set, or, for an env that keeps an action history, a ``history_entry``
+    left as the mixin's placeholder."""
+    missing = missing_methods(env, back_step)
     missing += [name for name in REQUIRED_KEYS if getattr(env, name, None) is None]
     if getattr(env, "history_length", 0) > 0:
         entry = getattr(type(env), "history_entry", None)

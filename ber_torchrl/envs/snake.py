@@ -8,6 +8,8 @@ the paper's figures of merit all read the same state (named in ``snake_state``).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from typing import Any
 
 import torch
 from tensordict import TensorDict, TensorDictBase
@@ -28,7 +30,7 @@ from ber_torchrl.envs.snake_state import (
     motion,
     start_com,
 )
-from ber_torchrl.envs.snake_task import RING_RADII, TASK_DEFAULTS, TASKS
+from ber_torchrl.envs.snake_task import BACK_STEPS, RING_RADII, TASK_DEFAULTS, TASKS
 from ber_torchrl.episodes import paper_episode
 
 
@@ -97,7 +99,8 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
 
     ``physics``: ``"fused"`` (the numba kernel of :mod:`physics.fused`, its step size ``dt``
     checked for stability once, when the env is built) or ``"reference"`` (the torch
-    simulator, checked at every period); ``dt`` is the RK4 step of the simulator.
+    simulator, checked at every period); ``dt`` is the RK4 step of the simulator. ``params``:
+    the robot, or its fields as plain values (``PneumaticParams.from_values``).
 
     Reset: COM at the origin, θ̄ = 0, at rest, in the static shape of zero-bias pressures at
     t_r = 0, zero history. In a plain reset (no ``"_reset"`` mask) the input's ``state`` (a
@@ -111,7 +114,7 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
         batch_size: int | tuple[int, ...] = (),
         task: str = TASK_DEFAULTS.name,
         target: tuple[float, float] = TASK_DEFAULTS.target,
-        params: PneumaticParams | None = None,
+        params: PneumaticParams | Mapping[str, Any] | None = None,
         dt: float = TASK_DEFAULTS.dt,
         max_steps: int = TASK_DEFAULTS.max_steps,
         w_1: float = TASK_DEFAULTS.w_1,
@@ -124,9 +127,11 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
         dtype: torch.dtype = torch.float32,
         physics: str = TASK_DEFAULTS.physics,
         device: str | torch.device = "cpu",
+        back_step: str = TASK_DEFAULTS.back_step,
     ) -> None:
-        if task not in TASKS:
-            raise ValueError(f"task must be one of {TASKS}, got {task!r}")
+        for name, value, allowed in (("task", task, TASKS), ("back_step", back_step, BACK_STEPS)):
+            if value not in allowed:
+                raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
         if physics not in PERIODS:
             raise ValueError(f"physics must be one of {tuple(PERIODS)}, got {physics!r}")
         _check_goal("target", torch.as_tensor(target, dtype=torch.float64), ())
@@ -138,6 +143,9 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
         super().__init__(device=device, batch_size=batch_size)
         self.task = task
         self.target = tuple(target)
+        self.back_step = back_step
+        if isinstance(params, Mapping):
+            params = PneumaticParams.from_values(params)
         self.params = params or PneumaticParams()
         self.dt = dt
         self.max_steps = max_steps
@@ -180,9 +188,9 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
 
     # -- the reversible-env contract -----------------------------------------
 
-    def back_step_action(self, transition: TensorDictBase, exact: bool = False) -> torch.Tensor:
-        """The paper's f(a) = (b_{a,1}, b_{a,2}, −c): the same biases with the wave reversed;
-        ``exact``: ã = (b_{t−1}, −c), b_{t−1} from s_t's history.
+    def back_step_action(self, transition: TensorDictBase) -> torch.Tensor:
+        """f of ``back_step``: the paper's (b_{a,1}, b_{a,2}, −c), the same biases with the wave
+        reversed, or ``exact``'s ã = (b_{t−1}, −c), b_{t−1} from s_t's history.
 
         A period ramps the bias from b_{t−1} to b_t (Eq. 9), so its exact reverse ramps
         b_t → b_{t−1}; the twin's rebuilt history puts b_t (ã_{t+1}'s biases) before it.
@@ -190,6 +198,7 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
         to ∓1, so that R_b's actions cover the actor's continuous range like R_f's do.
         """
         action = transition["action"]
+        exact = self.back_step == "exact"
         biases = transition[self.history_key][..., :2] if exact else action[..., :2]
         mirrored = torch.where(action[..., 2] == 0, -1.0, -action[..., 2]).to(action.dtype)
         return torch.cat([biases.to(action.dtype), mirrored.unsqueeze(-1)], dim=-1)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 TASKS = ("fixed_target", "random_target")
 #: Half ring of the random targets (Sec. III-C-3): d ∈ [0.3, 1] m, α ∈ [0, π].
 RING_RADII = (0.3, 1.0)
-#: f of the snake: paper (b_t, −c) | exact (b_{t−1}, −c) (``SoftSnakeEnv.back_step_action``).
+#: f of the snake, ``SoftSnakeEnv(back_step=...)``: paper (b_t, −c) | exact (b_{t−1}, −c).
 BACK_STEPS = ("paper", "exact")
 
 
@@ -31,6 +31,7 @@ class SnakeTask:
     w_2: float = -1.0  # weight of the heading error 2Δθ_r/π, Eq. 13
     success_reward: float = 50.0  # R_g, Eq. 13
     success_radius: float = 0.03  # ε (m): the goal is reached within it
+    back_step: str = "paper"  # f, a name of BACK_STEPS
 
 
 TASK_DEFAULTS = SnakeTask()

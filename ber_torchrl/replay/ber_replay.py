@@ -41,15 +41,14 @@ def make_backward_replay(
     storage_size: int,
     *,
     cut_at_goal: bool = True,
-    exact_action: bool = False,
     **kwargs: Any,
 ) -> TensorDictReplayBuffer:
     """R_b: a ``TensorDictReplayBuffer`` whose write-time transform is ``BackStep(env)``.
 
-    ``cut_at_goal`` and ``exact_action`` go to :class:`BackStep`; ``kwargs`` go to the
+    ``cut_at_goal`` goes to :class:`BackStep`; ``kwargs`` go to the
     buffer (``sampler``, ``generator``, ``batch_size``…).
     """
-    transform = BackStep(env, cut_at_goal=cut_at_goal, exact_action=exact_action)
+    transform = BackStep(env, cut_at_goal=cut_at_goal)
     return TensorDictReplayBuffer(
         storage=LazyTensorStorage(storage_size), transform=transform, **kwargs
     )

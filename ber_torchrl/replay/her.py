@@ -30,7 +30,7 @@ from ber_torchrl.envs.reversible import ReversibleEnv, check_reversible
 
 def make_her_reward_fn(env: ReversibleEnv) -> Callable[[TensorDictBase], torch.Tensor]:
     """reward_fn(td) = env.compute_reward(s, a, s', g) with g the (relabelled) desired goal."""
-    env = check_reversible(env)
+    env = check_reversible(env, back_step=False)
     state_key, goal_key = env.state_key, env.goal_key
     action_key = getattr(env, "action_key", "action")
 
@@ -46,7 +46,7 @@ class GoalHERReplayBuffer(HERReplayBuffer):
     """``HERReplayBuffer`` whose relabelled transitions also get the env's termination."""
 
     def __init__(self, env: ReversibleEnv, **kwargs: Any) -> None:
-        self.env = check_reversible(env)
+        self.env = check_reversible(env, back_step=False)
         kwargs.setdefault("goal_key", env.goal_key)
         kwargs.setdefault("achieved_goal_key", ("next", env.achieved_goal_key))
         super().__init__(make_her_reward_fn(env), **kwargs)

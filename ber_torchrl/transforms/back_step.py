@@ -89,7 +89,6 @@ class BackStep(Transform):
         env: ReversibleEnv,
         *,
         cut_at_goal: bool = True,
-        exact_action: bool = False,
         action_key: NestedKey = "action",
         reward_key: NestedKey = "reward",
         mask_key: NestedKey = ("collector", "mask"),
@@ -101,7 +100,6 @@ class BackStep(Transform):
         self.__dict__["env"] = check_reversible(env)
         self.goal_conditioner = env.goal_conditioner()
         self.cut_at_goal = cut_at_goal
-        self.exact_action = exact_action  # f: the env's exact map rather than the paper's
         self.action_key = action_key
         self.reward_key = reward_key
         self.mask_key = mask_key
@@ -145,7 +143,7 @@ class BackStep(Transform):
         state_key = env.state_key
         s_t, s_next = out[state_key], out["next", state_key]
         goal = env.achieved_goal(flat[state_key][(row + start)[valid]])
-        tilde_a = env.back_step_action(out, exact=self.exact_action)
+        tilde_a = env.back_step_action(out)
         # The reversed episode starts where the forward segment ended.
         reversed_start = flat["next", state_key][(row + last)[valid]]
         s_t = env.with_episode_start(s_t, reversed_start)

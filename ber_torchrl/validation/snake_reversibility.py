@@ -33,9 +33,8 @@ from ber_torchrl.envs.physics.params import DEFAULT_WIRING, WIRINGS  # noqa: E40
 from ber_torchrl.envs.physics.pneumatic import PneumaticParams  # noqa: E402
 from ber_torchrl.envs.snake import SoftSnakeEnv  # noqa: E402
 from ber_torchrl.envs.snake_state import com, heading  # noqa: E402
+from ber_torchrl.envs.snake_task import BACK_STEPS as MAPS  # noqa: E402
 from ber_torchrl.transforms import BackStep  # noqa: E402
-
-MAPS = {"paper": False, "exact": True}  # back_step name → BackStep's exact_action
 
 
 def random_episodes(
@@ -67,12 +66,12 @@ def _pose(state: torch.Tensor, length: float) -> torch.Tensor:
 
 
 def measure(
-    trajectory: TensorDictBase, exact: bool, params: PneumaticParams | None = None
+    trajectory: TensorDictBase, back_step: str, params: PneumaticParams | None = None
 ) -> dict[str, torch.Tensor]:
     """Per twin: K on position and pose, the twin's and the simulated heading change, and
     whether it starts a reversed episode."""
-    env = SoftSnakeEnv(params=params)
-    twins = BackStep(env, exact_action=exact).back_step(trajectory)
+    env = SoftSnakeEnv(params=params, back_step=back_step)
+    twins = BackStep(env).back_step(trajectory)
     s_from, s_to, s_b = twins["state"], twins["next", "state"], restep(twins, params)
     length = env.params.length
     out = {"starts": twins["step_count"].reshape(-1) == 0}
@@ -102,8 +101,9 @@ def replay_paths(
         td = env.step_mdp(td)
     trajectory = torch.stack(steps)
     paths = {"forward": torch.cat([com(trajectory["state"]), com(td["state"])[None]])}
-    for name, exact in MAPS.items():
-        twins = BackStep(env, exact_action=exact, cut_at_goal=False).back_step(trajectory)
+    for name in MAPS:
+        mapped = SoftSnakeEnv(max_steps=periods, params=params, back_step=name)
+        twins = BackStep(mapped, cut_at_goal=False).back_step(trajectory)
         back, path = td.clone(), [com(td["state"])]
         for action in twins["action"]:
             back["action"] = action
@@ -136,7 +136,7 @@ def main() -> None:
     torch.set_num_threads(1)
     params = PneumaticParams(wiring=WIRINGS[args.wiring])
     trajectory = random_episodes(args.batch, args.steps, args.seed, params)
-    measured = {name: measure(trajectory, exact, params) for name, exact in MAPS.items()}
+    measured = {name: measure(trajectory, name, params) for name in MAPS}
     paths = replay_paths(20, args.seed, params)
 
     rows, turns = [], []

@@ -15,4 +15,3 @@ ber:
   p_trial: null  # P_b; null = P_{t,b}
   backward_draws: true  # false: P_{t,b} = 0, backward trials kept
   cut_at_goal: true  # reversed episodes end at their goal
-  back_step: paper  # the snake's f: paper | exact

@@ -4,3 +4,5 @@ defaults:
   - _self_
 
 n_bits: 8
+env:
+  _target_: ber_torchrl.envs.bitflip.BitFlipEnv  # built with task.n_bits and task.max_steps

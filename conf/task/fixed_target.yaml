@@ -4,3 +4,5 @@ defaults:
   - _self_
 
 name: fixed_target
+env:
+  _target_: ber_torchrl.envs.snake.SoftSnakeEnv  # built with the task's keys (target, dt, robot...)

@@ -5,3 +5,5 @@ defaults:
   - _self_
 
 name: random_target
+env:
+  _target_: ber_torchrl.envs.snake.SoftSnakeEnv  # built with the task's keys (target, dt, robot...)

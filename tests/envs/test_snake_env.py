@@ -170,10 +170,10 @@ def test_back_step_action_mirrors_the_continuous_wave_entry():
 
 
 def test_exact_back_step_action_takes_the_previous_biases_from_the_history():
-    env = SoftSnakeEnv()
+    env = SoftSnakeEnv(back_step="exact")
     action = torch.tensor([[0.3, -0.2, 0.7], [0.1, 0.1, -0.4]])
     history = torch.tensor([[0.9, -0.8, 0.5, 0.5], [-0.6, 0.4, 0.0, 0.0]])  # b_{t−1} first
-    back = env.back_step_action(_transition(action, history), exact=True)
+    back = env.back_step_action(_transition(action, history))
     torch.testing.assert_close(back, torch.tensor([[0.9, -0.8, -0.7], [-0.6, 0.4, 0.4]]))
 
 
@@ -187,12 +187,13 @@ def test_exact_back_step_reverses_the_pressure_ramp_better_than_the_paper_map():
     td["action"] = torch.rand(64, 3, generator=g) * 2 - 1
     forward = env.step(td)
     missed = {}
-    for exact in (False, True):
+    for back_step in ("paper", "exact"):
         back = forward["next"].clone()
-        back["action"] = env.back_step_action(forward, exact=exact)
+        env.back_step = back_step
+        back["action"] = env.back_step_action(forward)
         s_b = env.step(back)["next", "state"]
-        missed[exact] = (s_b[:, :3] - td["state"][:, :3]).norm(dim=-1).median()
-    assert missed[True] < missed[False]
+        missed[back_step] = (s_b[:, :3] - td["state"][:, :3]).norm(dim=-1).median()
+    assert missed["exact"] < missed["paper"]
 
 
 def test_curriculum_counts_the_runs_episodes_one_per_row():

@@ -8,9 +8,9 @@ simulator names from here, before torch is loaded. The model that uses them is
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from ber_torchrl.envs.physics.body import BodyParams
@@ -109,6 +109,14 @@ class PneumaticParams:
         if error:
             raise ValueError(f"wiring: {error}")
         _ = self.body, self.friction  # building them validates their parameters
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> PneumaticParams:
+        """From plain values (a run config's), the wiring a table of [left, right] rows."""
+        values = dict(values)
+        if "wiring" in values:
+            values["wiring"] = tuple(tuple(row) for row in values["wiring"])
+        return cls(**values)
 
     # The body and friction models import torch, so they are imported where they are built.
     @property

@@ -1,0 +1,92 @@
+"""What the training loop, the checkpoint and the logger ask of an env, beside BER's contract
+(``envs.reversible``).
+
+Every env that ``train.py`` runs declares :class:`Trainable`'s members; the rest is optional,
+and the loop and the logger look for it with ``isinstance``: :class:`Curriculum`,
+:class:`EpisodeMetrics`, :class:`BodyView`.
+
+How a run builds its env (``build.env_from_config``), so that an env of a user's own needs
+nothing else: ``hydra.utils.instantiate(task.env, batch_size=[num_envs], device=device)``,
+the task's other arguments plain values, then ``env.set_seed(seed)``; a :class:`Curriculum`
+is also given ``total_epochs`` and ``evaluation``.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from typing import Protocol, runtime_checkable
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.envs import EnvBase
+
+
+@runtime_checkable
+class Trainable(Protocol):
+    """What the loop and the checkpoint read on every env (:data:`TRAINABLE_MEMBERS`)."""
+
+    max_steps: int  # the longest episode: a trial's rollout length
+    rng: torch.Generator  # every random draw of the env (set in ``_set_seed``); checkpointed
+
+
+TRAINABLE_MEMBERS = tuple(Trainable.__annotations__)
+
+
+def env_factory(target: str) -> Callable[..., EnvBase]:
+    """What ``target`` (a dotted path such as ``mypkg.MyEnv``) names, imported: an ``EnvBase``
+    class, or a callable that returns an env. ``ImportError`` or ``TypeError`` say why not,
+    in one line."""
+    module_name, _, name = target.rpartition(".")
+    if not module_name:
+        raise ImportError(f"cannot import {target!r}: not a dotted path such as mypkg.MyEnv")
+    try:
+        module = importlib.import_module(module_name)
+    except Exception as error:  # the module's own import errors too: the user's code
+        why = f"{type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''}"
+        raise ImportError(f"cannot import {target!r} ({why.rstrip(': ')})") from None
+    factory = getattr(module, name, None)
+    if factory is None:
+        raise ImportError(f"cannot import {target!r} (module {module_name!r} has no {name!r})")
+    if isinstance(factory, type) and not issubclass(factory, EnvBase):
+        raise TypeError(f"{target} is a class but not a TorchRL EnvBase")
+    if not callable(factory):
+        raise TypeError(f"{target} is not a class or a callable")
+    return factory
+
+
+def missing_trainable_members(env: object) -> list[str]:
+    """The members of :class:`Trainable` that a built ``env`` lacks (they are set on the
+    instance, so a class cannot be checked for them)."""
+    return [name for name in TRAINABLE_MEMBERS if getattr(env, name, None) is None]
+
+
+@runtime_checkable
+class Curriculum(Protocol):
+    """A task that changes as training goes on (the snake's widening target sectors).
+
+    Built with ``total_epochs`` (the run's epochs, which it spans) and ``evaluation`` (an env
+    for test episodes, which draws from the whole task whatever the epoch).
+    """
+
+    def set_epoch(self, epoch: int) -> None:
+        """Enter training epoch ``epoch`` (counted from 1)."""
+
+
+@runtime_checkable
+class EpisodeMetrics(Protocol):
+    """An env with figures of merit of its own, logged beside return, success and length."""
+
+    def episode_metrics(
+        self, trajectory: TensorDictBase, mask: torch.Tensor
+    ) -> dict[str, torch.Tensor]:
+        """Per episode of a ``[*B, T]`` trajectory, ``[*B]`` each; ``mask`` marks the valid
+        steps of each row."""
+
+
+@runtime_checkable
+class BodyView(Protocol):
+    """An env with a body, drawn in the episode view of the run's recording."""
+
+    def body_polyline(self, tensordict: TensorDictBase) -> torch.Tensor:
+        """The body's shape as world-frame points, ``[*B, K, 2]``."""

@@ -23,7 +23,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 
 from ber_torchrl.config import Config, ConfigError
 from ber_torchrl.run_directory import CONFIG_NAME, METRICS_NAME
-from ber_torchrl.saved_config import load_run_config, typed_config
+from ber_torchrl.saved_config import load_run_config, read_saved, typed_config
 
 #: What a branch keeps from its parent: the task and the seed (the run's identity), and the
 #: learner and replay whose state it takes over (their kind and sizes). The task's reward
@@ -83,7 +83,7 @@ def branched_config(cfg: DictConfig, overrides: Sequence[str], run_dir: Path) ->
             f"branch_epoch: {parent} ran {reached} epochs; a branch starts at one of 0..{reached}"
             f", not {epoch}"
         )
-    saved = OmegaConf.load(parent / CONFIG_NAME)
+    saved = read_saved(parent / CONFIG_NAME)
     span = saved.get("schedule_epochs") or saved.epochs  # the parent's schedules' epochs
     given = _keys_given(overrides)
     for key in given:

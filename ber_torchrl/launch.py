@@ -37,7 +37,7 @@ from ber_torchrl.run_directory import (
     RunDirInUse,
     check_not_in_use,
 )
-from ber_torchrl.saved_config import RESUMABLE_KEYS, typed_config
+from ber_torchrl.saved_config import RESUMABLE_KEYS, read_saved, typed_config
 
 
 class Exit(IntEnum):
@@ -91,7 +91,7 @@ def _plain(value: Any) -> Any:
 def resumed_config(run_dir: Path, cfg: DictConfig, overrides: Sequence[str]) -> Config:
     """The run's own ``config.yaml`` with the command line's overrides, each checked: only
     :data:`RESUMABLE_KEYS` may change, and ``epochs`` may grow (extend the run), not shrink."""
-    saved = OmegaConf.load(run_dir / CONFIG_NAME)
+    saved = read_saved(run_dir / CONFIG_NAME)
     for key in _override_keys(overrides):
         path = f"{key}.name" if key in GROUPS else key
         old, new = _plain(OmegaConf.select(saved, path)), _plain(OmegaConf.select(cfg, path))

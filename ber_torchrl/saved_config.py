@@ -90,6 +90,15 @@ def _upgrade_task(saved: dict[str, Any]) -> None:
         task.setdefault("back_step", back_step)
 
 
+def read_saved(path: Path) -> DictConfig:
+    """A saved ``config.yaml`` as it reads today (:func:`upgrade_saved`), not yet typed: what
+    the overrides of a resume or a branch are compared with and applied to, so that an
+    override of a renamed key is not undone by the upgrade."""
+    raw = OmegaConf.load(path)
+    raw.pop("defaults", None)
+    return OmegaConf.create(upgrade_saved(OmegaConf.to_container(raw)))
+
+
 def typed_config(raw: DictConfig, origin: str) -> Config:
     """A saved config (which carries no types: the schemas are merged under it, the task's
     by its ``task.schema``, then :func:`validate` checks it); ``origin`` names it in errors."""

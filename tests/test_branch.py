@@ -56,6 +56,16 @@ def test_branch_may_change_what_the_task_pays(tmp_path):
     assert rows[:2] == metrics(parent)[:2] and rows[2]["return"] != metrics(parent)[2]["return"]
 
 
+def test_branch_overrides_a_key_its_parent_saved_under_an_older_name(tmp_path, parent):
+    old = tmp_path / "old"
+    shutil.copytree(parent, old)
+    yaml = old / "config.yaml"
+    yaml.write_text(yaml.read_text().replace("backward_draws:", "backward_replay:"))
+    rows = branch(old, tmp_path / "b", 4, "algo.ber.backward_draws=false")
+    assert OmegaConf.load(tmp_path / "b" / "config.yaml").algo.ber.backward_draws is False
+    assert rows[:4] == metrics(parent)[:4] and rows[4:] != metrics(parent)[4:]
+
+
 def test_branch_records_its_parent_and_epoch(tmp_path, parent):
     branch(parent, tmp_path / "b", 3, "algo.lr=0.01")
     saved = OmegaConf.load(tmp_path / "b" / "config.yaml")

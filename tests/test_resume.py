@@ -114,6 +114,17 @@ def test_a_run_saved_with_the_paper_schedule_name_resumes(tmp_path, finished_run
     assert metrics(run_dir)[:40] == metrics(finished_run) and len(metrics(run_dir)) == 45
 
 
+def test_a_run_saved_under_an_older_key_name_resumes_given_the_new_name(tmp_path, finished_run):
+    """``algo.ber.backward_draws`` was saved as ``backward_replay``: the override is compared
+    with the upgraded config, not refused as a change."""
+    run_dir = tmp_path / "old"
+    shutil.copytree(finished_run, run_dir)
+    yaml = run_dir / "config.yaml"
+    yaml.write_text(yaml.read_text().replace("backward_draws:", "backward_replay:"))
+    result = train_cli(run_dir, f"resume={run_dir}", "algo.ber.backward_draws=true")
+    assert result.returncode == 0 and "finished already" in result.stdout, result.stderr[-2000:]
+
+
 def test_resume_auto_over_a_run_without_checkpoint_says_it_starts_afresh(tmp_path):
     run_dir = tmp_path / "early"
     run_dir.mkdir()

@@ -26,8 +26,8 @@ from ber_torchrl.run_directory import CONFIG_NAME, METRICS_NAME
 from ber_torchrl.saved_config import load_run_config, read_saved, typed_config
 
 #: What a branch keeps from its parent: the task and the seed (the run's identity), and the
-#: learner and replay whose state it takes over (their kind and sizes). The task's reward
-#: weights (:data:`BRANCH_REWARD`) may change: what the env is stays, what it pays may not.
+#: learner and replay whose state it takes over (their kind and sizes). Of the task, what it
+#: pays and BER's f may change (:data:`BRANCH_TASK_KEYS`): the env's dynamics stay.
 BRANCH_FIXED = (
     "task",
     "seed",
@@ -37,7 +37,7 @@ BRANCH_FIXED = (
     "algo.hidden_sizes",
     "algo.buffer_size",
 )
-BRANCH_REWARD = ("task.w_1", "task.w_2", "task.success_reward")
+BRANCH_TASK_KEYS = ("task.w_1", "task.w_2", "task.success_reward", "task.back_step")
 #: The metrics.csv column a replay need not repeat: the wall clock.
 _UNREPEATED = ("wall_s",)
 
@@ -92,7 +92,7 @@ def branched_config(cfg: DictConfig, overrides: Sequence[str], run_dir: Path) ->
         if old == new:
             continue
         fixed = next((f for f in BRANCH_FIXED if path == f or path.startswith(f"{f}.")), None)
-        fixed = None if path in BRANCH_REWARD else fixed
+        fixed = None if path in BRANCH_TASK_KEYS else fixed
         if fixed is not None:
             raise BranchError(
                 f"{path}: a branch keeps its parent's ({old!r}, not {new!r}): its first "

@@ -1,4 +1,4 @@
-"""python -m ber_torchrl.report bitflip|snake <run dirs> [--out DIR]: figures and tables;
+"""python -m ber_torchrl.report bitflip|snake|collapse <run dirs> [--out DIR]: figures, tables;
 python -m ber_torchrl.report table1 <per_target.csv> [--out DIR]: Table I again, untested.
 
 The figures themselves are made in ``report/bitflip.py`` and ``report/snake.py``, Table I in
@@ -72,6 +72,21 @@ the statistics. The files given must share their targets. The preamble leaves
 out evaluate's notes (the planner's time per episode, the snapshot tested).""",
         "python -m ber_torchrl.report table1 docs/results/snake --out docs/results/snake",
     ),
+    "collapse": (
+        "the collapse study: what each branch of a collapsing run changed, and what followed",
+        """\
+The collapse study (docs/results/snake/collapse.md) from finished branches of
+collapsing runs (python train.py branch=<run> branch_epoch=N ...; run
+directories or folders holding them). Each branch is described by what its
+config changed against its parent's (control: nothing; branch_seed: a placebo).
+
+Writes into --out: collapse_branches.md and .csv (per parent, branch epoch and
+variant, and for the parent as it ran: the training successes in the epochs
+after the branch epoch, the lowest moving success there, whether it collapsed
+there and at which episode, and the final moving success).""",
+        "python -m ber_torchrl.report collapse docs/results/snake/collapse/runs "
+        "--out docs/results/snake/collapse",
+    ),
 }
 #: What each study reads (the positional arguments).
 INPUTS = {"table1": "per_target.csv files, or folders holding one"}
@@ -107,12 +122,14 @@ def main(argv: list[str] | None = None) -> int:
     from ber_torchrl.evaluation.runs import RunError
     from ber_torchrl.evaluation.study import rebuild_tables
     from ber_torchrl.report.bitflip import report_bitflip
+    from ber_torchrl.report.collapse import report_collapse
     from ber_torchrl.report.snake import report_snake
 
     report = {
         "bitflip": report_bitflip,
         "snake": report_snake,
         "table1": rebuild_tables,
+        "collapse": report_collapse,
     }
     report = report[args.study]
     try:

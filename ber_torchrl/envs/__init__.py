@@ -12,6 +12,7 @@ _EXPORTS = {
     "BodyView": "ber_torchrl.envs.protocols",
     "Curriculum": "ber_torchrl.envs.protocols",
     "EpisodeMetrics": "ber_torchrl.envs.protocols",
+    "GoalGymEnv": "ber_torchrl.envs.goal_gym",
     "Trainable": "ber_torchrl.envs.protocols",
     "ReversibleEnv": "ber_torchrl.envs.reversible",
     "check_reversible": "ber_torchrl.envs.reversible",

@@ -1,0 +1,235 @@
+"""Gymnasium goal envs (``observation`` / ``achieved_goal`` / ``desired_goal`` and a vectorised
+``compute_reward``) as BER envs, stepped through TorchRL's own ``GymWrapper``.
+
+One ``GymWrapper`` per row of the batch, not one vector env: a backward trial sets each row's
+simulator to a given state, which gymnasium's vector envs (TorchRL's ``GymEnv(num_envs=…)``
+runs them in subprocesses) do not reach. The state is the gymnasium observation with the
+achieved goal after it, so that ``achieved_goal(state)`` is exact for any such env; ⊙ is the
+state with the desired goal after it.
+"""
+
+from __future__ import annotations
+
+import difflib
+import importlib
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import gymnasium
+import numpy as np
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import TensorDictModule
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase, GymWrapper
+
+from ber_torchrl.envs.reversible import ReversibleEnv
+
+GOAL_KEYS = ("observation", "achieved_goal", "desired_goal")
+#: What ``set_state`` does to an unwrapped gymnasium env: put it at ``(observation,
+#: achieved_goal)`` (numpy rows of the state), and return its gymnasium observation dict.
+StateSetter = Callable[[Any, np.ndarray, np.ndarray], dict[str, np.ndarray]]
+
+
+def negate(transition: TensorDictBase) -> torch.Tensor:
+    """f(s, a, s') = −a: exact where the action is a displacement (FetchReach's mocap)."""
+    return -transition["action"]
+
+
+def set_fetch_gripper(env: Any, observation: np.ndarray, achieved: np.ndarray) -> dict:
+    """A Fetch arm with its gripper at ``achieved``: the mocap is moved by the gap and the
+    arm settles, as ``MujocoFetchEnv._env_setup`` places it (again while a far move lags)."""
+    for _ in range(6):
+        grip = env._utils.get_site_xpos(env.model, env.data, "robot0:grip")
+        if np.linalg.norm(achieved - grip) < 5e-4:
+            break
+        env._utils.reset_mocap2body_xpos(env.model, env.data)
+        env.data.mocap_pos[0] += achieved - grip
+        for _ in range(10):
+            env._mujoco.mj_step(env.model, env.data, nstep=env.n_substeps)
+    return env._get_obs()
+
+
+def set_point_maze(env: Any, observation: np.ndarray, achieved: np.ndarray) -> dict:
+    """A point maze's ball at ``achieved`` with the state's velocity (``observation[2:]``)."""
+    env.point_env.set_state(np.asarray(achieved, np.float64), observation[2:].astype(np.float64))
+    return env._get_obs(env.point_env._get_obs()[0])  # PointEnv._get_obs: (obs, info)
+
+
+#: Back-step maps and state setters by the names a task config may give.
+BACK_STEPS: dict[str, Callable[[TensorDictBase], torch.Tensor]] = {"negate": negate}
+SETTERS: dict[str, StateSetter] = {"fetch": set_fetch_gripper, "point_maze": set_point_maze}
+
+
+def named(value: str, table: dict[str, Any], key: str) -> Callable:
+    """``table[value]``, or the callable that the dotted path ``value`` names."""
+    if value in table:
+        return table[value]
+    module_name, _, name = value.rpartition(".")
+    found = getattr(importlib.import_module(module_name), name, None) if module_name else None
+    if not callable(found):
+        raise ValueError(f"{key}: {value!r} is not one of {sorted(table)} or a dotted callable")
+    return found
+
+
+def make_goal_env(env_id: str, register: str | None = None, **kwargs: Any) -> gymnasium.Env:
+    """``gymnasium.make(env_id)`` after importing ``register`` (the module that registers it);
+    ``ValueError`` naming the key where the id is unknown or the env has no goal keys."""
+    if register:
+        gymnasium.register_envs(importlib.import_module(register))
+    if env_id not in gymnasium.registry:
+        close = difflib.get_close_matches(env_id, list(gymnasium.registry), n=1)
+        hint = f" (did you mean {close[0]}?)" if close else ""
+        raise ValueError(f"task.env.env_id: {env_id!r} is not a registered gymnasium id{hint}")
+    env = gymnasium.make(env_id, **kwargs)
+    space = env.observation_space
+    keys = set(space.spaces) if isinstance(space, gymnasium.spaces.Dict) else set()
+    if not set(GOAL_KEYS) <= keys:
+        env.close()
+        raise ValueError(
+            f"task.env.env_id: {env_id} is not a goal env: its observations lack "
+            f"{', '.join(sorted(set(GOAL_KEYS) - keys))} (it has a {type(space).__name__})"
+        )
+    return env
+
+
+def _state_and_goal(state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+    return torch.cat([state, goal], -1)
+
+
+class GoalGymEnv(ReversibleEnv, EnvBase):
+    """A batch of one gymnasium goal env (``env_id``) for BER; ``back_step`` is f, by name
+    (``negate``) or dotted path, and ``set_state`` how a backward trial is placed."""
+
+    def __init__(
+        self,
+        env_id: str,
+        batch_size: Sequence[int] = (1,),
+        device: str = "cpu",
+        register: str | None = None,
+        back_step: str = "negate",
+        set_state: str | None = None,
+        max_steps: int | None = None,
+        gym_kwargs: dict[str, Any] | None = None,
+    ) -> None:
+        super().__init__(batch_size=torch.Size(batch_size), device=device)
+        if len(self.batch_size) != 1:
+            raise ValueError(f"GoalGymEnv: batch_size must be one-dimensional, got {batch_size}")
+        self._f = named(back_step, BACK_STEPS, "task.env.back_step")
+        self._set_state = named(set_state, SETTERS, "task.env.set_state") if set_state else None
+        gyms = [make_goal_env(env_id, register, **(gym_kwargs or {})) for _ in range(*batch_size)]
+        self._rows = [GymWrapper(env, device="cpu") for env in gyms]
+        self._gym = gyms[0].unwrapped
+        self.max_steps = int(max_steps or gyms[0].spec.max_episode_steps)
+        self._seeds: list[int | None] = [None] * len(gyms)
+        space = gyms[0].observation_space
+        o, g = space["observation"].shape[-1], space["desired_goal"].shape[-1]
+        self._sizes = (o, g)
+        b = self.batch_size
+        self.observation_spec = Composite(
+            state=Unbounded((*b, o + g), device=device),
+            desired_goal=Unbounded((*b, g), device=device),
+            achieved_goal=Unbounded((*b, g), device=device),
+            observation=Unbounded((*b, o + 2 * g), device=device),
+            shape=b,
+        )
+        actions = gyms[0].action_space
+        low, high = (torch.as_tensor(x, dtype=torch.float32) for x in (actions.low, actions.high))
+        self.action_spec = Bounded(low.expand(*b, -1), high.expand(*b, -1), device=device)
+        self.reward_spec = Unbounded((*b, 1), device=device)
+        flag = Categorical(2, (*b, 1), dtype=torch.bool, device=device)
+        self.full_done_spec = Composite(
+            done=flag, terminated=flag.clone(), truncated=flag.clone(), shape=b
+        )
+        self._last: TensorDictBase | None = None
+
+    # -- BER's contract ----------------------------------------------------------------
+
+    def back_step_action(self, transition: TensorDictBase) -> torch.Tensor:
+        return self._f(transition)
+
+    def achieved_goal(self, state: torch.Tensor) -> torch.Tensor:
+        return state[..., self._sizes[0] :]
+
+    def goal_reached(self, achieved_goal: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        # the env's own sparse reward, compared with the reward of the goal reached exactly
+        return self._reward(achieved_goal, goal) >= self._reward(goal, goal)
+
+    def compute_reward(self, state, action, next_state, goal) -> torch.Tensor:
+        return self._reward(self.achieved_goal(next_state), goal)
+
+    def goal_conditioner(self) -> TensorDictModule:
+        return TensorDictModule(_state_and_goal, ["state", "desired_goal"], ["observation"])
+
+    def backward_start(self, forward_start: TensorDictBase) -> TensorDictBase:
+        """From the forward goal back to the start: the start state with its achieved goal
+        replaced by the forward goal (the setter moves the body there)."""
+        state, goal = forward_start["state"], forward_start["desired_goal"]
+        start = torch.cat([state[..., : self._sizes[0]], goal.to(state.dtype)], -1)
+        return forward_start.empty().update(
+            {"state": start, "desired_goal": self.achieved_goal(state)}
+        )
+
+    def _reward(self, achieved: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        reward = self._gym.compute_reward(
+            achieved.detach().cpu().double().numpy(), goal.detach().cpu().double().numpy(), {}
+        )
+        return torch.as_tensor(reward, dtype=torch.float32, device=achieved.device).reshape(
+            *achieved.shape[:-1], 1
+        )
+
+    # -- TorchRL ------------------------------------------------------------------------
+
+    def _set_seed(self, seed: int | None) -> None:
+        self.rng = torch.Generator().manual_seed(int(seed or 0))
+        self._seeds = [int(seed or 0) + i for i in range(len(self._rows))]
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        given = tensordict is not None and "_reset" not in tensordict.keys()
+        given = given and "state" in tensordict.keys()
+        if given and self._set_state is None:
+            raise RuntimeError(f"{self._gym.spec.id}: a backward trial needs task.env.set_state")
+        mask = tensordict.get("_reset", None) if tensordict is not None else None
+        rows = []
+        for i, row in enumerate(self._rows):
+            if self._last is not None and mask is not None and not bool(mask[i].any()):
+                rows.append(self._last[i])
+                continue
+            seed, self._seeds[i] = self._seeds[i], None
+            out = row.reset(seed=seed) if seed is not None else row.reset()
+            if given:
+                state = tensordict["state"][i].detach().cpu().double().numpy()
+                env = row._env.unwrapped
+                env.goal = tensordict["desired_goal"][i].detach().cpu().double().numpy().copy()
+                if hasattr(env, "update_target_site_pos"):
+                    env.update_target_site_pos()
+                o = self._sizes[0]
+                out = row.read_obs(self._set_state(env, state[:o], state[o:]))
+            rows.append(self._observe(out))
+        self._last = torch.stack(rows).to(self.device)
+        return self._last.clone()
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        rows = []
+        for i, row in enumerate(self._rows):
+            action = tensordict["action"][i].detach().cpu()
+            out = row.step(TensorDict(action=action))["next"]
+            step = self._observe(out)
+            step["reward"] = out["reward"].float().reshape(1)
+            for key in ("terminated", "truncated"):
+                step[key] = out[key].reshape(1)
+            step["done"] = step["terminated"] | step["truncated"]
+            rows.append(step)
+        result = torch.stack(rows).to(self.device)
+        self._last = result.exclude("reward", "done", "terminated", "truncated")
+        return result
+
+    def _observe(self, out: TensorDictBase | dict) -> TensorDict:
+        observation, achieved, goal = (torch.as_tensor(out[k]).float() for k in GOAL_KEYS)
+        state = torch.cat([observation, achieved], -1)
+        return TensorDict(
+            state=state,
+            desired_goal=goal,
+            achieved_goal=achieved,
+            observation=_state_and_goal(state, goal),
+        )

@@ -558,14 +558,15 @@ def extra_draw(seconds: dict) -> str:
 
 
 def phase_table(cases: dict[str, Case], updates: int) -> str:
-    """ms per update of each phase of ours: the replay's sample, the loss module's forward,
-    the backward, Adam, the target update, the rest of ``Learner.update``."""
+    """ms per update of each phase of ours: the replay's sample, the loss forward (the
+    learner's direct one where it has it), the backward, Adam, the target update, the rest
+    of ``Learner.update``."""
     columns = {}
     for title, case in cases.items():
         learner, phases = case.learner, Phases()
         timed = {
             "replay sample": (case.replay, "sample"),
-            "loss forward": (learner.loss, "forward"),
+            "loss forward": (learner, "direct") if learner.direct else (learner.loss, "forward"),
             "backward": (torch.autograd, "backward"),
             "Adam step": (learner.optimizer, "step"),
             "target update": (learner.target_updater, "step"),

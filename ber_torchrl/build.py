@@ -180,9 +180,11 @@ def replay_from_config(
     algo: AlgoConfig,
     seed: int,
     advantage: TensorDictModuleBase | None = None,
+    keys: list | None = None,
 ) -> Replay:
     """R_f alone (``uniform``, ``her``), BER's R_f + R_b (``ber``, ``ber_her``) or PPO's batch
-    (``on_policy``, whose ``advantage`` is PPO's GAE: ``learner.advantage``)."""
+    (``on_policy``, whose ``advantage`` is PPO's GAE: ``learner.advantage``); minibatches of
+    ``keys`` only (``learner.in_keys``: what the update reads), or of every entry."""
     if algo.replay == "on_policy":
         if advantage is None:
             raise ValueError("the on_policy replay needs the learner's advantage module")
@@ -191,7 +193,7 @@ def replay_from_config(
         return OnPolicyReplay(advantage, capacity, algo.ppo.minibatch_size, algo.ppo.passes)
     her = algo.replay in ("her", "ber_her")
     if algo.replay in ("uniform", "her"):
-        return ForwardReplay(_forward_replay(env, algo, her, algo.batch_size))
+        return ForwardReplay(_forward_replay(env, algo, her, algo.batch_size), keys)
     # BER's members get no batch size of their own: each sample asks them for its share.
     forward = _forward_replay(env, algo, her, batch_size=None)
     check_reversible(env)
@@ -210,4 +212,5 @@ def replay_from_config(
         count=ber.schedule.count,
         generator=torch.Generator().manual_seed(seed),
         batch_size=algo.batch_size,
+        keys=keys,
     )

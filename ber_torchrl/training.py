@@ -224,7 +224,7 @@ def build_parts(config: Config) -> tuple[Learner, Replay, EnvBase]:
         config.task, config.task.num_envs, config.seed, config.device, epochs=config.span
     )
     learner = learner_from_config(env, config.algo, config.span)
-    replay = replay_from_config(env, config.algo, config.seed, learner.advantage)
+    replay = replay_from_config(env, config.algo, config.seed, learner.advantage, learner.in_keys)
     return learner, replay, env
 
 

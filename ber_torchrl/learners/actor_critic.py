@@ -18,9 +18,10 @@ from torchrl.modules import (
     TanhNormal,
     ValueOperator,
 )
-from torchrl.objectives import DDPGLoss, LossModule, SACLoss, SoftUpdate, TD3Loss
+from torchrl.objectives import DDPGLoss, LossModule, SACLoss, TD3Loss
 
-from ber_torchrl.learners.base import Learner, adam, make_mlp, obs_action_dims
+from ber_torchrl.learners.base import ForeachSoftUpdate, Learner, adam, make_mlp, obs_action_dims
+from ber_torchrl.learners.direct import DirectDDPG, DirectSAC, DirectTD3
 
 
 def _critic(env: EnvBase, hidden_sizes: Sequence[int]) -> TensorDictSequential:
@@ -66,7 +67,7 @@ def _learner(
         policy=policy,
         explore_policy=explore_policy,
         loss=loss,
-        target_updater=SoftUpdate(loss, tau=tau),
+        target_updater=ForeachSoftUpdate(loss, tau=tau),
         optimizer=optimizer,
         exploration=exploration,
     )
@@ -87,7 +88,9 @@ def make_ddpg(
     actor = _deterministic_actor(env, hidden_sizes)
     loss = DDPGLoss(actor, _critic(env, hidden_sizes), delay_actor=True, delay_value=True)
     explore = TensorDictSequential(actor, _gaussian_exploration(env, noise_sigma))
-    return _learner(loss, actor, explore, lr=lr, actor_lr=actor_lr, gamma=gamma, tau=tau)
+    learner = _learner(loss, actor, explore, lr=lr, actor_lr=actor_lr, gamma=gamma, tau=tau)
+    learner.direct = DirectDDPG(loss)  # DDPGLoss's maths on the batch's tensors
+    return learner
 
 
 def make_td3(
@@ -108,6 +111,7 @@ def make_td3(
     loss = TD3Loss(actor, _critic(env, hidden_sizes), action_spec=spec, num_qvalue_nets=2)
     explore = TensorDictSequential(actor, _gaussian_exploration(env, noise_sigma))
     learner = _learner(loss, actor, explore, lr=lr, actor_lr=actor_lr, gamma=gamma, tau=tau)
+    learner.direct = DirectTD3(loss)  # TD3Loss's maths on the batch's tensors
     learner.policy_delay = policy_delay
     return learner
 
@@ -146,7 +150,9 @@ def make_sac(
     actor = tanh_gaussian_actor(env, hidden_sizes)
     spec = env.full_action_spec_unbatched["action"]
     loss = SACLoss(actor, _critic(env, hidden_sizes), num_qvalue_nets=2, action_spec=spec)
-    return _learner(loss, actor, actor, lr=lr, actor_lr=actor_lr, gamma=gamma, tau=tau)
+    learner = _learner(loss, actor, actor, lr=lr, actor_lr=actor_lr, gamma=gamma, tau=tau)
+    learner.direct = DirectSAC(loss)  # SACLoss's maths on the batch's tensors
+    return learner
 
 
 def q_critics(loss: LossModule) -> list[tuple[TensorDictSequential, object]] | None:

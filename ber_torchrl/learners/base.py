@@ -10,7 +10,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import EnvBase
 from torchrl.modules import MLP
-from torchrl.objectives import LossModule, TargetNetUpdater
+from torchrl.objectives import LossModule, SoftUpdate, TargetNetUpdater
 
 ACTOR = "loss_actor"  # the loss term of the actor in TorchRL's actor-critic losses
 
@@ -36,6 +36,22 @@ def adam(params, lr: float) -> torch.optim.Adam:
     return torch.optim.Adam(params, lr=lr, fused=True)
 
 
+class ForeachSoftUpdate(SoftUpdate):
+    """``SoftUpdate`` as one ``torch._foreach_lerp_`` over all target tensors: the same
+    θ' ← θ' + (1 − ε)(θ − θ') per tensor, without a TensorDict walk per step."""
+
+    _pairs: tuple[list[torch.Tensor], list[torch.Tensor]] | None = None
+
+    def step(self) -> None:
+        if self._pairs is None:  # at the first step, after the learner has found its device
+            keys = [k if isinstance(k, tuple) else (k,) for k in self._sources.keys(True, True)]
+            targets = [self._targets.get(("target_" + key[0], *key[1:])) for key in keys]
+            self._pairs = targets, [self._sources.get(key) for key in keys]
+        targets, sources = self._pairs
+        with torch.no_grad():
+            torch._foreach_lerp_(targets, sources, 1 - self.eps)
+
+
 @dataclass
 class Learner:
     """An off-policy algorithm 𝔸 of Algorithm 1: policies, loss, target nets, optimiser.
@@ -52,6 +68,8 @@ class Learner:
     exploration: TensorDictModuleBase | None = None  # annealed once per epoch
     advantage: TensorDictModuleBase | None = None  # on-policy learners: GAE on new trials
     compile: bool = False  # run the loss forward through torch.compile (compiles at step 1)
+    # the loss's terms without its TensorDict work (``learners.direct``); None: ``loss(batch)``
+    direct: Callable[[TensorDictBase], dict] | None = None
     policy_delay: int = 1  # updates per actor and target step (TD3's delayed policy update)
     updates: int = 0  # updates taken so far (the phase of the delay; checkpointed)
     _loss_terms: Callable | None = field(default=None, init=False, repr=False)
@@ -61,8 +79,14 @@ class Learner:
         """The loss terms ``update`` returns, known before the first update."""
         return [key for key in self.loss.out_keys if key.startswith("loss")]
 
+    @property
+    def in_keys(self) -> list | None:
+        """The batch entries ``update`` reads, for a replay to sample only those (``None``:
+        not known, sample all)."""
+        return None if self.direct is None else self.direct.in_keys
+
     def _terms(self, batch: TensorDictBase) -> tuple[torch.Tensor, ...]:
-        losses = self.loss(batch)
+        losses = self.loss(batch) if self.direct is None else self.direct(batch)
         return tuple(losses[key] for key in self.loss_keys)
 
     def update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:

@@ -1,4 +1,7 @@
-"""DQN (Mnih et al. 2015) from TorchRL parts: QValueActor, EGreedyModule, DQNLoss, SoftUpdate."""
+"""DQN (Mnih et al. 2015) from TorchRL parts: QValueActor, EGreedyModule, DQNLoss, SoftUpdate.
+
+The update runs DQNLoss's maths on the batch's tensors (``learners.direct``).
+"""
 
 from __future__ import annotations
 
@@ -7,9 +10,10 @@ from collections.abc import Sequence
 from tensordict.nn import TensorDictSequential
 from torchrl.envs import EnvBase
 from torchrl.modules import EGreedyModule, QValueActor
-from torchrl.objectives import DQNLoss, SoftUpdate
+from torchrl.objectives import DQNLoss
 
-from ber_torchrl.learners.base import Learner, adam, make_mlp
+from ber_torchrl.learners.base import ForeachSoftUpdate, Learner, adam, make_mlp
+from ber_torchrl.learners.direct import DirectDQN
 
 
 def make_dqn(
@@ -42,7 +46,8 @@ def make_dqn(
         policy=policy,
         explore_policy=TensorDictSequential(policy, exploration),
         loss=loss,
-        target_updater=SoftUpdate(loss, tau=tau),
+        target_updater=ForeachSoftUpdate(loss, tau=tau),
         optimizer=adam(loss.parameters(), lr=lr),
         exploration=exploration,
+        direct=DirectDQN(loss),
     )

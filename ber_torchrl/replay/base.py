@@ -15,10 +15,15 @@ import abc
 from typing import Any
 
 import torch
-from tensordict import TensorDictBase
-from torchrl.data import ReplayBuffer
+from tensordict import TensorDictBase, is_tensor_collection
+from tensordict.utils import NestedKey
+from torchrl.data import ReplayBuffer, TensorDictReplayBuffer, TensorStorage
+from torchrl.data.replay_buffers.samplers import Sampler
+from torchrl.data.replay_buffers.storages.utils import _collate_id
+from torchrl.envs.transforms import Compose
 
 from ber_torchrl.replay.persistence import buffer_state, load_buffer_state
+from ber_torchrl.transforms.back_step import BackStep
 
 
 class Replay(abc.ABC):
@@ -58,13 +63,55 @@ class Replay(abc.ABC):
         """Restore :meth:`state_dict` into a freshly built, empty replay."""
 
 
+def draw(
+    replay: ReplayBuffer, batch_size: int | None = None, keys: list[NestedKey] | None = None
+) -> TensorDictBase:
+    """``replay.sample(batch_size)`` with the same draws and the same batch, ``index``
+    included, at a third of the cost: the sampler's indices, then one index of the storage.
+    ``keys``: only these entries (those the learner reads, where stored), at half the cost.
+
+    TorchRL's ``sample`` adds locks, a storage slice, collation and an empty transform pass
+    per call, about 0.1 ms, as much as the indexing. Buffers for which those steps do
+    something (a ``_sample`` of their own such as HER's relabelling, a sample unit,
+    prefetching, generation tracking, a sample-time transform) take their own ``sample``.
+    """
+    batch_size = replay._batch_size if batch_size is None else batch_size
+    if batch_size is None or not _plain_draw(replay):
+        data = replay.sample(batch_size)
+        return data if keys is None else data.select(*keys, "index", strict=False)
+    index, _ = replay._sampler.sample(replay._storage, batch_size)
+    stored = replay._storage._storage
+    data = (stored if keys is None else stored.select(*keys, strict=False))[index]
+    data.set("index", index)
+    return data
+
+
+def _plain_draw(replay: ReplayBuffer) -> bool:
+    kind, storage, transform = type(replay), replay._storage, replay._transform
+    parts = transform.transforms if isinstance(transform, Compose) else [transform]
+    return (
+        kind.sample is TensorDictReplayBuffer.sample
+        and kind._sample is TensorDictReplayBuffer._sample
+        and replay._sample_unit is None
+        and not replay._prefetch
+        and not replay._writer.tracks_generations
+        and replay._collate_fn is _collate_id
+        and type(replay._sampler)._set_sample_names is Sampler._set_sample_names
+        and isinstance(storage, TensorStorage)
+        and is_tensor_collection(storage._storage)
+        and storage._storage.ndim == 1
+        and all(part is None or isinstance(part, BackStep) for part in parts)  # no-op at sample
+    )
+
+
 class SingleBufferReplay(Replay):
     """A scheme over one TorchRL buffer ``forward_replay`` (R_f): its persistence."""
 
     forward_replay: ReplayBuffer
+    keys: list[NestedKey] | None = None  # the entries sampled (``draw``); None: all
 
     def sample(self) -> TensorDictBase:
-        return self.forward_replay.sample()
+        return draw(self.forward_replay, keys=self.keys)
 
     def state_dict(self) -> dict[str, Any]:
         return {"forward_replay": buffer_state(self.forward_replay)}

@@ -22,7 +22,7 @@ from torchrl.envs.transforms import Compose
 
 from ber_torchrl.envs.reversible import ReversibleEnv
 from ber_torchrl.episodes import paper_episode
-from ber_torchrl.replay.base import Replay
+from ber_torchrl.replay.base import Replay, draw
 from ber_torchrl.replay.persistence import buffer_state, load_buffer_state
 from ber_torchrl.replay.schedules import Schedule
 from ber_torchrl.transforms.back_step import BackStep
@@ -77,6 +77,7 @@ class BERReplay(Replay):
         mask_key: validity mask of collected data; invalid (padded) steps are not stored.
         backward_key: where each sampled transition's origin is marked (True: from R_b).
         batch_size: default size of :meth:`sample`.
+        keys: the entries a minibatch carries (``Learner.in_keys``); None: all.
     """
 
     def __init__(
@@ -92,6 +93,7 @@ class BERReplay(Replay):
         mask_key: NestedKey = ("collector", "mask"),
         backward_key: NestedKey = ("ber", "backward"),
         batch_size: int | None = None,
+        keys: list[NestedKey] | None = None,
     ) -> None:
         if not _has_back_step(backward_replay):
             raise ValueError(
@@ -112,6 +114,7 @@ class BERReplay(Replay):
         self.mask_key = mask_key
         self.backward_key = backward_key
         self.batch_size = batch_size
+        self.keys = keys
         self.set_epoch(0)
 
     # -- schedule ----------------------------------------------------------------
@@ -169,7 +172,8 @@ class BERReplay(Replay):
         """A minibatch in which each transition is from R_b w.p. ``p_backward`` (S_t).
 
         The number from R_b is Binomial(batch_size, p_backward); draws that fall on an
-        empty buffer go to the other one. The origin is written under ``backward_key``.
+        empty buffer go to the other one. R_b's rows come first, and each row's origin is
+        written under ``backward_key``.
         """
         batch_size = self.batch_size if batch_size is None else batch_size
         if batch_size is None:
@@ -183,16 +187,10 @@ class BERReplay(Replay):
             k = 0
         elif not n_forward:
             k = batch_size
-        parts = []
-        for replay, size, backward in (
-            (self.backward_replay, k, True),
-            (self.forward_replay, batch_size - k, False),
-        ):
-            if size:
-                part = replay.sample(size)
-                part.set(self.backward_key, torch.full((size,), backward, device=part.device))
-                parts.append(part)
-        return _concatenate(parts)
+        shares = ((self.backward_replay, k), (self.forward_replay, batch_size - k))
+        batch = _concatenate([draw(replay, size, self.keys) for replay, size in shares if size])
+        batch.set(self.backward_key, torch.arange(batch_size, device=batch.device) < k)
+        return batch
 
     def __len__(self) -> int:
         return len(self.forward_replay) + len(self.backward_replay)

@@ -5,6 +5,7 @@ uniformly (``replay=uniform``) or relabelled by HER (``replay=her``, a
 from __future__ import annotations
 
 from tensordict import TensorDictBase
+from tensordict.utils import NestedKey
 from torchrl.data import ReplayBuffer
 
 from ber_torchrl.replay.base import SingleBufferReplay
@@ -14,8 +15,9 @@ from ber_torchrl.trials import valid_transitions
 class ForwardReplay(SingleBufferReplay):
     """One replay R_f fed with the valid steps of each trial."""
 
-    def __init__(self, replay: ReplayBuffer) -> None:
+    def __init__(self, replay: ReplayBuffer, keys: list[NestedKey] | None = None) -> None:
         self.forward_replay = replay
+        self.keys = keys  # sample only these entries (``Learner.in_keys``); None: all
 
     def extend(self, trajectory: TensorDictBase) -> None:
         self.forward_replay.extend(valid_transitions(trajectory))

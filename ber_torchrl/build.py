@@ -17,7 +17,12 @@ from torchrl.data import LazyTensorStorage, ReplayBuffer, TensorDictReplayBuffer
 from torchrl.envs import EnvBase
 
 from ber_torchrl.config import AlgoConfig, ConfigError, ScheduleConfig, TaskConfig
-from ber_torchrl.envs.protocols import Curriculum, env_factory, missing_trainable_members
+from ber_torchrl.envs.protocols import (
+    CHECK_ARGUMENTS,
+    Curriculum,
+    env_factory,
+    missing_trainable_members,
+)
 from ber_torchrl.envs.reversible import ReversibleEnv, check_reversible, missing_methods
 from ber_torchrl.learners import Learner, action_space, make_learner
 from ber_torchrl.replay.base import Replay
@@ -66,6 +71,13 @@ def check_env_class(task: TaskConfig, algo: AlgoConfig) -> None:
             "(task.env._target_) has no back_step_action; give it one (docs/own_env.md), "
             "or train it with algo=her or algo=ddpg"
         )
+    check = getattr(factory, CHECK_ARGUMENTS, None)
+    if check is not None:
+        arguments = {k: v for k, v in task.env_arguments().items() if k != "_target_"}
+        try:
+            check(**arguments)
+        except ValueError as error:
+            raise ConfigError(str(error)) from None
 
 
 def env_from_config(

@@ -66,7 +66,10 @@ def named(value: str, table: dict[str, Any], key: str) -> Callable:
     if value in table:
         return table[value]
     module_name, _, name = value.rpartition(".")
-    found = getattr(importlib.import_module(module_name), name, None) if module_name else None
+    try:
+        found = getattr(importlib.import_module(module_name), name, None) if module_name else None
+    except ImportError:
+        found = None
     if not callable(found):
         raise ValueError(f"{key}: {value!r} is not one of {sorted(table)} or a dotted callable")
     return found
@@ -100,6 +103,29 @@ def _state_and_goal(state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
 class GoalGymEnv(ReversibleEnv, EnvBase):
     """A batch of one gymnasium goal env (``env_id``) for BER; ``back_step`` is f, by name
     (``negate``) or dotted path, and ``set_state`` how a backward trial is placed."""
+
+    @classmethod
+    def check_arguments(
+        cls,
+        env_id: str,
+        register: str | None = None,
+        back_step: str = "negate",
+        set_state: str | None = None,
+        gym_kwargs: dict[str, Any] | None = None,
+        **others: Any,
+    ) -> None:
+        """Before any run directory: the id is registered and a goal env, f and the setter
+        are found (``protocols.CHECK_ARGUMENTS``); ``ValueError`` naming the key."""
+        named(back_step, BACK_STEPS, "task.env.back_step")
+        if set_state:
+            named(set_state, SETTERS, "task.env.set_state")
+        try:
+            make_goal_env(env_id, register, **(gym_kwargs or {})).close()
+        except ImportError as error:
+            raise ValueError(
+                f"task.env.register: cannot import {register!r} ({error}); its extra: "
+                'pip install -e ".[robotics]"'
+            ) from None
 
     def __init__(
         self,

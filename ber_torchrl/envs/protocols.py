@@ -3,7 +3,8 @@
 
 Every env that ``train.py`` runs declares :class:`Trainable`'s members; the rest is optional,
 and the loop and the logger look for it with ``isinstance``: :class:`Curriculum`,
-:class:`EpisodeMetrics`, :class:`BodyView`.
+:class:`EpisodeMetrics`, :class:`BodyView`. An env class may also check its arguments before
+any directory is made (:data:`CHECK_ARGUMENTS`).
 
 How a run builds its env (``build.env_from_config``), so that an env of a user's own needs
 nothing else: ``hydra.utils.instantiate(task.env, batch_size=[num_envs], device=device)``,
@@ -31,6 +32,10 @@ class Trainable(Protocol):
 
 
 TRAINABLE_MEMBERS = tuple(Trainable.__annotations__)
+#: The optional classmethod ``check_arguments(**arguments)`` of an env class: what building
+#: the env would refuse, found cheaply first (a gymnasium id that is not registered); it
+#: raises ``ValueError`` naming the key (``task.env.<argument>: …``).
+CHECK_ARGUMENTS = "check_arguments"
 
 
 def env_factory(target: str) -> Callable[..., EnvBase]:

@@ -3,6 +3,9 @@ reward and goal test, reset to a given state, f = −a on FetchReach, and a BER 
 
 import pytest
 
+from ber_torchrl.command_line import check_command_line
+from ber_torchrl.config import ConfigError
+
 pytest.importorskip(
     "gymnasium_robotics", reason="needs the robotics extra: pip install -e '.[robotics]'"
 )
@@ -117,4 +120,21 @@ def test_bad_gymnasium_id_is_one_line(tmp_path, override, message):
     assert result.returncode != 0
     lines = [line for line in result.stderr.splitlines() if line.startswith("error:")]
     assert len(lines) == 1 and message in lines[0], result.stderr[-1000:]
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize(
+    "override, key",
+    [
+        ("task.env.env_id=FetchRech-v4", "task.env.env_id"),
+        ("task.env.back_step=nowhere.f", "task.env.back_step"),
+        ("task.env.register=no_such_module", "task.env.register"),
+    ],
+)
+def test_bad_goal_env_argument_is_refused_by_the_command_line_check(tmp_path, override, key):
+    """The check that runs before Hydra makes any directory (``command_line``)."""
+    with pytest.raises(ConfigError, match=f"^{key}: "):
+        check_command_line(
+            ["algo=ber", "task=fetch_reach", override, f"hydra.run.dir={tmp_path}/run"]
+        )
     assert not (tmp_path / "run").exists()

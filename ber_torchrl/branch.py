@@ -100,6 +100,8 @@ def branched_config(cfg: DictConfig, overrides: Sequence[str], run_dir: Path) ->
                 f"(fixed: {', '.join(BRANCH_FIXED)})"
             )
         OmegaConf.update(saved, path, new, force_add=True)
+        if path == "task.back_step":  # the older key, which would set it back, yields to it
+            OmegaConf.update(saved, "algo.ber.back_step", None, force_add=True)
     with open_dict(saved):
         if "schedule_epochs" not in given:  # a short branch sees the parent's schedules
             saved.schedule_epochs = span

@@ -66,6 +66,15 @@ def test_branch_overrides_a_key_its_parent_saved_under_an_older_name(tmp_path, p
     assert rows[:4] == metrics(parent)[:4] and rows[4:] != metrics(parent)[4:]
 
 
+def test_snake_branch_takes_the_new_back_step_key_over_the_old_one(tmp_path):
+    snake = ["algo=ber", "task=random_target", "task.num_envs=2", "task.max_steps=3", "epochs=4"]
+    parent = tmp_path / "parent"
+    assert train_cli(parent, *snake, "eval_episodes=0", "algo.ber.back_step=paper").returncode == 0
+    branch(parent, tmp_path / "exact", 2, "task.back_step=exact")
+    saved = OmegaConf.load(tmp_path / "exact" / "config.yaml")
+    assert (saved.task.back_step, saved.algo.ber.back_step) == ("exact", None)
+
+
 def test_branch_records_its_parent_and_epoch(tmp_path, parent):
     branch(parent, tmp_path / "b", 3, "algo.lr=0.01")
     saved = OmegaConf.load(tmp_path / "b" / "config.yaml")

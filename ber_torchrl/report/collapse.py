@@ -18,6 +18,7 @@ from ber_torchrl.episodes import paper_episode
 from ber_torchrl.evaluation.runs import Run, RunError, finished_run_dirs, load_run
 from ber_torchrl.evaluation.tables import write_csv, write_markdown
 from ber_torchrl.report.runs import COLLAPSE_AFTER, COLLAPSE_BELOW, collapses, success_curve
+from ber_torchrl.saved_config import upgrade_saved
 
 #: Config keys that say how a branch ran, not what it changed.
 _NOT_A_CHANGE = (
@@ -48,8 +49,8 @@ def _flat(node: Any, prefix: str = "") -> Iterator[tuple[str, Any]]:
 
 def variant(branch: Run, parent: Run) -> str:
     """What the branch changed, as ``key=value`` overrides (``control``: nothing)."""
-    old = dict(_flat(OmegaConf.to_container(parent.config)))
-    new = dict(_flat(OmegaConf.to_container(branch.config)))
+    old = dict(_flat(upgrade_saved(OmegaConf.to_container(parent.config))))
+    new = dict(_flat(upgrade_saved(OmegaConf.to_container(branch.config))))
     changes = [
         f"{key}={_value(new[key])}"
         for key in new
@@ -91,11 +92,11 @@ def branch_rows(branches: list[Run], root: Path) -> list[dict[str, Any]]:
         n = int(branch.config.branch_epoch)
         epochs = int(branch.summary["epochs"]) - n
         name = _relative(Path(parent_dir), root)
-        key = (name, n, "parent as run")
+        key = (name, n, "parent as run", "")
         rows.setdefault(key, {"parent": name, "branch_epoch": n, "variant": "parent as run"})
         rows[key].update(_after(parent, n, epochs))
         row = {"parent": name, "branch_epoch": n, "variant": variant(branch, parent)}
-        rows[(name, n, row["variant"])] = {**row, **_after(branch, n, epochs)}
+        rows[(name, n, row["variant"], str(branch.path))] = {**row, **_after(branch, n, epochs)}
     return [rows[key] for key in sorted(rows, key=lambda k: (k[0], k[1], k[2] != "parent as run"))]
 
 

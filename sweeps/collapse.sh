@@ -12,6 +12,7 @@
 #         --out docs/results/snake/collapse
 set -euo pipefail
 cd "$(dirname "$0")/.."
+source sweeps/commit.sh
 RUNS=${1:-runs/collapse}
 JOBS=${2:-1}
 AFTER=${AFTER:-30}
@@ -38,13 +39,7 @@ echo "collapse study: branches at ${POINTS// /, }, $AFTER epochs each, into $RUN
 keep() {  # keep RUN_DIR KEPT_DIR: the branch's small files, committed with COMMIT=1
   mkdir -p "$2"
   cp "$1"/config.yaml "$1"/metrics.csv "$1"/summary.json "$2"/
-  if [ "$COMMIT" = 1 ]; then
-    for _ in 1 2 3 4 5; do  # two branches may finish together: retry while the index is locked
-      git add -- "$2" && git commit -q -m "Collapse study: ${2#"$ARCHIVE"/} kept" -- "$2" && return
-      sleep 2
-    done
-    echo "could not commit $2" >&2
-  fi
+  if [ "$COMMIT" = 1 ]; then commit_kept "$2" "Collapse study: ${2#"$ARCHIVE"/} kept"; fi
 }
 
 run_branch() {  # run_branch PARENT EPOCH VARIANT

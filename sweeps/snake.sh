@@ -21,6 +21,7 @@
 #       python -m ber_torchrl.report snake RUNS_DIR --out docs/results/snake
 set -euo pipefail
 cd "$(dirname "$0")/.."
+source sweeps/commit.sh
 RUNS=${1:-runs/snake}
 JOBS=${2:-2}
 export EPOCHS=${EPOCHS:-40}
@@ -39,15 +40,9 @@ echo "snake study: $TASKS × $ALGOS × seeds $SEEDS, $EPOCHS epochs × $ENVS epi
 # keep RUN_DIR ARCHIVE_DIR: archive a finished run and, with COMMIT=1, commit it.
 keep() {
   python -m ber_torchrl.archive "$1" --into "$(dirname "$2")" > /dev/null
-  if [ "$COMMIT" = 1 ]; then
-    for _ in 1 2 3 4 5; do  # two runs may finish together: retry while the index is locked
-      git add -- "$2" && git commit -q -m "Snake study: ${2#"$ARCHIVE"/} archived" -- "$2" && return
-      sleep 2
-    done
-    echo "could not commit $2" >&2
-  fi
+  if [ "$COMMIT" = 1 ]; then commit_kept "$2" "Snake study: ${2#"$ARCHIVE"/} archived"; fi
 }
-export -f keep
+export -f keep commit_kept
 
 if [ -n "$LAUNCHER" ]; then
   join() { echo "$*" | tr ' ' ','; }

@@ -78,9 +78,9 @@ def branched_config(cfg: DictConfig, overrides: Sequence[str], run_dir: Path) ->
     if epoch is None:
         raise BranchError("branch_epoch: required with branch=<run dir> (the epoch to branch at)")
     reached = completed_epochs(parent)
-    if epoch > reached:
+    if not 1 <= epoch <= reached:
         raise BranchError(
-            f"branch_epoch: {parent} ran {reached} epochs; a branch starts at one of 0..{reached}"
+            f"branch_epoch: {parent} ran {reached} epochs; a branch starts at one of 1..{reached}"
             f", not {epoch}"
         )
     saved = read_saved(parent / CONFIG_NAME)
@@ -120,12 +120,12 @@ def branched_config(cfg: DictConfig, overrides: Sequence[str], run_dir: Path) ->
 def lineage(config: Config) -> list[tuple[Config, int]]:
     """The configs a run's epochs are run with, each with the epoch it starts at: a plain
     run is ``[(config, 0)]``; a branch at N is its parent's lineage cut at N, then
-    ``(config, N)``. Segments of no epochs are left out."""
+    ``(config, N)`` (N ≥ 1: :func:`branched_config`)."""
     if config.branch is None:
         return [(config, 0)]
     ancestors = lineage(load_run_config(config.branch))
     kept = [(c, start) for c, start in ancestors if start < config.branch_epoch]
-    return [*kept, (config, config.branch_epoch)] if config.branch_epoch else [(config, 0)]
+    return [*kept, (config, config.branch_epoch)]
 
 
 def first_difference(parent: Path, replay: Path, epochs: int) -> str | None:

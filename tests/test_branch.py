@@ -123,6 +123,7 @@ def test_branch_of_a_parent_it_cannot_replay_stops_naming_the_epoch(tmp_path, pa
     [
         (["branch={missing}", "branch_epoch=2"], "branch: {missing} holds no run"),
         (["branch={parent}", "branch_epoch=9"], "branch_epoch: {parent} ran 8 epochs"),
+        (["branch={parent}", "branch_epoch=0"], "branch_epoch: must be >= 1"),
         (["branch={parent}"], "branch_epoch: required with branch"),
         (["branch_epoch=2"], "branch_epoch: set only with branch"),
         (["branch={parent}", "branch_epoch=2", "seed=1"], "seed: a branch keeps its parent's"),

@@ -127,7 +127,9 @@ class Config:
         if self.branch_epoch is not None:
             require(self.branch is not None, "branch_epoch", "set only with branch=<run dir>")
             require(
-                self.branch_epoch >= 0, "branch_epoch", f"must be >= 0, got {self.branch_epoch}"
+                self.branch_epoch >= 1,
+                "branch_epoch",
+                f"must be >= 1 (a branch shares an epoch with its parent), got {self.branch_epoch}",
             )
         if self.branch_seed is not None:
             require(self.branch is not None, "branch_seed", "set only with branch=<run dir>")

@@ -87,9 +87,12 @@ def test_a_damaged_summary_archives_no_run(sweep, tmp_path, capsys):
 
 
 def test_every_archived_run_in_the_repository_passes_the_checks():
-    """Archived by older versions too: each loads for evaluate and for report."""
+    """Archived by older versions too: each loads for evaluate and for report. The collapse
+    study's branches keep no networks (only what its table reads): they load for report."""
     runs = sorted(path.parent for path in (ROOT / "docs" / "results").rglob("summary.json"))
     assert len(runs) >= 40
+    kept_branches = ROOT / "docs" / "results" / "snake" / "collapse" / "runs"
     for run in runs:
-        check_run_dir(run)  # evaluate's and archive's check
+        if not run.is_relative_to(kept_branches):
+            check_run_dir(run)  # evaluate's and archive's check
         assert load_run(run).summary == read_summary(run)  # report's loader

@@ -242,8 +242,11 @@ class GoalGymEnv(ReversibleEnv, EnvBase):
             out = row.step(TensorDict(action=action))["next"]
             step = self._observe(out)
             step["reward"] = out["reward"].float().reshape(1)
-            for key in ("terminated", "truncated"):
-                step[key] = out[key].reshape(1)
+            # an episode ends where it first reaches its goal, as every env's here (and the
+            # twins' cut): gymnasium's goal envs only truncate
+            reached = self.goal_reached(step["achieved_goal"], step["desired_goal"]).reshape(1)
+            step["terminated"] = out["terminated"].reshape(1) | reached
+            step["truncated"] = out["truncated"].reshape(1)
             step["done"] = step["terminated"] | step["truncated"]
             rows.append(step)
         result = torch.stack(rows).to(self.device)

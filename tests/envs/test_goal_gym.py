@@ -66,6 +66,21 @@ def test_reward_and_goal_test_are_gymnasiums(kwargs):
     )
 
 
+@pytest.mark.parametrize("kwargs", [FETCH, MAZE], ids=["fetch", "maze"])
+def test_an_episode_ends_where_it_reaches_its_goal(kwargs):
+    """As every env's here: success is the first step at the goal (gymnasium only truncates)."""
+    env = _make(kwargs)
+    td = env.reset()
+    at_goal = env.reset(td.select("state").set("desired_goal", td["achieved_goal"].clone()))
+    at_goal["action"] = torch.zeros_like(env.action_spec.rand())
+    out = env.step(at_goal)["next"]
+    assert out["terminated"].all() and out["done"].all()
+    td["action"] = env.action_spec.rand()
+    out = env.step(td)["next"]
+    reached = env.goal_reached(out["achieved_goal"], out["desired_goal"])
+    assert torch.equal(out["terminated"], reached.reshape(out["terminated"].shape))
+
+
 def test_fetch_reset_to_a_given_state_moves_the_gripper_there():
     env = _make(FETCH)
     start = env.reset()

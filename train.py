@@ -36,6 +36,7 @@ from ber_torchrl.run_directory import (
     check_not_in_use,
     clear_run_files,
 )
+from ber_torchrl.saved_config import GROUPS
 
 
 def _run_dir(resume: str | None, default: str) -> str:
@@ -62,7 +63,7 @@ def _with_run_groups(argv: list[str]) -> list[str]:
         return argv
     names = OmegaConf.load(saved)
     given = {o.key_or_group for o in overrides}
-    return argv + [f"{g}={names[g].name}" for g in launch.GROUPS if g not in given]
+    return argv + [f"{g}={names[g].name}" for g in GROUPS if g not in given]
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="config")

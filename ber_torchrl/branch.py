@@ -23,7 +23,13 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 
 from ber_torchrl.config import Config, ConfigError
 from ber_torchrl.run_directory import CONFIG_NAME, METRICS_NAME
-from ber_torchrl.saved_config import load_run_config, read_saved, typed_config
+from ber_torchrl.saved_config import (
+    load_run_config,
+    override_keys,
+    read_saved,
+    saved_and_given,
+    typed_config,
+)
 
 #: What a branch keeps from its parent: the task and the seed (the run's identity), and the
 #: learner and replay whose state it takes over (their kind and sizes). Of the task, what it
@@ -55,14 +61,8 @@ def completed_epochs(run_dir: Path) -> int:
         return max(sum(1 for _ in csv.reader(f)) - 1, 0)
 
 
-def _keys_given(overrides: Sequence[str]) -> list[str]:
-    keys = [o.split("=", 1)[0].lstrip("+~").split("@")[0] for o in overrides]
-    launch = ("resume", "overwrite", "branch", "branch_epoch", "branch_seed")
-    return [k for k in keys if not k.startswith("hydra") and "/" not in k and k not in launch]
-
-
-def _plain(value):
-    return OmegaConf.to_container(value) if OmegaConf.is_config(value) else value
+#: Keys that say how to launch a branch, not what it changes.
+_LAUNCH_KEYS = ("resume", "overwrite", "branch", "branch_epoch", "branch_seed")
 
 
 def branched_config(cfg: DictConfig, overrides: Sequence[str], run_dir: Path) -> Config:
@@ -85,10 +85,9 @@ def branched_config(cfg: DictConfig, overrides: Sequence[str], run_dir: Path) ->
         )
     saved = read_saved(parent / CONFIG_NAME)
     span = saved.get("schedule_epochs") or saved.epochs  # the parent's schedules' epochs
-    given = _keys_given(overrides)
+    given = override_keys(overrides, leave_out=_LAUNCH_KEYS)
     for key in given:
-        path = f"{key}.name" if key in ("algo", "task") else key
-        old, new = _plain(OmegaConf.select(saved, path)), _plain(OmegaConf.select(cfg, path))
+        path, old, new = saved_and_given(saved, cfg, key)
         if old == new:
             continue
         fixed = next((f for f in BRANCH_FIXED if path == f or path.startswith(f"{f}.")), None)

@@ -37,7 +37,13 @@ from ber_torchrl.run_directory import (
     RunDirInUse,
     check_not_in_use,
 )
-from ber_torchrl.saved_config import RESUMABLE_KEYS, read_saved, typed_config
+from ber_torchrl.saved_config import (
+    RESUMABLE_KEYS,
+    override_keys,
+    read_saved,
+    saved_and_given,
+    typed_config,
+)
 
 
 class Exit(IntEnum):
@@ -51,9 +57,6 @@ class Exit(IntEnum):
     OUT_OF_MEMORY = 6  # a buffer or batch could not be allocated
     BRANCH_FAILED = 7  # a branch's replay differs from its parent (other code or settings)
     BUG = 70  # an unexpected exception: its traceback, after a checkpoint where possible
-
-
-GROUPS = ("algo", "task")
 
 
 class LaunchError(ConfigError):
@@ -78,23 +81,12 @@ class Launch:
     plan: str
 
 
-def _override_keys(overrides: Sequence[str]) -> list[str]:
-    """The config keys set on the command line (Hydra's own and ``resume`` left out)."""
-    keys = [o.split("=", 1)[0].lstrip("+~").split("@")[0] for o in overrides]
-    return [k for k in keys if not k.startswith("hydra") and "/" not in k and k != "resume"]
-
-
-def _plain(value: Any) -> Any:
-    return OmegaConf.to_container(value) if OmegaConf.is_config(value) else value
-
-
 def resumed_config(run_dir: Path, cfg: DictConfig, overrides: Sequence[str]) -> Config:
     """The run's own ``config.yaml`` with the command line's overrides, each checked: only
     :data:`RESUMABLE_KEYS` may change, and ``epochs`` may grow (extend the run), not shrink."""
     saved = read_saved(run_dir / CONFIG_NAME)
-    for key in _override_keys(overrides):
-        path = f"{key}.name" if key in GROUPS else key
-        old, new = _plain(OmegaConf.select(saved, path)), _plain(OmegaConf.select(cfg, path))
+    for key in override_keys(overrides, leave_out=("resume",)):
+        path, old, new = saved_and_given(saved, cfg, key)
         if old == new or key == "overwrite":
             continue
         if key == "epochs" and new < old:

@@ -7,6 +7,7 @@ The schema itself is ``ber_torchrl.config``; nothing here imports torch.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -88,6 +89,24 @@ def _upgrade_task(saved: dict[str, Any]) -> None:
     if schema == "snake":
         back_step = saved.get("algo", {}).get("ber", {}).get("back_step") or "paper"
         task.setdefault("back_step", back_step)
+
+
+#: The config groups of ``conf/``: an override ``algo=ber`` sets ``algo.name``.
+GROUPS = ("algo", "task")
+
+
+def override_keys(overrides: Sequence[str], leave_out: Sequence[str] = ()) -> list[str]:
+    """The config keys set on the command line, Hydra's own and ``leave_out`` left out."""
+    keys = [o.split("=", 1)[0].lstrip("+~").split("@")[0] for o in overrides]
+    return [k for k in keys if not k.startswith("hydra") and "/" not in k and k not in leave_out]
+
+
+def saved_and_given(saved: DictConfig, cfg: DictConfig, key: str) -> tuple[str, Any, Any]:
+    """An override's dotted path (a group's ``name``), and its value in the saved config and
+    in the composed one, as plain values: what a resume or a branch compares."""
+    path = f"{key}.name" if key in GROUPS else key
+    old, new = (OmegaConf.select(c, path) for c in (saved, cfg))
+    return path, *(OmegaConf.to_container(v) if OmegaConf.is_config(v) else v for v in (old, new))
 
 
 def read_saved(path: Path) -> DictConfig:

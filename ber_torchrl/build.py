@@ -225,4 +225,5 @@ def replay_from_config(
         generator=torch.Generator().manual_seed(seed),
         batch_size=algo.batch_size,
         keys=keys,
+        distil_at=ber.distil_at,
     )

@@ -317,6 +317,7 @@ class _Run:
         if reached is None and loop.episodes_to_90 is not None:
             loop.epochs_to_90, loop.env_steps_to_90 = epoch, loop.env_steps
         success_mean = float(np.mean(loop.window))
+        self.replay.end_epoch(loop.window)
         loop.epoch, loop.wall_s = epoch + 1, time.perf_counter() - self.started
         self.at_boundary = True
         logger.log_epoch(

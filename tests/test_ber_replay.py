@@ -24,7 +24,13 @@ from tests.fakes import PointEnv, padded
 
 
 def make_ber(
-    env, schedule=None, forward_replay=None, seed=0, episodes_per_epoch=1, count="episodes"
+    env,
+    schedule=None,
+    forward_replay=None,
+    seed=0,
+    episodes_per_epoch=1,
+    count="episodes",
+    distil_at=None,
 ) -> BERReplay:
     return BERReplay(
         forward_replay or TensorDictReplayBuffer(storage=LazyTensorStorage(1000)),
@@ -33,6 +39,7 @@ def make_ber(
         episodes_per_epoch=episodes_per_epoch,
         count=count,
         generator=torch.Generator().manual_seed(seed),
+        distil_at=distil_at,
     )
 
 
@@ -211,6 +218,84 @@ def test_backward_replay_without_back_step_is_an_error():
 def test_schedule_value_outside_unit_interval_is_an_error_naming_it():
     with pytest.raises(ValueError, match="p_backward"):
         make_ber(BitFlipEnv(4), schedule=lambda epoch: 1.5)
+
+
+# -- distillation at a success level (distil_at) --------------------------------------------
+
+
+def _window(successes: int, episodes: int = 50) -> list[float]:
+    return [1.0] * successes + [0.0] * (episodes - successes)
+
+
+def test_distil_at_stops_draws_from_the_epoch_after_the_window_reaches_it():
+    ber = make_ber(BitFlipEnv(4), Constant(0.4), distil_at=0.5)
+    ber.set_epoch(7)
+    ber.end_epoch(_window(25))
+    assert ber.p_backward == 0.4  # this epoch's minibatches are drawn already
+    ber.set_epoch(8)
+    assert ber.p_backward == 0.0
+
+
+def test_distil_at_ignores_a_window_below_the_level():
+    ber = make_ber(BitFlipEnv(4), Constant(0.4), distil_at=0.5)
+    ber.set_epoch(7)
+    ber.end_epoch(_window(24))
+    ber.set_epoch(8)
+    assert ber.p_backward == 0.4
+
+
+def test_distil_at_waits_for_a_full_window_of_50_episodes():
+    ber = make_ber(BitFlipEnv(4), Constant(0.4), distil_at=0.5)
+    ber.set_epoch(1)
+    ber.end_epoch([1.0] * 8)
+    ber.set_epoch(2)
+    assert ber.p_backward == 0.4
+
+
+def test_distillation_is_for_good_when_success_falls_again():
+    ber = make_ber(BitFlipEnv(4), Constant(0.4), distil_at=0.5)
+    ber.set_epoch(7)
+    ber.end_epoch(_window(50))
+    ber.set_epoch(8)
+    ber.end_epoch(_window(0))
+    ber.set_epoch(9)
+    assert ber.p_backward == 0.0
+
+
+def test_distillation_keeps_the_backward_trials_schedule():
+    ber = make_ber(BitFlipEnv(4), Constant(0.4), distil_at=0.5)
+    ber.set_epoch(7)
+    ber.end_epoch(_window(50))
+    ber.set_epoch(8)
+    assert ber.p_trial.tolist() == [pytest.approx(0.4)]
+
+
+def test_without_distil_at_the_schedule_alone_decides():
+    ber = make_ber(BitFlipEnv(4), Constant(0.4))
+    ber.set_epoch(7)
+    ber.end_epoch(_window(50))
+    ber.set_epoch(8)
+    assert ber.p_backward == 0.4
+
+
+def test_distillation_survives_a_checkpoint():
+    ber = make_ber(BitFlipEnv(4), Constant(0.4), distil_at=0.5)
+    ber.set_epoch(7)
+    ber.end_epoch(_window(50))
+    ber.set_epoch(8)
+    restored = make_ber(BitFlipEnv(4), Constant(0.4), distil_at=0.5)
+    restored.load_state_dict(ber.state_dict())
+    assert restored.distilled_at == 7 and restored.p_backward == 0.0
+
+
+def test_a_checkpoint_from_before_distil_at_loads_as_not_distilled():
+    ber = make_ber(BitFlipEnv(4), Constant(0.4))
+    ber.set_epoch(7)
+    state = ber.state_dict()
+    del state["distilled_at"]
+    restored = make_ber(BitFlipEnv(4), Constant(0.4), distil_at=0.5)
+    restored.load_state_dict(state)
+    assert restored.distilled_at is None and restored.p_backward == 0.4
 
 
 # -- checkpoints ---------------------------------------------------------------------------

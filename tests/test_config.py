@@ -1,5 +1,6 @@
 """Config errors fail at start-up with a message naming the key, before any work."""
 
+import dataclasses
 import os
 import re
 import subprocess
@@ -32,6 +33,13 @@ def test_defaults_compose_to_dqn_on_the_8_bit_game(config_factory):
     assert (config.algo.name, config.task.name, config.task.n_bits) == ("dqn", "bitflip", 8)
 
 
+def test_ber_distil_is_algo_ber_that_distils_at_half_success(config_factory):
+    ber, distil = (config_factory(f"algo={a}", "task=random_target") for a in ("ber", "ber_distil"))
+    assert (ber.algo.ber.distil_at, distil.algo.ber.distil_at) == (None, 0.5)
+    assert dataclasses.replace(distil.algo.ber, distil_at=None) == ber.algo.ber
+    assert distil.algo.name == "ber_distil" and distil.algo.replay == "ber"
+
+
 def test_ber_td3_is_algo_ber_with_td3_as_its_learner(config_factory):
     ber, ber_td3 = (config_factory(f"algo={a}", "task=random_target") for a in ("ber", "ber_td3"))
     assert (ber_td3.algo.name, ber_td3.algo.base, ber_td3.algo.replay) == ("ber_td3", "td3", "ber")
@@ -50,6 +58,7 @@ def test_public_overrides_reach_the_config(config_factory):
         ("task.n_bits=0", "task.n_bits"),
         ("seed=-1", "seed"),
         ("algo.ber.p_trial=1.5", "algo.ber.p_trial"),
+        ("algo.ber.distil_at=1.5", "algo.ber.distil_at"),
         ("algo.her.ratio=-0.1", "algo.her.ratio"),
         ("algo.ber.schedule.horizon=-5", "algo.ber.schedule.horizon"),
         ("algo.base=ddpg", "algo.base"),

@@ -95,6 +95,25 @@ def test_ber_run_logs_p_backward_and_backward_trials(tmp_path, config_factory):
     assert trials == [True, True, False, False, False, False]
 
 
+def test_a_distilling_run_draws_no_more_from_r_b_after_its_first_full_window(
+    tmp_path, config_factory
+):
+    config = config_factory(
+        "algo=ber",
+        "task.n_bits=3",
+        "task.num_envs=10",
+        "epochs=8",
+        "eval_episodes=0",
+        "algo.ber.schedule.name=constant",
+        "algo.ber.distil_at=0.0",  # reached by the first full window: 50 episodes, epoch 5
+        "rerun.enabled=false",
+    )
+    train(config, tmp_path, "ber")
+    rows = _rows(tmp_path / "metrics.csv")
+    assert [float(r["p_backward"]) for r in rows] == [0.5] * 5 + [0.0] * 3
+    assert all(int(r["backward_trials"]) > 0 for r in rows[5:])  # P_b keeps its schedule
+
+
 def test_ber_without_backward_trials_runs_none(tmp_path, config_factory):
     config = config_factory(
         "algo=ber",

@@ -47,6 +47,10 @@ class BERConfig:
     backward_trials: bool = True  # run backward trials (Algorithm 1, line 19) w.p. P_b
     p_trial: float | None = None  # P_b; None: P_b = P_{t,b}, as in the paper
     backward_draws: bool = True  # draw from R_b w.p. P_{t,b}; false: never (P_b keeps schedule)
+    # P_{t,b} = 0 from the epoch after the moving success (a full window of the last 50
+    # episodes) first reaches this level: the distillation of Sec. II-B done at once, not by
+    # decay; null: never (the paper). Backward trials keep P_b's schedule.
+    distil_at: float | None = None
     cut_at_goal: bool = True  # end each reversed episode at its first twin reaching the goal
     back_step: str | None = None  # moved to task.back_step (the snake's f); still sets it
 
@@ -58,6 +62,7 @@ class BERConfig:
         ):
             require_one_of(value, allowed, f"algo.ber.{key}")
         require_probability(self.p_trial, "algo.ber.p_trial")
+        require_probability(self.distil_at, "algo.ber.distil_at")
         require_probability(self.schedule.p0, "algo.ber.schedule.p0")
         require_probability(self.schedule.p_end, "algo.ber.schedule.p_end")
         if self.schedule.horizon is not None:

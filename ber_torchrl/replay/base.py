@@ -12,6 +12,7 @@ slots of each TorchRL buffer (``persistence``), the one path every checkpoint ta
 from __future__ import annotations
 
 import abc
+from collections.abc import Sequence
 from typing import Any
 
 import torch
@@ -44,6 +45,9 @@ class Replay(abc.ABC):
     def updates(self, default: int) -> int:
         """Optimisation steps this epoch; ``default`` is the config's updates_per_epoch."""
         return default
+
+    def end_epoch(self, window: Sequence[float]) -> None:  # noqa: B027 (an optional hook)
+        """The epoch's end, with the successes of the last (up to 50) episodes, in order."""
 
     def backward_trial_rows(self) -> torch.Tensor | None:
         """Which of the epoch's episodes a backward trial follows (bool ``[B]``); ``None``:

@@ -12,6 +12,7 @@ their storages directly, skipping the members' ``_sample`` and with it HER's rel
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import torch
@@ -21,7 +22,7 @@ from torchrl.data import LazyTensorStorage, ReplayBuffer, TensorDictReplayBuffer
 from torchrl.envs.transforms import Compose
 
 from ber_torchrl.envs.reversible import ReversibleEnv
-from ber_torchrl.episodes import paper_episode
+from ber_torchrl.episodes import EPISODE_WINDOW, paper_episode
 from ber_torchrl.replay.base import Replay, draw
 from ber_torchrl.replay.persistence import buffer_state, load_buffer_state
 from ber_torchrl.replay.schedules import Schedule
@@ -78,6 +79,11 @@ class BERReplay(Replay):
         backward_key: where each sampled transition's origin is marked (True: from R_b).
         batch_size: default size of :meth:`sample`.
         keys: the entries a minibatch carries (``Learner.in_keys``); None: all.
+        distil_at: P_{t,b} = 0 from the epoch after the moving success (a full window,
+            given to :meth:`end_epoch`) first reaches this level; None: the schedule alone
+            decides. The distillation of Sec. II-B at once rather than by decay: the
+            collapse study (``docs/results/snake/collapse.md``) found R_b's draws behind
+            the snake's collapses once it succeeds. P_b keeps its schedule.
     """
 
     def __init__(
@@ -94,6 +100,7 @@ class BERReplay(Replay):
         backward_key: NestedKey = ("ber", "backward"),
         batch_size: int | None = None,
         keys: list[NestedKey] | None = None,
+        distil_at: float | None = None,
     ) -> None:
         if not _has_back_step(backward_replay):
             raise ValueError(
@@ -115,6 +122,8 @@ class BERReplay(Replay):
         self.backward_key = backward_key
         self.batch_size = batch_size
         self.keys = keys
+        self.distil_at = distil_at
+        self.distilled_at: int | None = None  # the epoch after which R_b is no longer drawn
         self.set_epoch(0)
 
     # -- schedule ----------------------------------------------------------------
@@ -130,7 +139,8 @@ class BERReplay(Replay):
             episodes = [max(i, 0) for i in range(paper_episode(epoch - 1, b) + 1, last + 1)]
         else:
             last, episodes = epoch, [epoch]
-        p_backward = self.schedule(last)
+        distilled = self.distilled_at is not None and epoch > self.distilled_at
+        p_backward = 0.0 if distilled else self.schedule(last)
         # float32 like the draws, so that B = 1 draws exactly as a scalar P_b would.
         p_trials = torch.tensor([self.trial_schedule(i) for i in episodes], dtype=torch.float32)
         for key, p in (("p_backward", torch.tensor(p_backward)), ("p_trial", p_trials)):
@@ -139,6 +149,14 @@ class BERReplay(Replay):
         self.epoch = epoch
         self.p_backward = p_backward
         self.p_trial = p_trials  # P_b per episode of the epoch ([B] or [1])
+
+    def end_epoch(self, window: Sequence[float]) -> None:
+        """The epoch's end: once the last ``EPISODE_WINDOW`` episodes' success (a full
+        window, the paper's moving success) reaches ``distil_at``, R_b is drawn no more."""
+        if self.distil_at is None or self.distilled_at is not None:
+            return
+        if len(window) >= EPISODE_WINDOW and sum(window) / len(window) >= self.distil_at:
+            self.distilled_at = self.epoch
 
     def backward_trial_rows(self) -> torch.Tensor:
         """Which of the epoch's B episodes are followed by a backward trial (Algorithm 1,
@@ -203,6 +221,7 @@ class BERReplay(Replay):
             "backward_replay": buffer_state(self.backward_replay),
             "generator": self.generator.get_state(),
             "epoch": self.epoch,
+            "distilled_at": self.distilled_at,
         }
 
     def load_state_dict(self, state_dict: dict[str, Any]) -> None:
@@ -210,6 +229,7 @@ class BERReplay(Replay):
         load_buffer_state(self.forward_replay, state_dict["forward_replay"])
         load_buffer_state(self.backward_replay, state_dict["backward_replay"])
         self.generator.set_state(state_dict["generator"])
+        self.distilled_at = state_dict.get("distilled_at")  # older checkpoints: not yet
         self.set_epoch(state_dict["epoch"])
 
 

@@ -8,6 +8,12 @@
 #   bash sweeps/collapse.sh [RUNS_DIR] [JOBS]
 #   POINTS="ber/seed2:10" VARIANTS="control no_draws" AFTER=30 bash sweeps/collapse.sh
 #
+# The screen behind algo=ber_distil (docs/results/snake/collapse.md): R_b's draws off from the
+# epoch after each eight-seed BER run's moving success first reached 0.5 (a full window):
+#   PARENTS=docs/results/snake/paper_budget/eight_seeds/runs/random_target \
+#   POINTS="ber/seed0:11 ber/seed1:34 ber/seed2:12 ber/seed3:14" VARIANTS=no_draws AFTER=120 \
+#   ARCHIVE=docs/results/snake/collapse/distil_screen bash sweeps/collapse.sh runs/distil_screen
+#
 # Then: python -m ber_torchrl.report collapse docs/results/snake/collapse/runs \
 #         --out docs/results/snake/collapse
 set -euo pipefail
@@ -18,7 +24,7 @@ JOBS=${2:-1}
 AFTER=${AFTER:-30}
 ARCHIVE=${ARCHIVE:-docs/results/snake/collapse/runs}
 COMMIT=${COMMIT:-1}
-PARENTS=docs/results/snake/paper_budget/runs/random_target
+PARENTS=${PARENTS:-docs/results/snake/paper_budget/runs/random_target}
 # parent:branch epoch, a little before each collapse (BER seed 2 falls below 0.2 by epoch 20,
 # seed 1 by 54, HER seed 0 by 46); the first three first, so that each parent has one soon
 POINTS=${POINTS:-ber/seed2:10 ber/seed1:40 her/seed0:36 ber/seed2:14 ber/seed1:46 her/seed0:42}

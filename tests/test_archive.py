@@ -88,10 +88,11 @@ def test_a_damaged_summary_archives_no_run(sweep, tmp_path, capsys):
 
 def test_every_archived_run_in_the_repository_passes_the_checks():
     """Archived by older versions too: each loads for evaluate and for report. The collapse
-    study's branches keep no networks (only what its table reads): they load for report."""
+    study's branches (its screens too) keep no networks, only what its tables read: they load
+    for report."""
     runs = sorted(path.parent for path in (ROOT / "docs" / "results").rglob("summary.json"))
     assert len(runs) >= 40
-    kept_branches = ROOT / "docs" / "results" / "snake" / "collapse" / "runs"
+    kept_branches = ROOT / "docs" / "results" / "snake" / "collapse"
     for run in runs:
         if not run.is_relative_to(kept_branches):
             check_run_dir(run)  # evaluate's and archive's check

@@ -143,9 +143,7 @@ def run_ours(env, base: str, episodes: int, seed: int) -> dict[str, float]:
     start = time.perf_counter()
     with mock.patch.object(trials, "run_trial", phases.timed("trial (run_trial)", run_trial)):
         for epoch in range(episodes):
-            _, figures, _ = run_epoch(
-                epoch, env, learner, replay, algo.warmup_epochs, algo.updates_per_epoch
-            )
+            _, figures, _ = run_epoch(epoch, env, learner, replay, algo)
             steps += figures["env_steps"]
     wall = time.perf_counter() - start
     return {

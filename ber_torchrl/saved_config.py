@@ -56,6 +56,10 @@ def upgrade_saved(saved: dict[str, Any]) -> dict[str, Any]:
     * Runs saved before branches existed have no ``branch``/``branch_epoch``/``branch_seed``:
       not a branch;
       nor ``schedule_epochs``: their schedules spanned their ``epochs``.
+    * Runs saved before ``algo.ber.distil_at`` have none: never, the paper's schedule alone.
+    * Runs saved before backward trials stepped the drawn rows alone have no
+      ``algo.ber.backward_rows``: ``all``, the trials they ran (the length of a trial, and so
+      the exploration noise drawn, depends on the rows not drawn too).
     * Runs saved before envs became plug-ins: :func:`_upgrade_task`.
     """
     ber = saved.get("algo", {}).get("ber", {})
@@ -65,6 +69,8 @@ def upgrade_saved(saved: dict[str, Any]) -> dict[str, Any]:
         schedule["name"] = "step" if bitflip else "exponential"
     if "backward_replay" in ber:
         ber["backward_draws"] = ber.pop("backward_replay")
+    ber.setdefault("distil_at", None)
+    ber.setdefault("backward_rows", "all")
     saved.setdefault("branch", None)
     saved.setdefault("branch_epoch", None)
     saved.setdefault("branch_seed", None)

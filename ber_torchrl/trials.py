@@ -10,8 +10,9 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import EnvBase
-from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
+from ber_torchrl.envs.partial_steps import STEP_KEY
 from ber_torchrl.envs.protocols import EpisodeMetrics
 from ber_torchrl.episodes import SUCCESSES_COLUMN, success_string
 
@@ -25,26 +26,45 @@ def run_trial(
     env: EnvBase,
     policy: TensorDictModuleBase,
     start: TensorDictBase | None = None,
+    rows: torch.Tensor | None = None,
 ) -> TensorDictBase:
-    """Run one episode in each env of the batch; return it as ``[*batch, T]``.
+    """Run one episode in each env of the batch, or in each of ``rows`` ([*B] bool), side
+    by side; return it as ``[*batch, T]``, T the longest of those episodes.
 
-    Rows that finish early are padded with the steps after their end (the env resets them);
-    ``MASK_KEY`` marks the steps that belong to each row's first episode.
-    ``start`` (reset input with a given start and goal) is how backward trials begin.
+    TorchRL's rollout (``break_when_all_done``, no auto-reset) written out, because that one
+    steps every row first and resets a row that starts done. A row that has ended, or is not
+    among ``rows``, is left out of each step (TorchRL's partial steps, ``envs.partial_steps``:
+    an env that honours them spends nothing on it) and padded with its last step.
+    ``MASK_KEY`` marks the steps of each row's episode, none of a row left out. The policy
+    acts on every row, so that each row's exploration noise is the one it gets in the full
+    batch. ``start`` (reset input with a given start and goal) is how backward trials begin.
     The trial runs for at most ``env.max_steps`` (``envs.protocols.Trainable``).
     """
-    first = env.reset(start)
-    trajectory = env.rollout(
-        env.max_steps,
-        policy,
-        auto_reset=False,
-        tensordict=first,
-        break_when_any_done=False,
-        break_when_all_done=True,
-    )
-    done = trajectory["next", "done"].squeeze(-1).long()
-    ended_before = done.cumsum(-1) - done  # episodes that ended before this step
-    trajectory.set(MASK_KEY, ended_before == 0)
+    tensordict = env.reset(start)
+    running = torch.ones(env.batch_size, dtype=torch.bool, device=tensordict.device)
+    if rows is not None:
+        running &= rows.reshape(env.batch_size).to(tensordict.device)
+    steps: list[TensorDictBase] = []
+    stepped: list[torch.Tensor] = []
+    for _ in range(env.max_steps):
+        tensordict.update(policy(tensordict))
+        if not running.all():
+            tensordict.set(STEP_KEY, running)
+        tensordict = env.step(tensordict)
+        tensordict.pop(STEP_KEY, None)
+        steps.append(tensordict.copy())
+        stepped.append(running)
+        running = running & ~tensordict["next", "done"].reshape(env.batch_size)
+        if not running.any():
+            break
+        tensordict = step_mdp(tensordict, exclude_action=False)
+    trajectory = torch.stack(steps, len(env.batch_size)).refine_names(..., "time")
+    mask = torch.stack(stepped, -1)
+    # each row's steps after its last repeat it (TorchRL pads step by step, at more cost)
+    last = (mask.sum(-1, keepdim=True) - 1).clamp(min=0)
+    time = torch.arange(mask.shape[-1], device=mask.device)
+    trajectory = torch.gather(trajectory, trajectory.ndim - 1, time.minimum(last).expand_as(mask))
+    trajectory.set(MASK_KEY, mask)
     return trajectory
 
 
@@ -74,15 +94,17 @@ def epoch_trials(
     policy: TensorDictModuleBase,
     replay: Replay,
     check: Callable[[TensorDictBase], None] = lambda trial: None,
+    backward_rows: str = "drawn",
 ) -> tuple[TensorDictBase, dict[str, float | str]]:
     """One epoch's trials, stored in ``replay``; returns the forward trial and its figures
     (means over the batch, and each episode's success in episode order: ``SUCCESSES_COLUMN``).
 
     The forward trial from fresh starts and goals (lines 6-13), then, for the episodes
     ``replay.backward_trial_rows()`` names, a backward trial from the goal back to the start
-    (line 19, ``env.backward_start``). The batch runs side by side; the rows not asked for
-    are masked out, so the replay stores none of them. ``check`` sees each trial before the
-    replay does (the loop's test for non-finite numbers).
+    (line 19, ``env.backward_start``). ``backward_rows`` (``algo.ber.backward_rows``):
+    ``drawn`` steps those rows alone (``run_trial``'s ``rows``); ``all`` steps the whole batch,
+    as runs saved before the key did. The replay stores the drawn rows alone either way.
+    ``check`` sees each trial before the replay does (the loop's test for non-finite numbers).
     """
     with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
         trajectory = run_trial(env, policy)
@@ -95,7 +117,8 @@ def epoch_trials(
         if rows is not None:
             figures.update(backward_trials=0, backward_success=float("nan"))
         if rows is not None and rows.any():
-            backward = run_trial(env, policy, env.backward_start(trajectory[..., 0]))
+            start = env.backward_start(trajectory[..., 0])
+            backward = run_trial(env, policy, start, rows if backward_rows == "drawn" else None)
             backward[MASK_KEY] &= rows.reshape(*rows.shape, 1).to(backward.device)
             check(backward)
             replay.extend(backward)

@@ -23,7 +23,7 @@ from torchrl.modules import MLP, AdditiveGaussianModule, TanhModule, ValueOperat
 from torchrl.objectives import DDPGLoss, SoftUpdate
 
 from ber_torchrl import BERReplay, SoftSnakeEnv, make_backward_replay, make_schedule
-from ber_torchrl.trials import MASK_KEY, run_trial, trial_stats
+from ber_torchrl.trials import run_trial, trial_stats
 
 
 def main(epochs: int, envs: int, max_steps: int, updates: int, seed: int) -> list[float]:
@@ -86,8 +86,7 @@ def main(epochs: int, envs: int, max_steps: int, updates: int, seed: int) -> lis
             replay.extend(forward)  # real transitions into R_f, their twins into R_b
             rows = replay.backward_trial_rows()  # which episodes P_b picks for line 19
             if rows.any():  # line 19: a backward trial, from the goal back to the start
-                backward = run_trial(env, explore, env.backward_start(forward[..., 0]))
-                backward[MASK_KEY] &= rows.reshape(-1, 1)
+                backward = run_trial(env, explore, env.backward_start(forward[..., 0]), rows)
                 replay.extend(backward)
         for _ in range(updates):  # lines 22-26: minibatches drawn by S_t
             batch = replay.sample()

@@ -72,6 +72,7 @@ def test_public_overrides_reach_the_config(config_factory):
         ("rerun.episode_every=-5", "rerun.episode_every"),
         (("algo=her", "algo.her.strategy=bogus"), "algo.her.strategy"),
         (("algo=ber", "algo.ber.schedule.rate=-1"), "algo.ber.schedule.rate"),
+        (("algo=ber", "algo.ber.backward_rows=some"), "algo.ber.backward_rows"),
         ("device=bogus", "device"),
         ("seed=99999999999", "seed"),
         ("+epoch=5", "epoch: not a config key (did you mean epochs?)"),
@@ -189,6 +190,13 @@ def test_a_saved_backward_replay_key_loads_as_backward_draws(tmp_path, config_fa
     saved = _saved_with_the_old_name_of_backward_draws(config_factory("algo=ber"))
     (tmp_path / "config.yaml").write_text(OmegaConf.to_yaml(saved))
     assert load_run_config(tmp_path).algo.ber.backward_draws is False
+
+
+def test_a_run_saved_before_backward_rows_loads_as_stepping_every_row(tmp_path, config_factory):
+    saved = OmegaConf.to_container(OmegaConf.structured(config_factory("algo=ber")))
+    assert saved["algo"]["ber"].pop("backward_rows") == "drawn"  # a new run's
+    (tmp_path / "config.yaml").write_text(OmegaConf.to_yaml(saved))
+    assert load_run_config(tmp_path).algo.ber.backward_rows == "all"  # the trials it ran
 
 
 def test_a_checkpoints_identity_with_the_old_key_matches_the_run_it_was_saved_by(config_factory):

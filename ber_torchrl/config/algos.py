@@ -15,6 +15,8 @@ CONTINUOUS_BASES = ("ddpg", "td3", "sac", "ppo")
 REPLAYS = ("uniform", "her", "ber", "ber_her", "on_policy")
 HER_STRATEGIES = ("future", "final", "episode", "random")  # TorchRL's HERReplayBuffer
 SCHEDULE_COUNTS = ("episodes", "epochs")
+#: Which rows a backward trial steps (``trials.epoch_trials``): those P_b drew, or the batch.
+BACKWARD_ROWS = ("drawn", "all")
 
 
 @dataclass
@@ -52,6 +54,9 @@ class BERConfig:
     # decay; null: never (the paper). Backward trials keep P_b's schedule.
     distil_at: float | None = None
     cut_at_goal: bool = True  # end each reversed episode at its first twin reaching the goal
+    # the rows a backward trial steps: drawn (the others cost nothing) | all (the batch, the
+    # others masked out: what runs saved before the key did, so that they replay exactly)
+    backward_rows: str = "drawn"
     back_step: str | None = None  # moved to task.back_step (the snake's f); still sets it
 
     def __post_init__(self) -> None:
@@ -59,6 +64,7 @@ class BERConfig:
             ("schedule.name", self.schedule.name, tuple(SCHEDULES)),
             ("schedule.count", self.schedule.count, SCHEDULE_COUNTS),
             ("back_step", self.back_step, (None, *BACK_STEPS)),
+            ("backward_rows", self.backward_rows, BACKWARD_ROWS),
         ):
             require_one_of(value, allowed, f"algo.ber.{key}")
         require_probability(self.p_trial, "algo.ber.p_trial")

@@ -8,6 +8,7 @@ from tensordict.nn import TensorDictModule
 from torchrl.data import Binary, Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from ber_torchrl.envs.protocols import ResetRestep
 from ber_torchrl.envs.reversible import ReversibleEnv
 
 
@@ -16,7 +17,7 @@ def bitflip_policy_input(state: torch.Tensor, goal: torch.Tensor) -> torch.Tenso
     return torch.cat([state, goal], dim=-1).float()
 
 
-class BitFlipEnv(ReversibleEnv, EnvBase):
+class BitFlipEnv(ReversibleEnv, ResetRestep, EnvBase):
     """n bits, flip one per step, reach the goal bits.
 
     Keys: ``state`` (current bits), ``desired_goal``, ``achieved_goal`` (= ``state``),
@@ -27,7 +28,8 @@ class BitFlipEnv(ReversibleEnv, EnvBase):
 
     ``reset`` draws start and goal uniformly and independently; entries of the input
     tensordict under ``state`` / ``desired_goal`` are used instead when given (BER's
-    backward trials reset to a chosen start and goal).
+    backward trials reset to a chosen start and goal; a re-step, ``ResetRestep``, too: the
+    bits and the goal are all a step reads).
     """
 
     def __init__(

@@ -5,7 +5,9 @@ One ``GymWrapper`` per row of the batch, not one vector env: a backward trial se
 simulator to a given state, which gymnasium's vector envs (TorchRL's ``GymEnv(num_envs=…)``
 runs them in subprocesses) do not reach. The state is the gymnasium observation with the
 achieved goal after it, so that ``achieved_goal(state)`` is exact for any such env; ⊙ is the
-state with the desired goal after it.
+state with the desired goal after it. A twin is re-stepped (``protocols.Restep``) by the same
+setter as a backward trial's start: Fetch's observation does not hold the arm's joints, so
+its gripper is placed and the arm settles at rest there; K is measured in goal space only.
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ from tensordict.nn import TensorDictModule
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase, GymWrapper
 
+from ber_torchrl.envs.partial_steps import stepped_rows, unstepped
+from ber_torchrl.envs.protocols import ResetRestep
 from ber_torchrl.envs.reversible import ReversibleEnv
 
 GOAL_KEYS = ("observation", "achieved_goal", "desired_goal")
@@ -56,6 +60,9 @@ def set_point_maze(env: Any, observation: np.ndarray, achieved: np.ndarray) -> d
     return env._get_obs(env.point_env._get_obs()[0])  # PointEnv._get_obs: (obs, info)
 
 
+#: The setters that set the whole observation (PointMaze's ball: position and velocity), so
+#: that a re-stepped twin is the real outcome in observation space too, not only in goal space.
+WHOLE_OBSERVATION = (set_point_maze,)
 #: Back-step maps and state setters by the names a task config may give.
 BACK_STEPS: dict[str, Callable[[TensorDictBase], torch.Tensor]] = {"negate": negate}
 SETTERS: dict[str, StateSetter] = {"fetch": set_fetch_gripper, "point_maze": set_point_maze}
@@ -100,7 +107,7 @@ def _state_and_goal(state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
     return torch.cat([state, goal], -1)
 
 
-class GoalGymEnv(ReversibleEnv, EnvBase):
+class GoalGymEnv(ReversibleEnv, ResetRestep, EnvBase):
     """A batch of one gymnasium goal env (``env_id``) for BER; ``back_step`` is f, by name
     (``negate``) or dotted path, and ``set_state`` how a backward trial is placed."""
 
@@ -196,6 +203,19 @@ class GoalGymEnv(ReversibleEnv, EnvBase):
             {"state": start, "desired_goal": self.achieved_goal(state)}
         )
 
+    def restep(self, transitions: TensorDictBase) -> torch.Tensor:
+        """Each root set by ``set_state`` (as a backward trial's start), then stepped."""
+        if self._set_state is None:
+            raise ValueError(
+                f"task.env.set_state: none for {self._gym.spec.id}, so no twin can be re-stepped"
+            )
+        return super().restep(transitions)
+
+    def restep_spaces(self, state: torch.Tensor) -> dict[str, torch.Tensor]:
+        """The observation where the setter sets all of it (:data:`WHOLE_OBSERVATION`)."""
+        whole = self._set_state in WHOLE_OBSERVATION
+        return {"observation": state[..., : self._sizes[0]]} if whole else {}
+
     def _reward(self, achieved: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
         reward = self._gym.compute_reward(
             achieved.detach().cpu().double().numpy(), goal.detach().cpu().double().numpy(), {}
@@ -236,8 +256,13 @@ class GoalGymEnv(ReversibleEnv, EnvBase):
         return self._last.clone()
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        stepped = stepped_rows(self, tensordict)
+        given = None if stepped is None else unstepped(self, tensordict)
         rows = []
         for i, row in enumerate(self._rows):
+            if given is not None and not stepped[i]:  # TorchRL's partial step: not simulated
+                rows.append(given[i])
+                continue
             action = tensordict["action"][i].detach().cpu()
             out = row.step(TensorDict(action=action))["next"]
             step = self._observe(out)

@@ -3,7 +3,8 @@
 
 Every env that ``train.py`` runs declares :class:`Trainable`'s members; the rest is optional,
 and the loop and the logger look for it with ``isinstance``: :class:`Curriculum`,
-:class:`EpisodeMetrics`, :class:`BodyView`. An env class may also check its arguments before
+:class:`EpisodeMetrics`, :class:`BodyView`; ``ber_torchrl.reversibility`` looks for
+:class:`Restep`. An env class may also check its arguments before
 any directory is made (:data:`CHECK_ARGUMENTS`).
 
 How a run builds its env (``build.env_from_config``), so that an env of a user's own needs
@@ -95,3 +96,42 @@ class BodyView(Protocol):
 
     def body_polyline(self, tensordict: TensorDictBase) -> torch.Tensor:
         """The body's shape as world-frame points, ``[*B, K, 2]``."""
+
+
+@runtime_checkable
+class Restep(Protocol):
+    """An env that can take a stored transition's step again: the real outcome s_{b,t} of a
+    twin's action at s_{t+1}, on which ``ber_torchrl.reversibility`` measures K (Eq. 2)."""
+
+    def restep(self, transitions: TensorDictBase) -> torch.Tensor:
+        """The raw state [N, S] that the env really reaches from each root of a flat [N] batch
+        of transitions (its state, goal and history) under its ``action``."""
+
+    def restep_spaces(self, state: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Named views [..., d] of a raw state, beside the goal space (where K is always
+        measured), in which :meth:`restep`'s outcome is the real one; ``{}`` where the root can
+        be set only in part (a body put at its achieved goal without its velocity)."""
+
+
+class ResetRestep:
+    """:class:`Restep` for a ``ReversibleEnv`` whose plain reset to given keys (the contract's
+    reset of a backward trial) sets all that its step reads: the roots are reset into the
+    env's own batch, a batch at a time, and stepped. The env is left where the last one ended.
+    """
+
+    def restep(self, transitions: TensorDictBase) -> torch.Tensor:
+        keys = [self.state_key, self.goal_key]
+        if self.history_length > 0:
+            keys.append(self.history_key)
+        size, outcomes = self.batch_size.numel(), []
+        for chunk in transitions.split(size):
+            rows = torch.arange(size, device=chunk.device) % chunk.shape[0]  # the last padded
+            root = chunk[rows].reshape(self.batch_size)
+            td = self.reset(root.select(*keys))
+            td["action"] = root["action"]
+            reached = self.step(td)["next", self.state_key]
+            outcomes.append(reached.reshape(size, -1)[: chunk.shape[0]])
+        return torch.cat(outcomes)
+
+    def restep_spaces(self, state: torch.Tensor) -> dict[str, torch.Tensor]:
+        return {}

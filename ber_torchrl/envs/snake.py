@@ -17,19 +17,14 @@ from tensordict.nn import TensorDictModule
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from ber_torchrl.envs.partial_steps import keep_unstepped, on_rows, stepped_rows
 from ber_torchrl.envs.physics.body import body_polyline
 from ber_torchrl.envs.physics.fused import PERIODS, check_step_size
 from ber_torchrl.envs.physics.params import PneumaticParams, require_positive
 from ber_torchrl.envs.physics.pneumatic import PeriodCurvature
+from ber_torchrl.envs.protocols import ResetRestep
 from ber_torchrl.envs.reversible import ReversibleEnv
-from ber_torchrl.envs.snake_state import (
-    STATE_DIM,
-    com,
-    heading,
-    make_state,
-    motion,
-    start_com,
-)
+from ber_torchrl.envs.snake_state import STATE_DIM, com, heading, make_state, motion, start_com
 from ber_torchrl.envs.snake_task import BACK_STEPS, RING_RADII, TASK_DEFAULTS, TASKS
 from ber_torchrl.episodes import paper_episode
 
@@ -73,7 +68,7 @@ def _check_goal(name: str, goal: torch.Tensor, batch_size: tuple[int, ...]) -> N
         raise ValueError(f"{name!r} must be finite, got {goal.flatten()[:4].tolist()}")
 
 
-class SoftSnakeEnv(ReversibleEnv, EnvBase):
+class SoftSnakeEnv(ReversibleEnv, ResetRestep, EnvBase):
     """Pneumatic soft snake robot reaching a target on the plane; one step = one period T.
 
     Keys: ``state`` [*B, 8] = (x̄, ȳ, θ̄, ẋ̄, ẏ̄, θ̄', x̄_0, ȳ_0) — the COM pose and velocity
@@ -209,6 +204,11 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
 
     def achieved_goal(self, state: torch.Tensor) -> torch.Tensor:
         return com(state)
+
+    def restep_spaces(self, state: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Beside the COM, the pose (x̄, ȳ, (L/2)·θ̄): a turn weighs as the arc of the ends."""
+        turn = 0.5 * self.params.length * heading(state).unsqueeze(-1)
+        return {"pose": torch.cat([com(state), turn], dim=-1)}
 
     def with_episode_start(self, state: torch.Tensor, start: torch.Tensor) -> torch.Tensor:
         """The start COM (x̄_0, ȳ_0) that fixes ΔL_0 of Eq. 13, set to ``start``'s COM."""
@@ -376,15 +376,16 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
         action = self._checked_action(tensordict["action"])
         state, goal = tensordict[self.state_key], tensordict[self.goal_key]
         history = tensordict[self.history_key]
-        flat_state = state.reshape(-1, STATE_DIM)
         b_m = self.params.b_m
-        moved = PERIODS[self.physics](
+        moved = on_rows(  # the rows TorchRL's partial step names: the others cost nothing
+            stepped_rows(self, tensordict),
+            PERIODS[self.physics],
             action[..., :2].reshape(-1, 2) * b_m,
             history[..., :2].reshape(-1, 2) * b_m,
             wave_direction(action).reshape(-1),
-            motion(flat_state),
-            self.dt,
-            self.params,
+            motion(state.reshape(-1, STATE_DIM)),
+            dt=self.dt,
+            params=self.params,
         )
         next_state = make_state(moved.reshape(*self.batch_size, -1), start_com(state))
         next_history = torch.cat([self.history_entry(action), history[..., :2]], dim=-1)
@@ -395,4 +396,4 @@ class SoftSnakeEnv(ReversibleEnv, EnvBase):
         out["reward"] = self.compute_reward(state, action, next_state, goal)
         out["terminated"], out["truncated"] = terminated, truncated
         out["done"] = terminated | truncated
-        return out
+        return keep_unstepped(self, tensordict, out)

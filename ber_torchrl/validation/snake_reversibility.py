@@ -3,15 +3,13 @@ the twins that R_b stores.
 
 The paper's f(a) = (b_{a,1}, b_{a,2}, −c) keeps the biases; the exact map ã = (b_{t−1}, −c)
 takes them from s_t's history, so that the twin's period ramps b_t → b_{t−1}, the reverse of
-the forward ramp b_{t−1} → b_t of Eq. 9. Episodes under uniform random actions (``--batch``
-robots, ``--steps`` periods each, from the default start) are back-stepped by
-:class:`BackStep` as R_b does (cut at the goal); each twin (s_{t+1} ⊙ s_0, ã_t, s_t ⊙ s_0) is
-then re-stepped through the simulator from its stored state and history, giving s_b and
-K = ‖s_b − s_t‖ / ‖s_{t+1} − s_t‖ on the COM position (the goal space) and on the pose
-(x̄, ȳ, (L/2)·θ̄), and the correlation of the twin's heading change θ̄_t − θ̄_{t+1} with the
-simulated one θ̄_b − θ̄_{t+1}. Twins that start a reversed episode carry a zero history
-(the reversed episode's start), so they are reported apart. Also draws a forward trajectory
-and its replay under each map from its real end state.
+the forward ramp b_{t−1} → b_t of Eq. 9. K is ``ber_torchrl.reversibility``'s, on the twins
+of its random trials (``--batch`` robots, ``--steps`` periods each, from the default start),
+on the COM position (the goal space) and the pose (x̄, ȳ, (L/2)·θ̄); beside it, for the
+snake only: the correlation of the twin's heading change θ̄_t − θ̄_{t+1} with the simulated
+one θ̄_b − θ̄_{t+1}, K apart for the twins that start a reversed episode (they carry a zero
+history, the reversed episode's start), and a forward trajectory with its replay under each
+map from its real end state.
 
     python -m ber_torchrl.validation.snake_reversibility [--batch 256 --steps 30 --seed 0]
         [--wiring per_actuator]
@@ -27,13 +25,20 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import torch  # noqa: E402
-from tensordict import TensorDict, TensorDictBase  # noqa: E402
+from tensordict import TensorDictBase  # noqa: E402
 
 from ber_torchrl.envs.physics.params import DEFAULT_WIRING, WIRINGS  # noqa: E402
 from ber_torchrl.envs.physics.pneumatic import PneumaticParams  # noqa: E402
 from ber_torchrl.envs.snake import SoftSnakeEnv  # noqa: E402
 from ber_torchrl.envs.snake_state import com, heading  # noqa: E402
 from ber_torchrl.envs.snake_task import BACK_STEPS as MAPS  # noqa: E402
+from ber_torchrl.reversibility import (  # noqa: E402
+    GOAL_SPACE,
+    TABLE_HEAD,
+    random_trials,
+    row,
+    twin_k,
+)
 from ber_torchrl.transforms import BackStep  # noqa: E402
 
 
@@ -42,27 +47,7 @@ def random_episodes(
 ) -> TensorDictBase:
     """``batch`` episodes of ``steps`` periods under uniform random actions, ``[batch, T]``."""
     env = SoftSnakeEnv(batch_size=batch, max_steps=steps, seed=seed, params=params)
-    g = torch.Generator().manual_seed(seed)
-    td, steps_taken = env.reset(), []
-    for _ in range(steps):
-        td["action"] = torch.rand(batch, 3, generator=g) * 2 - 1
-        td = env.step(td)
-        steps_taken.append(td.clone())
-        td = env.step_mdp(td)
-    return torch.stack(steps_taken, dim=1)
-
-
-def restep(twins: TensorDictBase, params: PneumaticParams | None = None) -> torch.Tensor:
-    """s_b: each twin's action applied by the simulator to its stored state and history."""
-    env = SoftSnakeEnv(batch_size=twins.shape[0], params=params)
-    keys = ("state", "desired_goal", "action_history")
-    td = env.reset(TensorDict({k: twins[k] for k in keys}, batch_size=twins.shape))
-    td["action"] = twins["action"]
-    return env.step(td)["next", "state"]
-
-
-def _pose(state: torch.Tensor, length: float) -> torch.Tensor:
-    return torch.cat([com(state), 0.5 * length * heading(state).unsqueeze(-1)], -1)
+    return random_trials(env, seed)
 
 
 def measure(
@@ -70,15 +55,12 @@ def measure(
 ) -> dict[str, torch.Tensor]:
     """Per twin: K on position and pose, the twin's and the simulated heading change, and
     whether it starts a reversed episode."""
-    env = SoftSnakeEnv(params=params, back_step=back_step)
+    env = SoftSnakeEnv(batch_size=trajectory.shape[0], params=params, back_step=back_step)
     twins = BackStep(env).back_step(trajectory)
-    s_from, s_to, s_b = twins["state"], twins["next", "state"], restep(twins, params)
-    length = env.params.length
+    s_from, s_to, s_b = twins["state"], twins["next", "state"], env.restep(twins)
+    k = twin_k(env, twins, s_b)
     out = {"starts": twins["step_count"].reshape(-1) == 0}
-    for space, view in (("position", com), ("pose", lambda s: _pose(s, length))):
-        missed = torch.linalg.vector_norm(view(s_b) - view(s_to), dim=-1)
-        moved = torch.linalg.vector_norm(view(s_from) - view(s_to), dim=-1)
-        out[space] = missed / moved
+    out |= {"position": k[GOAL_SPACE], "pose": k["pose"]}
     out["twin_turn"] = heading(s_to) - heading(s_from)
     out["simulated_turn"] = heading(s_b) - heading(s_from)
     return out
@@ -117,14 +99,6 @@ def _correlation(a: torch.Tensor, b: torch.Tensor) -> float:
     return torch.corrcoef(torch.stack([a, b]))[0, 1].item()
 
 
-def _row(name: str, k: torch.Tensor) -> str:
-    q = torch.quantile(k, torch.tensor([0.5, 0.95]))
-    return (
-        f"| {name} | {k.numel()} | {q[0]:.3f} | {q[1]:.3f} | {k.max():.3f} "
-        f"| {100 * (k < 1).float().mean():.1f} % |"
-    )
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--batch", type=int, default=256)
@@ -143,10 +117,10 @@ def main() -> None:
     for name, m in measured.items():
         inner = ~m["starts"]
         rows += [
-            _row(f"{name} f, COM position, all twins", m["position"]),
-            _row(f"{name} f, COM position, after the reversed start", m["position"][inner]),
-            _row(f"{name} f, pose (x̄, ȳ, L θ̄ / 2), all twins", m["pose"]),
-            _row(f"{name} f, pose, after the reversed start", m["pose"][inner]),
+            row(f"{name} f, COM position, all twins", m["position"]),
+            row(f"{name} f, COM position, after the reversed start", m["position"][inner]),
+            row(f"{name} f, pose (x̄, ȳ, L θ̄ / 2), all twins", m["pose"]),
+            row(f"{name} f, pose, after the reversed start", m["pose"][inner]),
         ]
         turns.append(
             f"| {name} f | {_correlation(m['twin_turn'], m['simulated_turn']):.2f} "
@@ -184,13 +158,14 @@ def main() -> None:
             f"Robot: the `{args.wiring}` wiring (`ber_torchrl.envs.physics.params.WIRINGS`).",
             "",
             "Each twin of a random-action episode (back-stepped and cut at its goal, as R_b "
-            "stores it) is re-stepped through the simulator from its stored state and history. "
+            "stores it) is re-stepped through the simulator from its stored state and history "
+            "(K as `python -m ber_torchrl.reversibility` measures it for any env: "
+            "`docs/reversibility.md`). "
             "The paper's f keeps the biases, (b_t, −c); the exact f reverses the pressure ramp "
             "of Eq. 9, (b_{t−1}, −c). A twin that starts its reversed episode carries a zero "
             "history, so its ramp starts from zero bias under either map.",
             "",
-            "| K measured on | twins | median | 95th pct | max | K < 1 |",
-            "|---|---|---|---|---|---|",
+            *TABLE_HEAD,
             *rows,
             "",
             "Correlation of the twin's heading change with the simulated one:",

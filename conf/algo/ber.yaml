@@ -15,3 +15,4 @@ ber:
   p_trial: null  # P_b; null = P_{t,b}
   backward_draws: true  # false: P_{t,b} = 0, backward trials kept
   cut_at_goal: true  # reversed episodes end at their goal
+  backward_rows: drawn  # all: the whole batch steps, the rest masked (runs saved before it)

@@ -1,5 +1,6 @@
 """Gymnasium goal envs through TorchRL's GymWrapper (the robotics extra): specs, the env's own
-reward and goal test, reset to a given state, f = −a on FetchReach, and a BER run."""
+reward and goal test, reset to a given state, f = −a on FetchReach, and a BER run; the re-step
+of the reversibility diagnostic (K of Eq. 2)."""
 
 import pytest
 
@@ -15,6 +16,9 @@ import torch  # noqa: E402
 from torchrl.envs.utils import check_env_specs  # noqa: E402
 
 from ber_torchrl.envs.goal_gym import GoalGymEnv  # noqa: E402
+from ber_torchrl.reversibility import NEAR, random_trials, twin_k  # noqa: E402
+from ber_torchrl.transforms import BackStep  # noqa: E402
+from ber_torchrl.trials import valid_transitions  # noqa: E402
 from tests.cli import train_cli  # noqa: E402
 
 FETCH = {"env_id": "FetchReach-v4", "register": "gymnasium_robotics", "set_state": "fetch"}
@@ -153,3 +157,39 @@ def test_bad_goal_env_argument_is_refused_by_the_command_line_check(tmp_path, ov
             ["algo=ber", "task=fetch_reach", override, f"hydra.run.dir={tmp_path}/run"]
         )
     assert not (tmp_path / "run").exists()
+
+
+def test_maze_re_step_is_the_real_step_in_the_whole_observation():
+    env = _make(MAZE)
+    forward = valid_transitions(random_trials(_make({**MAZE, "max_steps": 20}, n=2), seed=0))
+    reached = env.restep(forward)  # 40 transitions through a batch of 3
+    torch.testing.assert_close(reached, forward["next", "state"], atol=1e-5, rtol=0)
+    assert list(env.restep_spaces(reached)) == ["observation"]
+
+
+def test_fetch_re_step_sets_the_gripper_not_the_arms_velocity():
+    """Measured in goal space only: from an arm at rest, a step lands within 5 mm."""
+    env = _make(FETCH)
+    forward = valid_transitions(random_trials(_make({**FETCH, "max_steps": 6}, n=2), seed=0))
+    reached = env.achieved_goal(env.restep(forward))
+    error = (reached - forward["next", "achieved_goal"]).norm(dim=-1)
+    assert (error < 5e-3).all(), error
+    assert env.restep_spaces(reached) == {}
+
+
+@pytest.mark.parametrize(
+    "kwargs, low, high", [(FETCH, 0.0, NEAR), (MAZE, 1.0, 4.0)], ids=["fetch", "maze"]
+)
+def test_negated_action_is_nearly_reversible_on_fetch_and_not_on_the_maze(kwargs, low, high):
+    """K of Eq. 2 in goal space: f = −a undoes a mocap step; a force-driven ball coasts on."""
+    env = _make({**kwargs, "max_steps": 15}, n=4)
+    trajectory = random_trials(env, seed=0)
+    k = twin_k(env, BackStep(env).back_step(trajectory))["goal"]
+    assert low < k.nanmedian() < high, k
+
+
+def test_a_re_step_needs_a_state_setter():
+    env = _make({**{k: v for k, v in MAZE.items() if k != "set_state"}, "max_steps": 2})
+    forward = valid_transitions(random_trials(env, seed=0))
+    with pytest.raises(ValueError, match="^task.env.set_state: "):
+        env.restep(forward)

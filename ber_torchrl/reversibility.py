@@ -1,0 +1,256 @@
+"""How far an env is from the reversible case: the paper's K (Eq. 2) on the twins BER stores.
+
+Eq. 2 asks of f that the twin's action ã_t = f(s_t, a_t, s_{t+1}), taken at s_{t+1}, bring
+the env back near s_t: ‖s_{b,t} − s_t‖ ≤ K·‖s_{t+1} − s_t‖, s_{b,t} the real outcome. BER
+assumes K < 1; K = 0 is the reversible case, where R_b holds real transitions. Here each
+twin (s_{t+1}, ã_t, s_t) that R_b would store (``BackStep``, cut at its goal as configured)
+is re-stepped by the env itself (``envs.protocols.Restep``), giving K per twin
+(:func:`twin_k`, which a twin filter can reuse). K is measured in the goal space (the
+achieved goal: every env has one, and it is metric) and in each space where the env vouches
+for its re-step (``restep_spaces``). A twin that does not move there (s_{t+1} = s_t) has no
+K: it is counted apart. The verdict reads the goal space's median (:func:`verdict`). The same
+ratio on the forward transitions themselves, re-stepped, is the re-step's own error: 0 where
+the env sets its whole state, a floor under the twins' K where it cannot (Fetch's arm).
+
+    python -m ber_torchrl.reversibility task=<task> [episodes=16] [seed=0] [threads=1]
+        [task.<key>=…] [algo.ber.cut_at_goal=false]
+
+The task is composed from ``conf/`` as ``train.py`` composes it (with ``algo=ber``); the
+trials are ``episodes`` forward trials side by side (``trials.run_trial``: fresh starts and
+goals, the env's ``max_steps``), under uniform random actions drawn from ``seed``, the env
+seeded with ``seed`` too. Bad input (a key, a task, an env without f or without a re-step)
+stops it with one line naming the key, exit code 2, before any trial.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+
+import torch
+from hydra import compose, initialize_config_dir
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.errors import HydraException
+from omegaconf.errors import OmegaConfBaseException
+from tensordict import TensorDictBase
+from torchrl.envs import EnvBase
+from torchrl.envs.utils import RandomPolicy
+
+from ber_torchrl.build import check_env_class, env_from_config
+from ber_torchrl.command_line import CONF_DIR, _rephrase, jobs
+from ber_torchrl.config import AlgoConfig, Config, ConfigError, register_configs, validate
+from ber_torchrl.envs.protocols import Restep, env_factory
+from ber_torchrl.envs.reversible import ReversibleEnv, missing_methods
+from ber_torchrl.launch import fail
+from ber_torchrl.transforms import BackStep
+from ber_torchrl.trials import run_trial, valid_transitions
+
+#: The space every env has: the achieved goal, which the twins' goals and rewards read.
+GOAL_SPACE = "goal"
+#: The verdict's bounds on the goal space's median K: at most ``EXACT`` is f undoing every
+#: step (float rounding aside); below ``NEAR``, a twin lands within a quarter of its step.
+EXACT = 1e-6
+NEAR = 0.25
+#: The keys of this command beside the config's, with their defaults.
+OWN_KEYS = {"episodes": 16}
+
+
+# -- K per twin -------------------------------------------------------------------------
+
+
+def twin_k(
+    env: ReversibleEnv, twins: TensorDictBase, reached: torch.Tensor | None = None
+) -> dict[str, torch.Tensor]:
+    """K of Eq. 2 per twin [N], by space (:data:`GOAL_SPACE` first, then the env's
+    ``restep_spaces``): ‖s_{b,t} − s_t‖ / ‖s_{t+1} − s_t‖, where a twin's root holds s_{t+1}
+    and its next state s_t, and s_{b,t} is ``reached`` (by default ``env.restep(twins)``);
+    NaN where s_{t+1} = s_t."""
+    if not isinstance(env, Restep):
+        raise TypeError(f"{type(env).__name__} has no restep (envs.protocols.Restep)")
+    key = env.state_key
+    reached = env.restep(twins) if reached is None else reached
+    states = {"from": twins[key], "to": twins["next", key], "reached": reached}
+    views = {GOAL_SPACE: {name: env.achieved_goal(s) for name, s in states.items()}}
+    for name, state in states.items():
+        for space, view in env.restep_spaces(state).items():
+            views.setdefault(space, {})[name] = view
+    k = {}
+    for space, view in views.items():
+        to = view["to"].double()
+        missed = torch.linalg.vector_norm(view["reached"].double() - to, dim=-1)
+        moved = torch.linalg.vector_norm(view["from"].double() - to, dim=-1)
+        k[space] = torch.where(moved > 0, missed / moved, torch.nan)
+    return k
+
+
+def random_trials(env: EnvBase, seed: int) -> TensorDictBase:
+    """One forward trial per row of ``env`` under uniform random actions drawn from ``seed``
+    (in a fork of torch's generator, which the action specs draw from)."""
+    with torch.random.fork_rng(), torch.no_grad():
+        torch.manual_seed(seed)
+        return run_trial(env, RandomPolicy(env.action_spec))
+
+
+# -- what K says --------------------------------------------------------------------------
+
+
+def figures(k: torch.Tensor) -> dict[str, float]:
+    """The distribution of K over twins: their number, those without K (``undefined``), the
+    median, 95th percentile and largest K, and the share with K < 1 (Eq. 2 holds)."""
+    measured = k[~k.isnan()]
+    out = {"twins": k.numel(), "undefined": k.numel() - measured.numel()}
+    if measured.numel():
+        q = torch.quantile(measured, torch.tensor([0.5, 0.95], dtype=measured.dtype))
+        out |= {"median": q[0].item(), "p95": q[1].item(), "max": measured.max().item()}
+        out["below_1"] = (measured < 1).double().mean().item()
+    return out
+
+
+def row(name: str, k: torch.Tensor) -> str:
+    """A markdown row of :data:`TABLE_HEAD` for the K of one space."""
+    f = figures(k)
+    if "median" not in f:
+        return f"| {name} | {f['twins']} | {f['undefined']} | – | – | – | – |"
+    return (
+        f"| {name} | {f['twins']} | {f['undefined']} | {f['median']:.3f} | {f['p95']:.3f} "
+        f"| {f['max']:.3f} | {100 * f['below_1']:.1f} % |"
+    )
+
+
+TABLE_HEAD = (
+    "| K measured on | transitions | no K (did not move) | median | 95th pct | max | K < 1 |",
+    "|---|---|---|---|---|---|---|",
+)
+
+
+def verdict(k: torch.Tensor) -> str:
+    """How far from the reversible case, in one line, from the goal space's K: ``reversible``
+    (every K ≤ :data:`EXACT`), ``nearly`` (median below :data:`NEAR`), ``partly`` (median
+    below 1: Eq. 2 holds for most twins) or ``not reversible`` (median 1 or more)."""
+    f = figures(k)
+    if "median" not in f:
+        return "no verdict: no twin moved in goal space, so none has a K"
+    if f["max"] <= EXACT:
+        return "reversible: f undoes every step (K = 0 on every twin); R_b holds real transitions"
+    median = f["median"]
+    if median < NEAR:
+        kind, meaning = "nearly reversible", "R_b's twins are close to real transitions"
+    elif median < 1:
+        kind, meaning = "partly reversible", "R_b's twins are approximate, BER's help bounded"
+    else:
+        kind = "not reversible under this f"
+        meaning = "a twin ends farther from s_t than its step moved: BER may not help, or hurt"
+    return f"{kind}: median K {median:.2f}, K < 1 for {100 * f['below_1']:.0f} %; {meaning}"
+
+
+# -- the command ----------------------------------------------------------------------------
+
+
+def _lacks(env: object) -> str | None:
+    """What of f and the re-step an env (or its class) lacks, in words; None if nothing."""
+    if missing_methods(env):
+        return "back_step_action (f): BER stores no twins of it, so there is no K to measure"
+    is_restep = issubclass(env, Restep) if isinstance(env, type) else isinstance(env, Restep)
+    if not is_restep:
+        return (
+            "restep (ber_torchrl.envs.protocols.Restep): its twins cannot be re-stepped; "
+            "see docs/reversibility.md"
+        )
+    return None
+
+
+def config_from_command_line(overrides: Sequence[str]) -> Config:
+    """The typed config that ``overrides`` compose from ``conf/`` (``algo=ber`` unless given),
+    checked as ``train.py`` checks a run's, f and the re-step too; ``ConfigError`` in one line
+    naming the key."""
+    given = {o.partition("=")[0].lstrip("+~") for o in overrides}
+    overrides = [*([] if "algo" in given else ["algo=ber"]), *overrides]
+    register_configs()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        try:
+            config = validate(compose("config", overrides=overrides))
+        except (HydraException, OmegaConfBaseException) as error:
+            raise ConfigError(_rephrase(error, "config", overrides)) from None
+    # train.py's checks of the env class for a replay without f: f's line is this tool's
+    check_env_class(config.task, AlgoConfig(name="ddpg"))
+    target = config.task.env_arguments()["_target_"]
+    factory = env_factory(target)
+    lacks = _lacks(factory) if isinstance(factory, type) else None
+    if lacks:
+        raise ConfigError(f"task.env._target_: {target} has no {lacks}")
+    return config
+
+
+def own_keys(argv: Sequence[str]) -> tuple[dict[str, int], list[str]]:
+    """This command's keys (:data:`OWN_KEYS`) and the config's overrides, apart."""
+    jobs(argv, multirun=False)  # every override parses, or one line naming it
+    own, rest = dict(OWN_KEYS), []
+    for override in argv:
+        parsed = OverridesParser.create().parse_override(override)
+        key = parsed.key_or_group
+        if key not in OWN_KEYS:
+            rest.append(override)
+            continue
+        value = parsed.value()
+        if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+            raise ConfigError(f"{key}: must be an integer >= 1, got {override.partition('=')[2]}")
+        own[key] = value
+    return own, rest
+
+
+def report(
+    task: str,
+    episodes: int,
+    max_steps: int,
+    seed: int,
+    k: dict[str, torch.Tensor],
+    own_error: dict[str, torch.Tensor],
+) -> str:
+    """What the command prints: the budget, K's table by space (the twins', then the forward
+    transitions' own: the re-step's error), the verdict and the re-step's error."""
+    own = figures(own_error[GOAL_SPACE])
+    return "\n".join(
+        [
+            f"K of Eq. 2 on task={task}: the twins of {episodes} random-action episodes of up "
+            f"to {max_steps} steps (seed {seed}), re-stepped by the env",
+            "",
+            *TABLE_HEAD,
+            *(row(f"{space}, twins", values) for space, values in k.items()),
+            *(row(f"{space}, forward (re-step error)", v) for space, v in own_error.items()),
+            "",
+            f"verdict: {verdict(k[GOAL_SPACE])}",
+            f"re-step error: median K {own.get('median', 0):.3f}, max {own.get('max', 0):.3f} on "
+            "the forward transitions in goal space (0: exact; else a floor under the twins' K)",
+        ]
+    )
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if {"-h", "--help"} & set(argv):
+        print(__doc__)
+        return
+    try:
+        own, overrides = own_keys(argv)
+        config = config_from_command_line(overrides)
+        torch.set_num_threads(config.threads)
+        episodes = own["episodes"]
+        env = env_from_config(config.task, episodes, config.seed, config.device, evaluation=True)
+        lacks = _lacks(env)  # an env that a factory function builds is checked once built
+        if lacks:
+            target = config.task.env_arguments()["_target_"]
+            raise ConfigError(f"task.env._target_: {target} has no {lacks}")
+    except ConfigError as error:
+        fail(str(error))
+    trajectory = random_trials(env, config.seed)
+    twins = BackStep(env, cut_at_goal=config.algo.ber.cut_at_goal).back_step(trajectory)
+    try:
+        k = twin_k(env, twins)
+    except ValueError as error:  # a re-step the env's arguments do not allow
+        fail(str(error))
+    own_error = twin_k(env, valid_transitions(trajectory))
+    print(report(config.task.name, episodes, env.max_steps, config.seed, k, own_error))
+
+
+if __name__ == "__main__":
+    main()

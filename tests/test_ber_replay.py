@@ -227,6 +227,16 @@ def _window(successes: int, episodes: int = 50) -> list[float]:
     return [1.0] * successes + [0.0] * (episodes - successes)
 
 
+def _after(*windows: list[float], distil_at: float | None = 0.5) -> BERReplay:
+    """A replay at P_{t,b} = 0.4 whose epochs 7, 8, … ended with ``windows``, in the next."""
+    ber = make_ber(BitFlipEnv(4), Constant(0.4), distil_at=distil_at)
+    for epoch, window in enumerate(windows, start=7):
+        ber.set_epoch(epoch)
+        ber.end_epoch(window)
+    ber.set_epoch(7 + len(windows))
+    return ber
+
+
 def test_distil_at_stops_draws_from_the_epoch_after_the_window_reaches_it():
     ber = make_ber(BitFlipEnv(4), Constant(0.4), distil_at=0.5)
     ber.set_epoch(7)
@@ -237,54 +247,28 @@ def test_distil_at_stops_draws_from_the_epoch_after_the_window_reaches_it():
 
 
 def test_distil_at_ignores_a_window_below_the_level():
-    ber = make_ber(BitFlipEnv(4), Constant(0.4), distil_at=0.5)
-    ber.set_epoch(7)
-    ber.end_epoch(_window(24))
-    ber.set_epoch(8)
-    assert ber.p_backward == 0.4
+    assert _after(_window(24)).p_backward == 0.4
 
 
 def test_distil_at_waits_for_a_full_window_of_50_episodes():
-    ber = make_ber(BitFlipEnv(4), Constant(0.4), distil_at=0.5)
-    ber.set_epoch(1)
-    ber.end_epoch([1.0] * 8)
-    ber.set_epoch(2)
-    assert ber.p_backward == 0.4
+    assert _after([1.0] * 8).p_backward == 0.4
 
 
 def test_distillation_is_for_good_when_success_falls_again():
-    ber = make_ber(BitFlipEnv(4), Constant(0.4), distil_at=0.5)
-    ber.set_epoch(7)
-    ber.end_epoch(_window(50))
-    ber.set_epoch(8)
-    ber.end_epoch(_window(0))
-    ber.set_epoch(9)
-    assert ber.p_backward == 0.0
+    assert _after(_window(50), _window(0)).p_backward == 0.0
 
 
 def test_distillation_keeps_the_backward_trials_schedule():
-    ber = make_ber(BitFlipEnv(4), Constant(0.4), distil_at=0.5)
-    ber.set_epoch(7)
-    ber.end_epoch(_window(50))
-    ber.set_epoch(8)
-    assert ber.p_trial.tolist() == [pytest.approx(0.4)]
+    assert _after(_window(50)).p_trial.tolist() == [pytest.approx(0.4)]
 
 
 def test_without_distil_at_the_schedule_alone_decides():
-    ber = make_ber(BitFlipEnv(4), Constant(0.4))
-    ber.set_epoch(7)
-    ber.end_epoch(_window(50))
-    ber.set_epoch(8)
-    assert ber.p_backward == 0.4
+    assert _after(_window(50), distil_at=None).p_backward == 0.4
 
 
 def test_distillation_survives_a_checkpoint():
-    ber = make_ber(BitFlipEnv(4), Constant(0.4), distil_at=0.5)
-    ber.set_epoch(7)
-    ber.end_epoch(_window(50))
-    ber.set_epoch(8)
     restored = make_ber(BitFlipEnv(4), Constant(0.4), distil_at=0.5)
-    restored.load_state_dict(ber.state_dict())
+    restored.load_state_dict(_after(_window(50)).state_dict())
     assert restored.distilled_at == 7 and restored.p_backward == 0.0
 
 

@@ -9,9 +9,11 @@ B robots at once, under ``torch.set_num_threads(1)``, by today's two paths:
   inside, float32 out, stability proved once per (dt, robot) by ``check_step_size``).
 
 The two alternate in rounds so that load from other processes hits both; the ratio is the
-median of the per-round ratios. ``SoftSnakeEnv.step`` is timed the same way at B = 64. The
-float64 ``solve_ivp`` oracle of the tests (DOP853, rtol 1e-10) runs one robot at a time.
-``--write`` replaces the "Simulator throughput" section of docs/benchmarks.md.
+median of the per-round ratios. Then the targets of issue 23, B = 1 and 256 through
+``SoftSnakeEnv.step``: the env step alternates with the kernel alone, so that the env's share
+is measured under the same load. The float64 ``solve_ivp`` oracle of the tests (DOP853,
+rtol 1e-10) runs one robot at a time. ``--write`` replaces the generated head of the
+"Simulator throughput" section of docs/benchmarks.md (up to its first subsection).
 
     python benchmarks/simulator_throughput.py [--seconds 6] [--rounds 3] [--write]
 """
@@ -41,7 +43,7 @@ DEFAULT_DT = TASK_DEFAULTS.dt
 ROOT = Path(__file__).resolve().parents[1]
 BATCHES = (1, 4, 16, 64, 256)
 SECTION = "## Simulator throughput"
-TARGETS = {1: 2_000, 256: 20_000}  # issue 13, periods/s on one thread
+TARGETS = {1: 2_000, 256: 20_000}  # issue 23: periods/s through SoftSnakeEnv.step, one thread
 
 
 def _load_oracle():
@@ -68,16 +70,18 @@ def physics_step(batch: int, params: PneumaticParams, physics: str):
     return one_period
 
 
-def env_step(batch: int, physics: str):
-    """One ``SoftSnakeEnv.step`` (physics plus TensorDict bookkeeping); a closure."""
-    env = SoftSnakeEnv(batch_size=batch, max_steps=10**9, physics=physics)
+def env_step(batch: int):
+    """One ``SoftSnakeEnv.step`` (the fused physics plus TensorDict bookkeeping) under
+    ``torch.no_grad``, as ``trials.run_trials`` steps it; a closure."""
+    env = SoftSnakeEnv(batch_size=batch, max_steps=10**9)
     td = env.reset()
     g = torch.Generator().manual_seed(0)
 
     def one_step():
         nonlocal td
-        td["action"] = torch.rand(batch, 3, generator=g) * 2 - 1
-        td = env.step(td)["next"]
+        with torch.no_grad():
+            td["action"] = torch.rand(batch, 3, generator=g) * 2 - 1
+            td = env.step(td)["next"]
 
     return one_step
 
@@ -121,6 +125,15 @@ def machine() -> str:
     )
 
 
+def _ratio(rates: dict, over: str, under: str) -> float:
+    return statistics.median(a / b for a, b in zip(rates[over], rates[under], strict=True))
+
+
+def _target(batch: int, rate: float) -> str:
+    target = TARGETS.get(batch)
+    return "–" if target is None else f"{target:,}: {'met' if rate >= target else 'missed'}"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=6.0, help="timing budget per cell")
@@ -130,24 +143,30 @@ def main() -> None:
     torch.set_num_threads(1)
     params = PneumaticParams()
     header = machine()
-    rows = [
-        "| batch B | reference (torch eager) | fused (numba) | fused / reference | target |",
+    kernels = [
+        "| batch B | reference (torch eager) | fused (numba) | fused / reference |",
+        "|---|---|---|---|",
+    ]
+    for batch in BATCHES:
+        fns = {p: physics_step(batch, params, p) for p in PERIODS}
+        rates = alternated(fns, batch, args.seconds, args.rounds)
+        ref, fused = (statistics.median(rates[p]) for p in ("reference", "fused"))
+        ratio = _ratio(rates, "fused", "reference")
+        kernels.append(f"| {batch} | {ref:,.0f} | {fused:,.0f} | **{ratio:,.0f}x** |")
+        print(kernels[-1], flush=True)
+    env = [
+        "| batch B | fused kernel alone | `SoftSnakeEnv.step` | env / kernel | target (env) |",
         "|---|---|---|---|---|",
     ]
-    cells = [(b, {p: physics_step(b, params, p) for p in PERIODS}) for b in BATCHES]
-    cells.append(("64, `SoftSnakeEnv.step`", {p: env_step(64, p) for p in PERIODS}))
-    for label, fns in cells:
-        batch = 64 if isinstance(label, str) else label
+    for batch in TARGETS:
+        fns = {"kernel": physics_step(batch, params, "fused"), "env": env_step(batch)}
         rates = alternated(fns, batch, args.seconds, args.rounds)
-        ratio = statistics.median(
-            f / r for f, r in zip(rates["fused"], rates["reference"], strict=True)
-        )
-        ref, fused = (statistics.median(rates[p]) for p in ("reference", "fused"))
-        target = TARGETS.get(label)
-        met = "–" if target is None else f"{target:,}: {'met' if fused >= target else 'missed'}"
-        rows.append(f"| {label} | {ref:,.0f} | {fused:,.0f} | **{ratio:,.0f}x** | {met} |")
-        print(rows[-1], flush=True)
+        kernel, stepped = (statistics.median(rates[k]) for k in fns)
+        cells = f"{kernel:,.0f} | {stepped:,.0f} | {_ratio(rates, 'env', 'kernel'):.2f}"
+        env.append(f"| {batch} | {cells} | {_target(batch, stepped)} |")
+        print(env[-1], flush=True)
     oracle = oracle_rate(args.seconds, params)
+    load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
     text = "\n".join(
         [
             SECTION,
@@ -155,7 +174,7 @@ def main() -> None:
             "Command: `python benchmarks/simulator_throughput.py --seconds "
             f"{args.seconds:g} --rounds {args.rounds} --write`",
             "",
-            f"Machine: {header}; one thread.",
+            f"Machine: {header}; one thread; load average {load} at the end.",
             "",
             f"RK4 at dt = {DEFAULT_DT} s ({round(params.period / DEFAULT_DT)} steps per period), "
             f"N = {params.body.n_segments} segments, random actions (seed 0). Reference = "
@@ -166,16 +185,22 @@ def main() -> None:
             f"ratios. Oracle (float64 `solve_ivp`, DOP853, rtol 1e-10, one robot): "
             f"{oracle:.2f} periods/s.",
             "",
-            *rows,
+            *kernels,
+            "",
+            "Through the env (issue 23's targets; under `torch.no_grad`, as the trials step "
+            "it), alternated with the kernel alone (a float32 state, as the env's):",
+            "",
+            *env,
             "",
         ]
     )
+    text += "\n"  # a blank line before the hand-written subsections
     print(text)
     if args.write:
         path = ROOT / "docs" / "benchmarks.md"
         old = path.read_text() if path.exists() else "# Benchmarks\n\n"
-        # Replace our section (up to the next "## " heading) and keep everyone else's.
-        pattern = re.compile(re.escape(SECTION) + r".*?(?=^## |\Z)", re.S | re.M)
+        # Replace our generated head (up to the next heading) and keep everything else.
+        pattern = re.compile(re.escape(SECTION) + r".*?(?=^#{2,3} |\Z)", re.S | re.M)
         new = (
             pattern.sub(lambda _: text, old)
             if pattern.search(old)

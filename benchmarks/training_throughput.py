@@ -143,7 +143,15 @@ def run_ours(env, base: str, episodes: int, seed: int) -> dict[str, float]:
     start = time.perf_counter()
     with mock.patch.object(trials, "run_trial", phases.timed("trial (run_trial)", run_trial)):
         for epoch in range(episodes):
-            _, figures, _ = run_epoch(epoch, env, learner, replay, algo)
+            _, figures, _ = run_epoch(
+                epoch,
+                env,
+                learner,
+                replay,
+                warmup_epochs=algo.warmup_epochs,
+                updates_per_epoch=algo.updates_per_epoch,
+                backward_rows=algo.ber.backward_rows,
+            )
             steps += figures["env_steps"]
     wall = time.perf_counter() - start
     return {

@@ -81,11 +81,19 @@ def check_command_line(argv: Sequence[str], config_name: str = "config") -> None
                 raise ConfigError(f"job {number} of the sweep ({own}): {error}") from None
 
 
-def _check_job(config_name: str, overrides: list[str], number: int, multirun: bool) -> None:
+def compose_config(
+    config_name: str, overrides: list[str], return_hydra_config: bool = False
+) -> DictConfig:
+    """Hydra's ``compose`` (under ``initialize_config_dir``), with its and OmegaConf's
+    multi-line errors turned into one :class:`ConfigError` line naming the key."""
     try:
-        cfg = compose(config_name, overrides=overrides, return_hydra_config=True)
+        return compose(config_name, overrides=overrides, return_hydra_config=return_hydra_config)
     except (HydraException, OmegaConfBaseException) as error:
         raise ConfigError(_rephrase(error, config_name, overrides)) from None
+
+
+def _check_job(config_name: str, overrides: list[str], number: int, multirun: bool) -> None:
+    cfg = compose_config(config_name, overrides, return_hydra_config=True)
     with read_write(cfg), open_dict(cfg):
         cfg.hydra.job.num = number
         if multirun:

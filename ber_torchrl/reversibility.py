@@ -28,16 +28,14 @@ import sys
 from collections.abc import Sequence
 
 import torch
-from hydra import compose, initialize_config_dir
+from hydra import initialize_config_dir
 from hydra.core.override_parser.overrides_parser import OverridesParser
-from hydra.errors import HydraException
-from omegaconf.errors import OmegaConfBaseException
 from tensordict import TensorDictBase
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import RandomPolicy
 
 from ber_torchrl.build import check_env_class, env_from_config
-from ber_torchrl.command_line import CONF_DIR, _rephrase, jobs
+from ber_torchrl.command_line import CONF_DIR, compose_config, jobs
 from ber_torchrl.config import AlgoConfig, Config, ConfigError, register_configs, validate
 from ber_torchrl.envs.protocols import Restep, env_factory
 from ber_torchrl.envs.reversible import ReversibleEnv, missing_methods
@@ -167,10 +165,7 @@ def config_from_command_line(overrides: Sequence[str]) -> Config:
     overrides = [*([] if "algo" in given else ["algo=ber"]), *overrides]
     register_configs()
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        try:
-            config = validate(compose("config", overrides=overrides))
-        except (HydraException, OmegaConfBaseException) as error:
-            raise ConfigError(_rephrase(error, "config", overrides)) from None
+        config = validate(compose_config("config", overrides))
     # train.py's checks of the env class for a replay without f: f's line is this tool's
     check_env_class(config.task, AlgoConfig(name="ddpg"))
     target = config.task.env_arguments()["_target_"]

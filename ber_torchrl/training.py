@@ -39,7 +39,7 @@ from ber_torchrl.checkpoint import (
     save_checkpoint,
     save_snapshot,
 )
-from ber_torchrl.config import AlgoConfig, Config
+from ber_torchrl.config import Config
 from ber_torchrl.envs.protocols import BodyView, Curriculum
 from ber_torchrl.episodes import SUCCESSES_COLUMN, extend_window, paper_episode, parse_successes
 from ber_torchrl.evaluation.protocol import greedy_figures
@@ -99,18 +99,22 @@ def run_epoch(
     env: EnvBase,
     learner: Learner,
     replay: Replay,
-    algo: AlgoConfig,
+    *,
+    warmup_epochs: int,
+    updates_per_epoch: int,
+    backward_rows: str,
 ) -> tuple[TensorDictBase, dict[str, float], dict[str, float]]:
-    """Epoch ``epoch`` (from 0) of Algorithm 1 under ``algo``: the schedules (the replay's and
-    the env's curriculum, counted from 1), the trials, the updates. Returns the forward trial,
-    the trials' figures and the mean of each loss term."""
+    """Epoch ``epoch`` (from 0) of Algorithm 1: the schedules (the replay's and the env's
+    curriculum, counted from 1), the trials (``backward_rows``: ``trials.epoch_trials``), the
+    updates (``updates_per_epoch``, as the replay sets it; none in the first
+    ``warmup_epochs``). Returns the forward trial, the trials' figures and the mean of each
+    loss term."""
     replay.set_epoch(epoch + 1)
     if isinstance(env, Curriculum):
         env.set_epoch(epoch + 1)
     check = partial(_check_finite, epoch, env=env)
-    backward_rows = algo.ber.backward_rows
     trajectory, figures = epoch_trials(env, learner.explore_policy, replay, check, backward_rows)
-    losses = _optimise(epoch, learner, replay, algo.warmup_epochs, algo.updates_per_epoch)
+    losses = _optimise(epoch, learner, replay, warmup_epochs, updates_per_epoch)
     learner.end_epoch()
     return trajectory, figures, losses
 
@@ -306,7 +310,15 @@ class _Run:
             save_snapshot(self.run_dir, epoch, self.learner)
         self.at_boundary = False
         algo = self.current.algo
-        trajectory, figures, losses = run_epoch(epoch, self.env, self.learner, self.replay, algo)
+        trajectory, figures, losses = run_epoch(
+            epoch,
+            self.env,
+            self.learner,
+            self.replay,
+            warmup_epochs=algo.warmup_epochs,
+            updates_per_epoch=algo.updates_per_epoch,
+            backward_rows=algo.ber.backward_rows,
+        )
         loop.env_steps += figures.pop("env_steps")
         episodes = parse_successes(figures[SUCCESSES_COLUMN])
         before = paper_episode(epoch, config.task.num_envs)

@@ -37,6 +37,9 @@ _NOT_A_CHANGE = (
     "resume",
     "overwrite",
 )
+#: f's older key, which a branch that sets ``task.back_step`` clears so that it does not set
+#: f back (``branch.branched_config``); cleared, it sets nothing, so it is no change.
+_OLD_BACK_STEP = "algo.ber.back_step"
 
 
 def _flat(node: Any, prefix: str = "") -> Iterator[tuple[str, Any]]:
@@ -54,12 +57,17 @@ def variant(branch: Run, parent: Run) -> str:
     changes = [
         f"{key}={_value(new[key])}"
         for key in new
-        if key.split(".")[0] not in _NOT_A_CHANGE and old.get(key) != new[key]
+        if key.split(".")[0] not in _NOT_A_CHANGE
+        and old.get(key) != new[key]
+        and not (key == _OLD_BACK_STEP and new[key] is None)
     ]
     return " ".join(changes) or "control"
 
 
 def _value(value: Any) -> str:
+    """``value`` as Hydra reads it on the command line (``true``, ``null``)."""
+    if value is None:
+        return "null"
     return str(value).lower() if isinstance(value, bool) else str(value)
 
 

@@ -104,11 +104,9 @@ def run_epoch(
     updates_per_epoch: int,
     backward_rows: str,
 ) -> tuple[TensorDictBase, dict[str, float], dict[str, float]]:
-    """Epoch ``epoch`` (from 0) of Algorithm 1: the schedules (the replay's and the env's
-    curriculum, counted from 1), the trials (``backward_rows``: ``trials.epoch_trials``), the
-    updates (``updates_per_epoch``, as the replay sets it; none in the first
-    ``warmup_epochs``). Returns the forward trial, the trials' figures and the mean of each
-    loss term."""
+    """Epoch ``epoch`` (from 0) of Algorithm 1: the schedules (counted from 1), the trials
+    (``backward_rows``: ``trials.epoch_trials``), the updates (none in the first
+    ``warmup_epochs``). Returns the forward trial, the trials' figures, each loss's mean."""
     replay.set_epoch(epoch + 1)
     if isinstance(env, Curriculum):
         env.set_epoch(epoch + 1)

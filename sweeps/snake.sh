@@ -11,6 +11,7 @@
 #            (python -m ber_torchrl.archive); a run found there is not run again, so the
 #            study also continues on a machine without the run directories.
 # COMMIT=1:  commit each archived run (git), so that a study outlives its machine.
+# STUDY:     the study's name in the messages and commits (default "snake").
 # LAUNCHER:  a Hydra launcher (slurm: conf/hydra/launcher/slurm.yaml; submitit_local) that
 #            runs them as one multirun instead of JOBS local processes; hydra.launcher.*
 #            keys go in OVERRIDES. The runs are archived when the multirun returns.
@@ -34,13 +35,14 @@ export CHECKPOINT_EVERY=${CHECKPOINT_EVERY:-5}  # epochs between checkpoints (th
 export OVERRIDES=${OVERRIDES:-}
 export ARCHIVE=${ARCHIVE:-}
 export COMMIT=${COMMIT:-0}
+export STUDY=${STUDY:-snake}
 LAUNCHER=${LAUNCHER:-}
-echo "snake study: $TASKS × $ALGOS × seeds $SEEDS, $EPOCHS epochs × $ENVS episodes, into $RUNS${ARCHIVE:+, archived in $ARCHIVE}"
+echo "$STUDY study: $TASKS × $ALGOS × seeds $SEEDS, $EPOCHS epochs × $ENVS episodes, into $RUNS${ARCHIVE:+, archived in $ARCHIVE}"
 
 # keep RUN_DIR ARCHIVE_DIR: archive a finished run and, with COMMIT=1, commit it.
 keep() {
   python -m ber_torchrl.archive "$1" --into "$(dirname "$2")" > /dev/null
-  if [ "$COMMIT" = 1 ]; then commit_kept "$2" "Snake study: ${2#"$ARCHIVE"/} archived"; fi
+  if [ "$COMMIT" = 1 ]; then commit_kept "$2" "${STUDY^} study: ${2#"$ARCHIVE"/} archived"; fi
 }
 export -f keep commit_kept
 
@@ -73,5 +75,5 @@ done; done; done | xargs -P "$JOBS" -L 1 bash -c '
   echo "done $1 $2 seed=$3"
 ' "$RUNS" || status=1  # a failed run does not stop the others
 if [ "$status" = 0 ]; then end=finished; else end="finished, with failed runs (above)"; fi
-echo "snake study: $end; runs in $RUNS${ARCHIVE:+, archived in $ARCHIVE}"
+echo "$STUDY study: $end; runs in $RUNS${ARCHIVE:+, archived in $ARCHIVE}"
 exit "$status"

@@ -1,4 +1,5 @@
-"""python -m ber_torchrl.report bitflip|snake|collapse <run dirs> [--out DIR]: figures, tables;
+"""python -m ber_torchrl.report bitflip|snake|collapse|robotics <run dirs> [--out DIR]: figures
+and tables;
 python -m ber_torchrl.report table1 <per_target.csv> [--out DIR]: Table I again, untested.
 
 The figures themselves are made in ``report/bitflip.py`` and ``report/snake.py``, Table I in
@@ -123,6 +124,7 @@ def main(argv: list[str] | None = None) -> int:
     from ber_torchrl.evaluation.study import rebuild_tables
     from ber_torchrl.report.bitflip import report_bitflip
     from ber_torchrl.report.collapse import report_collapse
+    from ber_torchrl.report.robotics import report_robotics
     from ber_torchrl.report.snake import report_snake
 
     report = {
@@ -130,6 +132,7 @@ def main(argv: list[str] | None = None) -> int:
         "snake": report_snake,
         "table1": rebuild_tables,
         "collapse": report_collapse,
+        "robotics": report_robotics,
     }
     report = report[args.study]
     try:

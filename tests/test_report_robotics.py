@@ -1,0 +1,88 @@
+"""The robotics study's report: our runs and SB3's read as the same per-episode record, and
+the steps to 90 % read against env steps."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from ber_torchrl.evaluation.runs import RunError
+from ber_torchrl.report.robotics import Learning, on_grid, reached, report_robotics, table_rows
+from tests.cli import train_cli
+
+
+def _learning(successes, steps, learner="her", seed=0) -> Learning:
+    return Learning(
+        "fetch_reach", learner, seed, np.array(successes, float), np.array(steps), 1.0, 1.0
+    )
+
+
+def test_steps_to_90_are_the_steps_by_the_end_of_the_first_episode_whose_last_50_reach_it():
+    successes = [0] * 10 + [1] * 45 + [0] * 5
+    steps = np.arange(1, 61) * 10
+    # episode 55 is the first whose last 50 hold 45 successes
+    assert reached(_learning(successes, steps)) == (55, 550)
+
+
+def test_a_run_that_never_reaches_90_ranks_last():
+    rows = table_rows(
+        {
+            ("fetch_reach", "her"): [_learning([1] * 60, np.arange(1, 61), seed=s) for s in (0, 1)]
+            + [_learning([0] * 60, np.arange(1, 61), seed=2)]
+        }
+    )
+    assert rows[0]["reached_90"] == "2/3"
+    assert rows[0]["env_steps_to_90_95ci"].endswith("never]")
+
+
+def test_the_success_on_the_step_grid_is_that_of_the_last_episode_ended_by_then():
+    learning = _learning([1, 0, 1, 1], [10, 20, 30, 40])
+    # moving means over the episodes so far: 1, 1/2, 2/3, 3/4
+    assert on_grid(learning, np.array([5, 10, 25, 35, 40])) == pytest.approx(
+        [0, 1, 0.5, 2 / 3, 0.75]
+    )
+
+
+def _sb3_run(path, seed, successes):
+    path.mkdir(parents=True)
+    with (path / "episodes.csv").open("w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["episode", "env_steps", "success", "success_mean50", "wall_s"])
+        for i, success in enumerate(successes, 1):
+            writer.writerow([i, 50 * i, success, 0, i])
+    summary = {"task": "fetch_reach", "seed": seed, "wall_s": 9.0, "eval_success": 0.5}
+    (path / "summary.json").write_text(json.dumps(summary))
+
+
+def test_sb3_runs_read_back_from_their_own_files(tmp_path):
+    for seed in (0, 1):
+        _sb3_run(tmp_path / "runs" / "fetch_reach" / "sb3_her" / f"seed{seed}", seed, [1] * 60)
+    report_robotics([tmp_path / "runs"], tmp_path / "out")
+    with (tmp_path / "out" / "robotics_table.csv").open() as f:
+        (row,) = csv.DictReader(f)
+    assert (row["learner"], row["seeds"], row["reached_90"]) == ("sb3_her", "2", "2/2")
+    assert row["env_steps_to_90_iqm"] == "2500"
+    assert (tmp_path / "out" / "robotics_fetch_reach.png").is_file()
+
+
+def test_a_directory_without_runs_is_refused(tmp_path):
+    with pytest.raises(RunError, match="no finished goal-task runs"):
+        report_robotics([tmp_path], tmp_path / "out")
+
+
+def test_our_episodes_share_their_epochs_step_count_backward_trials_included(tmp_path):
+    pytest.importorskip(
+        "gymnasium_robotics", reason="needs the robotics extra: pip install -e '.[robotics]'"
+    )
+    run = tmp_path / "runs" / "ber"
+    overrides = ["algo=ber", "task=fetch_reach", "epochs=2", "algo.updates_per_epoch=2"]
+    result = train_cli(run, *overrides, "eval_episodes=1", "threads=1", "rerun.enabled=false")
+    assert result.returncode == 0, result.stderr[-2000:]
+    report_robotics([tmp_path / "runs"], tmp_path / "out")
+    with (tmp_path / "out" / "robotics_runs.csv").open() as f:
+        (row,) = csv.DictReader(f)
+    with (run / "metrics.csv").open() as f:
+        last = list(csv.DictReader(f))[-1]
+    assert (row["learner"], row["episodes"]) == ("ber", "8")
+    assert row["env_steps"] == last["env_steps"]

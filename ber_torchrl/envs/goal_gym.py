@@ -25,7 +25,7 @@ from tensordict.nn import TensorDictModule
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase, GymWrapper
 
-from ber_torchrl.envs.partial_steps import stepped_rows, unstepped
+from ber_torchrl.envs.partial_steps import keep_unstepped, stepped_rows
 from ber_torchrl.envs.protocols import ResetRestep
 from ber_torchrl.envs.reversible import ReversibleEnv
 
@@ -256,12 +256,9 @@ class GoalGymEnv(ReversibleEnv, ResetRestep, EnvBase):
         return self._last.clone()
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        stepped = stepped_rows(self, tensordict)
-        given = None if stepped is None else unstepped(self, tensordict)
-        rows = []
+        stepped, steps = stepped_rows(self, tensordict), {}
         for i, row in enumerate(self._rows):
-            if given is not None and not stepped[i]:  # TorchRL's partial step: not simulated
-                rows.append(given[i])
+            if stepped is not None and not stepped[i]:  # TorchRL's partial step: not simulated
                 continue
             action = tensordict["action"][i].detach().cpu()
             out = row.step(TensorDict(action=action))["next"]
@@ -273,8 +270,12 @@ class GoalGymEnv(ReversibleEnv, ResetRestep, EnvBase):
             step["terminated"] = out["terminated"].reshape(1) | reached
             step["truncated"] = out["truncated"].reshape(1)
             step["done"] = step["terminated"] | step["truncated"]
-            rows.append(step)
-        result = torch.stack(rows).to(self.device)
+            steps[i] = step
+        # a stepped row (EnvBase.step steps one at least) holds the others' places until
+        # keep_unstepped gives them back as they came
+        held = next(iter(steps.values()))
+        result = torch.stack([steps.get(i, held) for i in range(len(self._rows))])
+        result = keep_unstepped(tensordict, result.to(self.device), stepped)
         self._last = result.exclude("reward", "done", "terminated", "truncated")
         return result
 

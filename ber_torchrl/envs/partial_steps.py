@@ -6,7 +6,9 @@ ended (``break_when_all_done``), and ``trials.run_trial`` the rows a backward tr
 run (BER's P_b draw said no). An env that ignores the key steps every row, and the trial
 masks the extra rows out; one that honours it simulates only the named rows and gives the
 others back as they came, reward 0 (TorchRL's own ``_skip_tensordict``), so that a row that
-is done stays done and the rollout never steps it again.
+is done stays done and the rollout never steps it again. One helper gives them back,
+:func:`keep_unstepped`, whether the env batches its rows (the snake) or steps them one by one
+(the goal-gymnasium env).
 """
 
 from __future__ import annotations
@@ -39,16 +41,12 @@ def on_rows(
     return result.new_zeros(flat.shape[0], *result.shape[1:]).index_put_((flat,), result)
 
 
-def unstepped(env: EnvBase, tensordict: TensorDictBase) -> TensorDictBase:
-    """A step that changes nothing: the observation and done entries as given, reward 0."""
-    kept = (*env.full_observation_spec.keys(True, True), *env.full_done_spec.keys(True, True))
-    return env.full_reward_spec.zero().update(tensordict.select(*kept).clone())
-
-
-def keep_unstepped(env: EnvBase, tensordict: TensorDictBase, out: TensorDictBase) -> TensorDictBase:
-    """``out``, what ``_step`` computed for every row of ``tensordict``, with the rows not
-    stepped as :func:`unstepped` gives them (entry by entry: cheaper than building it)."""
-    rows = stepped_rows(env, tensordict)
+def keep_unstepped(
+    tensordict: TensorDictBase, out: TensorDictBase, rows: torch.Tensor | None
+) -> TensorDictBase:
+    """``out``, a step of every row of ``tensordict`` (a row not stepped: anything of its
+    shape), with the rows not in ``rows`` (:func:`stepped_rows`) as they came: each entry as
+    ``tensordict`` has it, one it lacks (the reward) 0 (a where per entry: no copy made first)."""
     if rows is None:
         return out
 

@@ -14,6 +14,7 @@ from typing import Any
 import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule
+from torch.linalg import vector_norm
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
@@ -36,7 +37,11 @@ def wrap_angle(angle: torch.Tensor) -> torch.Tensor:
 
 def relative_target(state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
     """(ΔX, ΔY, Δθ) of Eq. 12: target minus COM, and θ_g − θ̄ ∈ (−π, π], θ_g = atan2(ΔY, ΔX)."""
-    delta = goal - com(state)
+    return heading_to(goal - com(state), state)
+
+
+def heading_to(delta: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
+    """:func:`relative_target` from its (ΔX, ΔY) = ``delta``, which the step's ΔL reads too."""
     theta_g = torch.atan2(delta[..., 1], delta[..., 0])
     return torch.cat([delta, wrap_angle(theta_g - heading(state)).unsqueeze(-1)], dim=-1)
 
@@ -136,25 +141,16 @@ class SoftSnakeEnv(ReversibleEnv, ResetRestep, EnvBase):
         require_positive(dt=dt, success_radius=success_radius)
         batch_size = torch.Size([batch_size] if isinstance(batch_size, int) else batch_size)
         super().__init__(device=device, batch_size=batch_size)
-        self.task = task
-        self.target = tuple(target)
-        self.back_step = back_step
+        self.task, self.target, self.back_step = task, tuple(target), back_step
         if isinstance(params, Mapping):
             params = PneumaticParams.from_values(params)
         self.params = params or PneumaticParams()
-        self.dt = dt
-        self.max_steps = max_steps
-        self.w_1, self.w_2 = w_1, w_2
-        self.success_reward = success_reward
-        self.success_radius = success_radius
-        self.total_epochs = total_epochs
-        self.evaluation = evaluation
-        self.epoch = 0
-        self.dtype = dtype
-        self.physics = physics
+        self.dt, self.max_steps, self.w_1, self.w_2 = dt, max_steps, w_1, w_2
+        self.success_reward, self.success_radius = success_reward, success_radius
+        self.total_epochs, self.evaluation, self.epoch = total_epochs, evaluation, 0
+        self.dtype, self.physics, self.history_length = dtype, physics, 2
         if physics == "fused":
             check_step_size(dt, self.params)
-        self.history_length = 2
         self._make_specs()
         self.set_seed(0 if seed is None else seed)
 
@@ -215,21 +211,23 @@ class SoftSnakeEnv(ReversibleEnv, ResetRestep, EnvBase):
         return make_state(motion(state), com(start))
 
     def goal_reached(self, achieved_goal: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
-        return torch.linalg.vector_norm(goal - achieved_goal, dim=-1, keepdim=True) <= (
-            self.success_radius
-        )
+        return vector_norm(goal - achieved_goal, dim=-1, keepdim=True) <= self.success_radius
 
     def compute_reward(self, state, action, next_state, goal) -> torch.Tensor:
         """Eq. 13 at s_{t+1}; ΔL_0 = |g − start| floored at ε (a start inside ε is a success)."""
-        distance = torch.linalg.vector_norm(goal - com(next_state), dim=-1, keepdim=True)
-        start_distance = torch.linalg.vector_norm(
-            goal - start_com(next_state), dim=-1, keepdim=True
-        )
+        return self._outcome(next_state, goal)[0]
+
+    def _outcome(self, next_state: torch.Tensor, goal: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """The reward, ΔL ≤ ε and (ΔX, ΔY, Δθ) at s_{t+1}, which a step needs, from one g − COM."""
+        delta = goal - com(next_state)
+        distance = vector_norm(delta, dim=-1, keepdim=True)
+        start_distance = vector_norm(goal - start_com(next_state), dim=-1, keepdim=True)
         start_distance = start_distance.clamp(min=self.success_radius)
-        delta_theta = relative_target(next_state, goal)[..., 2:3]
-        heading_error = 2 * deflection(delta_theta) / math.pi
+        target = heading_to(delta, next_state)
+        heading_error = 2 * deflection(target[..., 2:3]) / math.pi
         reward = self.w_1 * distance / start_distance + self.w_2 * heading_error
-        return reward + self.success_reward * (distance <= self.success_radius).to(reward.dtype)
+        reached = distance <= self.success_radius
+        return reward + self.success_reward * reached.to(reward.dtype), reached, target
 
     def goal_conditioner(self) -> TensorDictModule:
         return TensorDictModule(
@@ -285,8 +283,8 @@ class SoftSnakeEnv(ReversibleEnv, ResetRestep, EnvBase):
         steps; average deflection, mean Δθ_r (Eq. 14); average velocity, ΔL_0 / t_ep."""
         nxt = trajectory["next", self.state_key]
         goal = trajectory[self.goal_key]
-        distance = torch.linalg.vector_norm(goal - com(nxt), dim=-1)
-        start_distance = torch.linalg.vector_norm(goal - start_com(nxt), dim=-1)
+        distance = vector_norm(goal - com(nxt), dim=-1)
+        start_distance = vector_norm(goal - start_com(nxt), dim=-1)
         ratio = distance / start_distance.clamp(min=self.success_radius)
         bend = deflection(relative_target(nxt, goal)[..., 2])
         steps = mask.sum(-1).clamp(min=1)
@@ -342,7 +340,8 @@ class SoftSnakeEnv(ReversibleEnv, ResetRestep, EnvBase):
         shape = (*self.batch_size, 2 * self.history_length)
         history = torch.zeros(shape, **kw) if history is None else history.to(**kw)
         step_count = torch.zeros(*self.batch_size, 1, dtype=torch.int64, device=self.device)
-        return self._observe(state, goal, history, step_count)
+        observed = self._observe(state, goal, history, step_count, relative_target(state, goal))
+        return TensorDict(observed, batch_size=self.batch_size, device=self.device)
 
     def _observe(
         self,
@@ -350,35 +349,34 @@ class SoftSnakeEnv(ReversibleEnv, ResetRestep, EnvBase):
         goal: torch.Tensor,
         history: torch.Tensor,
         step_count: torch.Tensor,
-    ) -> TensorDict:
-        return TensorDict(
-            {
-                self.state_key: state,
-                self.goal_key: goal,
-                self.achieved_goal_key: self.achieved_goal(state),
-                self.history_key: history,
-                self.observation_key: snake_policy_input(state, history, goal),
-                "step_count": step_count,
-            },
-            batch_size=self.batch_size,
-            device=self.device,
-        )
+        target: torch.Tensor,
+    ) -> dict[str, torch.Tensor]:
+        """The observation entries; ``target`` is :func:`relative_target` (a step has it)."""
+        return {
+            self.state_key: state,
+            self.goal_key: goal,
+            self.achieved_goal_key: com(state),
+            self.history_key: history,
+            self.observation_key: torch.cat([target, history], dim=-1),  # snake_policy_input
+            "step_count": step_count,
+        }
 
     def _checked_action(self, action: torch.Tensor) -> torch.Tensor:
         expected = (*self.batch_size, 3)
         if tuple(action.shape) != expected:
             raise ValueError(f"'action' must have shape {expected}, got {tuple(action.shape)}")
-        if not torch.isfinite(action).all():
+        low, high = torch.aminmax(action)  # NaN propagates; one op, where isfinite().all() is 4
+        if not (math.isfinite(low) and math.isfinite(high)):
             raise ValueError("'action' contains NaN or inf")
         return action.to(self.dtype).clamp(-1.0, 1.0)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = self._checked_action(tensordict["action"])
         state, goal = tensordict[self.state_key], tensordict[self.goal_key]
-        history = tensordict[self.history_key]
+        history, rows = tensordict[self.history_key], stepped_rows(self, tensordict)
         b_m = self.params.b_m
         moved = on_rows(  # the rows TorchRL's partial step names: the others cost nothing
-            stepped_rows(self, tensordict),
+            rows,
             PERIODS[self.physics],
             action[..., :2].reshape(-1, 2) * b_m,
             history[..., :2].reshape(-1, 2) * b_m,
@@ -390,10 +388,10 @@ class SoftSnakeEnv(ReversibleEnv, ResetRestep, EnvBase):
         next_state = make_state(moved.reshape(*self.batch_size, -1), start_com(state))
         next_history = torch.cat([self.history_entry(action), history[..., :2]], dim=-1)
         step_count = tensordict["step_count"] + 1
-        terminated = self.goal_reached(self.achieved_goal(next_state), goal)
+        reward, terminated, target = self._outcome(next_state, goal)
         truncated = (step_count >= self.max_steps) & ~terminated
-        out = self._observe(next_state, goal, next_history, step_count)
-        out["reward"] = self.compute_reward(state, action, next_state, goal)
-        out["terminated"], out["truncated"] = terminated, truncated
+        out = self._observe(next_state, goal, next_history, step_count, target)
+        out.update(reward=reward, terminated=terminated, truncated=truncated)
         out["done"] = terminated | truncated
-        return keep_unstepped(self, tensordict, out)
+        out = TensorDict(out, batch_size=self.batch_size, device=self.device)  # one build
+        return keep_unstepped(tensordict, out, rows)

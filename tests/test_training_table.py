@@ -8,7 +8,12 @@ from ber_torchrl.episodes import first_episode_reaching
 from ber_torchrl.evaluation.runs import Run
 from ber_torchrl.evaluation.seed_statistics import iqm, mann_whitney
 from ber_torchrl.report.runs import Collapse, collapses, episodes_to_reach, reach_bounds
-from ber_torchrl.report.training_table import comparison_rows, run_rows, training_rows
+from ber_torchrl.report.training_table import (
+    comparison_rows,
+    run_rows,
+    training_rows,
+    write_training_tables,
+)
 
 
 def _run(successes, num_envs=1, recorded=True, seed=0, algo="ber"):
@@ -104,6 +109,27 @@ def test_the_comparison_tests_the_seeds_of_both_algorithms():
     assert (
         row["median"] == "75 vs 105" and row["IQM difference"] == f"{iqm([55, 75, 195]) - 105:.0f}"
     )
+
+
+def test_the_comparison_at_50_percent_reads_the_episodes_to_50():
+    (row,) = comparison_rows(_groups(), level=0.5)
+    # a late learner with z zeros first has 25 successes in its last 50 at episode z + 25
+    assert row["episodes to"] == "50 %" and row["median"] == "55 vs 85"
+
+
+def test_each_ber_is_compared_once_with_each_other_algorithm_at_50_and_90_percent(tmp_path):
+    groups = _groups()
+    groups[("t", "ber_distil")] = [
+        _run(_late_learner(z), seed=s, algo="ber_distil") for s, z in enumerate((20, 30, 40))
+    ]
+    write_training_tables(groups, tmp_path)
+    lines = (tmp_path / "snake_comparisons.md").read_text().splitlines()
+    pairs = [line.split(" | ")[1:3] for line in lines if line.startswith("| t |")]
+    assert pairs == [
+        [level, pair]
+        for level in ("50 %", "90 %")
+        for pair in ("ber vs ddpg", "ber vs ber_distil", "ber_distil vs ddpg")
+    ]
 
 
 def test_a_bounded_run_gives_its_range_and_an_exact_one_its_episode():

@@ -167,16 +167,18 @@ def run_rows(groups: dict[tuple, list[Run]]) -> list[dict]:
     return rows
 
 
-def comparison_rows(groups: dict[tuple, list[Run]], reference: str = "ber") -> list[dict]:
+def comparison_rows(
+    groups: dict[tuple, list[Run]], reference: str = "ber", level: float = SUCCESS_LEVEL
+) -> list[dict]:
     """Per task, ``reference`` against each other algorithm with 2 seeds or more, on episodes
-    to 90 % over the paper's 50 episodes: each one's median and IQM over seeds, the IQM's
+    to ``level`` over the paper's 50 episodes: each one's median and IQM over seeds, the IQM's
     difference with its stratified bootstrap interval, and Mann-Whitney's exact test."""
     rows = []
     for (task, algo), runs in groups.items():
         first = groups.get((task, reference))
         if algo == reference or first is None or min(len(first), len(runs)) < 2:
             continue
-        (low1, high1), (low2, high2) = _bounds(first, SUCCESS_LEVEL), _bounds(runs, SUCCESS_LEVEL)
+        (low1, high1), (low2, high2) = _bounds(first, level), _bounds(runs, level)
         # the extremes: the reference at its earliest against the other at its latest, and back
         slow = stratified_bootstrap([low1, high2], _difference)[0]
         fast = stratified_bootstrap([high1, low2], _difference)[1]
@@ -184,6 +186,7 @@ def comparison_rows(groups: dict[tuple, list[Run]], reference: str = "ber") -> l
         rows.append(
             {
                 "task": task,
+                "episodes to": f"{level * 100:g} %",
                 "comparison": f"{reference} vs {algo}",
                 "seeds": f"{len(first)} vs {len(runs)}",
                 "median": f"{_range(np.median(low1), np.median(high1))} vs "
@@ -201,6 +204,18 @@ def comparison_rows(groups: dict[tuple, list[Run]], reference: str = "ber") -> l
             }
         )
     return rows
+
+
+def _pairs(groups: dict[tuple, list[Run]]) -> list[tuple[str, str]]:
+    """Each pair of algorithms once, a BER first (the paper's ``ber`` before its variants)."""
+    algos = list(dict.fromkeys(algo for _, algo in groups))
+    bers = sorted((a for a in algos if a.startswith("ber")), key=lambda a: (a != "ber", a))
+    pairs: list[tuple[str, str]] = []
+    for reference in bers:
+        for other in algos:
+            if other != reference and (other, reference) not in pairs:
+                pairs.append((reference, other))
+    return pairs
 
 
 def write_training_tables(groups: dict[tuple, list[Run]], out: Path) -> list[Path]:
@@ -238,14 +253,24 @@ def write_training_tables(groups: dict[tuple, list[Run]], out: Path) -> list[Pat
         ),
         write_csv(out / "snake_runs.csv", runs),
     ]
-    comparisons = comparison_rows(groups)
+    comparisons = [
+        row
+        for level in (0.5, SUCCESS_LEVEL)
+        for reference, other in _pairs(groups)
+        for row in comparison_rows(
+            {key: runs for key, runs in groups.items() if key[1] in (reference, other)},
+            reference,
+            level,
+        )
+    ]
     if comparisons:
         path = out / "snake_comparisons.md"
         write_markdown(
             path,
             comparisons,
-            "BER against each algorithm over seeds: episodes to 90 % training success over "
-            "exactly 50 episodes (never reached ranked last), the median and interquartile "
+            "Each BER (algo ber, ber_distil, …) against each other algorithm over seeds, once "
+            "a pair: episodes to 50 and to 90 % training success over exactly 50 episodes "
+            "(never reached ranked last), the median and interquartile "
             f"mean of each, the IQM's difference and its 95 % interval by {BOOTSTRAP}, each "
             "algorithm's seeds resampled within it, and Mann-Whitney's exact two-sided test "
             "(every split of the pooled ranks, midranks for ties). A range 'low to high' spans "

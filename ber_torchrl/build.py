@@ -16,10 +16,11 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.data import LazyTensorStorage, ReplayBuffer, TensorDictReplayBuffer
 from torchrl.envs import EnvBase
 
-from ber_torchrl.config import AlgoConfig, ConfigError, ScheduleConfig, TaskConfig
+from ber_torchrl.config import AlgoConfig, Config, ConfigError, ScheduleConfig, TaskConfig
 from ber_torchrl.envs.protocols import (
     CHECK_ARGUMENTS,
     Curriculum,
+    Restep,
     env_factory,
     missing_trainable_members,
 )
@@ -31,6 +32,7 @@ from ber_torchrl.replay.forward import ForwardReplay
 from ber_torchrl.replay.her import make_her_replay
 from ber_torchrl.replay.on_policy import OnPolicyReplay
 from ber_torchrl.replay.schedules import Constant, Schedule, make_schedule
+from ber_torchrl.transforms.twin_filter import TwinFilter
 
 # -- the env ------------------------------------------------------------------------
 
@@ -71,6 +73,8 @@ def check_env_class(task: TaskConfig, algo: AlgoConfig) -> None:
             "(task.env._target_) has no back_step_action; give it one (docs/own_env.md), "
             "or train it with algo=her or algo=ddpg"
         )
+    if _filters_twins(algo) and not issubclass(factory, Restep):
+        raise ConfigError(_NO_RESTEP.format(target=target, lacks="has no"))
     check = getattr(factory, CHECK_ARGUMENTS, None)
     if check is not None:
         arguments = {k: v for k, v in task.env_arguments().items() if k != "_target_"}
@@ -117,6 +121,32 @@ def env_from_config(
         check_reversible(env, back_step=False)
     except TypeError as error:
         raise ConfigError(f"task.env._target_: {error}") from None
+    return env
+
+
+def _filters_twins(algo: AlgoConfig) -> bool:
+    return algo.replay in BER_REPLAYS and algo.ber.twin_filter is not None
+
+
+_NO_RESTEP = (
+    "algo.ber.twin_filter: {target} (task.env._target_) {lacks} restep "
+    "(ber_torchrl.envs.protocols.Restep), so its twins cannot be re-stepped; give it one "
+    "(docs/reversibility.md) or leave the key null"
+)
+
+
+def restep_env_from_config(
+    task: TaskConfig, algo: AlgoConfig, seed: int, device: str = "cpu", epochs: int = 1
+) -> EnvBase | None:
+    """The twin filter's own env (``algo.ber.twin_filter`` set), built as the training env
+    is: a re-step moves the env it runs in, so it must not run in the one the trials use.
+    None without the filter; a ``ConfigError`` naming the key for an env without a re-step."""
+    if not _filters_twins(algo):
+        return None
+    env = env_from_config(task, task.num_envs, seed, device, epochs=epochs)
+    if not isinstance(env, Restep):
+        target = task.env_arguments()["_target_"]
+        raise ConfigError(_NO_RESTEP.format(target=target, lacks="builds an env without"))
     return env
 
 
@@ -193,10 +223,13 @@ def replay_from_config(
     seed: int,
     advantage: TensorDictModuleBase | None = None,
     keys: list | None = None,
+    restep_env: EnvBase | None = None,
 ) -> Replay:
     """R_f alone (``uniform``, ``her``), BER's R_f + R_b (``ber``, ``ber_her``) or PPO's batch
     (``on_policy``, whose ``advantage`` is PPO's GAE: ``learner.advantage``); minibatches of
-    ``keys`` only (``learner.in_keys``: what the update reads), or of every entry."""
+    ``keys`` only (``learner.in_keys``: what the update reads), or of every entry. With
+    ``algo.ber.twin_filter``, R_b's twins are re-stepped in ``restep_env``
+    (:func:`restep_env_from_config`), never in ``env``."""
     if algo.replay == "on_policy":
         if advantage is None:
             raise ValueError("the on_policy replay needs the learner's advantage module")
@@ -214,7 +247,14 @@ def replay_from_config(
     trial_schedule = schedule if ber.p_trial is None else Constant(ber.p_trial)
     if not ber.backward_trials:
         trial_schedule = Constant(0.0)
-    backward = make_backward_replay(env, algo.buffer_size, cut_at_goal=ber.cut_at_goal)
+    twin_filter = None
+    if ber.twin_filter is not None:
+        if restep_env is None or restep_env is env:
+            raise ValueError("algo.ber.twin_filter needs an env of its own (restep_env)")
+        twin_filter = TwinFilter(restep_env, ber.twin_filter)
+    backward = make_backward_replay(
+        env, algo.buffer_size, cut_at_goal=ber.cut_at_goal, twin_filter=twin_filter
+    )
     return BERReplay(
         forward,
         backward,
@@ -227,3 +267,18 @@ def replay_from_config(
         keys=keys,
         distil_at=ber.distil_at,
     )
+
+
+# -- a run's parts ------------------------------------------------------------------
+
+
+def build_parts(config: Config) -> tuple[Learner, Replay, EnvBase]:
+    """The learner, the replay and the env of a run, fresh (torch's generator as it is); with
+    ``algo.ber.twin_filter``, R_b's filter re-steps in an env of its own."""
+    torch.set_num_threads(config.threads)
+    task, algo, seed, device = config.task, config.algo, config.seed, config.device
+    env = env_from_config(task, task.num_envs, seed, device, epochs=config.span)
+    learner = learner_from_config(env, algo, config.span)
+    restep_env = restep_env_from_config(task, algo, seed, device, config.span)
+    replay = replay_from_config(env, algo, seed, learner.advantage, learner.in_keys, restep_env)
+    return learner, replay, env

@@ -5,12 +5,13 @@ the env back near s_t: ‖s_{b,t} − s_t‖ ≤ K·‖s_{t+1} − s_t‖, s_{b,
 assumes K < 1; K = 0 is the reversible case, where R_b holds real transitions. Here each
 twin (s_{t+1}, ã_t, s_t) that R_b would store (``BackStep``, cut at its goal as configured)
 is re-stepped by the env itself (``envs.protocols.Restep``), giving K per twin
-(:func:`twin_k`, which a twin filter can reuse). K is measured in the goal space (the
-achieved goal: every env has one, and it is metric) and in each space where the env vouches
-for its re-step (``restep_spaces``). A twin that does not move there (s_{t+1} = s_t) has no
-K: it is counted apart. The verdict reads the goal space's median (:func:`verdict`). The same
-ratio on the forward transitions themselves, re-stepped, is the re-step's own error: 0 where
-the env sets its whole state, a floor under the twins' K where it cannot (Fetch's arm).
+(``transforms.twin_filter.twin_k``, which R_b's twin filter reuses). K is measured in the
+goal space (the achieved goal: every env has one, and it is metric) and in each space where
+the env vouches for its re-step (``restep_spaces``). A twin that does not move there
+(s_{t+1} = s_t) has no K: it is counted apart. The verdict reads the goal space's median
+(:func:`verdict`). The same ratio on the forward transitions themselves, re-stepped, is the
+re-step's own error: 0 where the env sets its whole state, a floor under the twins' K where it
+cannot (Fetch's arm).
 
     python -m ber_torchrl.reversibility task=<task> [episodes=16] [seed=0] [threads=1]
         [task.<key>=…] [algo.ber.cut_at_goal=false]
@@ -38,13 +39,12 @@ from ber_torchrl.build import check_env_class, env_from_config
 from ber_torchrl.command_line import CONF_DIR, compose_config, jobs
 from ber_torchrl.config import AlgoConfig, Config, ConfigError, register_configs, validate
 from ber_torchrl.envs.protocols import Restep, env_factory
-from ber_torchrl.envs.reversible import ReversibleEnv, missing_methods
+from ber_torchrl.envs.reversible import missing_methods
 from ber_torchrl.launch import fail
 from ber_torchrl.transforms import BackStep
+from ber_torchrl.transforms.twin_filter import GOAL_SPACE, twin_k
 from ber_torchrl.trials import run_trial, valid_transitions
 
-#: The space every env has: the achieved goal, which the twins' goals and rewards read.
-GOAL_SPACE = "goal"
 #: The verdict's bounds on the goal space's median K: at most ``EXACT`` is f undoing every
 #: step (float rounding aside); below ``NEAR``, a twin lands within a quarter of its step.
 EXACT = 1e-6
@@ -53,32 +53,7 @@ NEAR = 0.25
 OWN_KEYS = {"episodes": 16}
 
 
-# -- K per twin -------------------------------------------------------------------------
-
-
-def twin_k(
-    env: ReversibleEnv, twins: TensorDictBase, reached: torch.Tensor | None = None
-) -> dict[str, torch.Tensor]:
-    """K of Eq. 2 per twin [N], by space (:data:`GOAL_SPACE` first, then the env's
-    ``restep_spaces``): ‖s_{b,t} − s_t‖ / ‖s_{t+1} − s_t‖, where a twin's root holds s_{t+1}
-    and its next state s_t, and s_{b,t} is ``reached`` (by default ``env.restep(twins)``);
-    NaN where s_{t+1} = s_t."""
-    if not isinstance(env, Restep):
-        raise TypeError(f"{type(env).__name__} has no restep (envs.protocols.Restep)")
-    key = env.state_key
-    reached = env.restep(twins) if reached is None else reached
-    states = {"from": twins[key], "to": twins["next", key], "reached": reached}
-    views = {GOAL_SPACE: {name: env.achieved_goal(s) for name, s in states.items()}}
-    for name, state in states.items():
-        for space, view in env.restep_spaces(state).items():
-            views.setdefault(space, {})[name] = view
-    k = {}
-    for space, view in views.items():
-        to = view["to"].double()
-        missed = torch.linalg.vector_norm(view["reached"].double() - to, dim=-1)
-        moved = torch.linalg.vector_norm(view["from"].double() - to, dim=-1)
-        k[space] = torch.where(moved > 0, missed / moved, torch.nan)
-    return k
+# -- the twins' trials ---------------------------------------------------------------
 
 
 def random_trials(env: EnvBase, seed: int) -> TensorDictBase:

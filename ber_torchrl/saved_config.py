@@ -57,6 +57,7 @@ def upgrade_saved(saved: dict[str, Any]) -> dict[str, Any]:
       not a branch;
       nor ``schedule_epochs``: their schedules spanned their ``epochs``.
     * Runs saved before ``algo.ber.distil_at`` have none: never, the paper's schedule alone.
+    * Runs saved before ``algo.ber.twin_filter`` have none: every twin kept, as the paper.
     * Runs saved before backward trials stepped the drawn rows alone have no
       ``algo.ber.backward_rows``: ``all``, the trials they ran (the length of a trial, and so
       the exploration noise drawn, depends on the rows not drawn too).
@@ -70,6 +71,7 @@ def upgrade_saved(saved: dict[str, Any]) -> dict[str, Any]:
     if "backward_replay" in ber:
         ber["backward_draws"] = ber.pop("backward_replay")
     ber.setdefault("distil_at", None)
+    ber.setdefault("twin_filter", None)
     ber.setdefault("backward_rows", "all")
     saved.setdefault("branch", None)
     saved.setdefault("branch_epoch", None)

@@ -27,7 +27,7 @@ from tensordict import TensorDictBase
 from torchrl.envs import EnvBase
 
 from ber_torchrl.branch import first_difference, lineage
-from ber_torchrl.build import env_from_config, learner_from_config, replay_from_config
+from ber_torchrl.build import build_parts, env_from_config
 from ber_torchrl.checkpoint import (
     CheckpointError,
     LoopState,
@@ -217,17 +217,6 @@ def train(
         return summary
     except BaseException as error:
         raise run.failed(error) from None
-
-
-def build_parts(config: Config) -> tuple[Learner, Replay, EnvBase]:
-    """The learner, the replay and the env of a run, fresh (torch's generator as it is)."""
-    torch.set_num_threads(config.threads)
-    env = env_from_config(
-        config.task, config.task.num_envs, config.seed, config.device, epochs=config.span
-    )
-    learner = learner_from_config(env, config.algo, config.span)
-    replay = replay_from_config(env, config.algo, config.seed, learner.advantage, learner.in_keys)
-    return learner, replay, env
 
 
 class _Run:

@@ -112,7 +112,7 @@ def epoch_trials(
         replay.extend(trajectory)
         stats = trial_stats(trajectory, env)
         figures: dict[str, float | str] = {"env_steps": int(stats["length"].sum())}
-        figures.update(replay.epoch_figures())
+        figures.update(replay.epoch_figures())  # here for metrics.csv's column order
         rows = replay.backward_trial_rows()
         if rows is not None:
             figures.update(backward_trials=0, backward_success=float("nan"))
@@ -126,6 +126,7 @@ def epoch_trials(
             figures["env_steps"] += int(backward_stats["length"].sum())
             figures["backward_trials"] = int(rows.sum())
             figures["backward_success"] = backward_stats["success"][rows].mean().item()
+        figures.update(replay.epoch_figures())  # again after both trials' writes (twins_dropped)
     figures.update(
         {key: value.float().mean().item() for key, value in stats.items() if key != "length"}
     )

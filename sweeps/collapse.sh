@@ -36,9 +36,10 @@ declare -A OVERRIDES=(
   [exact_f]="task.back_step=exact"               # the exact back-step map for new twins
   [half_p]="algo.ber.schedule.p0=0.25"           # P_{t,b} halved
   [heading]="task.w_2=-0.5"                      # half the reward's heading weight
+  [twin_filter]="algo.ber.twin_filter=1.0"       # new twins kept only where Eq. 2 holds, K <= 1
   [her_half]="algo.her.ratio=0.4"                # HER: half the relabelled share
 )
-BER_VARIANTS="control placebo no_draws no_trials exact_f half_p heading"
+BER_VARIANTS="control placebo no_draws no_trials exact_f half_p heading twin_filter"
 HER_VARIANTS="control placebo heading her_half"
 echo "collapse study: branches at ${POINTS// /, }, $AFTER epochs each, into $RUNS, kept in $ARCHIVE"
 

@@ -54,6 +54,10 @@ class BERConfig:
     # decay; null: never (the paper). Backward trials keep P_b's schedule.
     distil_at: float | None = None
     cut_at_goal: bool = True  # end each reversed episode at its first twin reaching the goal
+    # K_max: each new twin is re-stepped (in an env of its own) and kept in R_b only if its K
+    # of Eq. 2 in goal space is at most this (no K: kept), as TR-DRL's dynamics-consistency
+    # filter; the env must have a re-step (envs.protocols.Restep). null: every twin (the paper)
+    twin_filter: float | None = None
     # the rows a backward trial steps: drawn (the others cost nothing) | all (the batch, the
     # others masked out: what runs saved before the key did, so that they replay exactly)
     backward_rows: str = "drawn"
@@ -69,6 +73,11 @@ class BERConfig:
             require_one_of(value, allowed, f"algo.ber.{key}")
         require_probability(self.p_trial, "algo.ber.p_trial")
         require_probability(self.distil_at, "algo.ber.distil_at")
+        require(
+            self.twin_filter is None or self.twin_filter > 0,
+            "algo.ber.twin_filter",
+            f"must be > 0 (K_max of Eq. 2) or null, got {self.twin_filter}",
+        )
         require_probability(self.schedule.p0, "algo.ber.schedule.p0")
         require_probability(self.schedule.p_end, "algo.ber.schedule.p_end")
         if self.schedule.horizon is not None:

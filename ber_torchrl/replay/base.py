@@ -25,6 +25,10 @@ from torchrl.envs.transforms import Compose
 
 from ber_torchrl.replay.persistence import buffer_state, load_buffer_state
 from ber_torchrl.transforms.back_step import BackStep
+from ber_torchrl.transforms.twin_filter import TwinFilter
+
+#: The transforms that act at write time alone: no-ops at sample time.
+WRITE_TIME = (BackStep, TwinFilter)
 
 
 class Replay(abc.ABC):
@@ -104,7 +108,7 @@ def _plain_draw(replay: ReplayBuffer) -> bool:
         and isinstance(storage, TensorStorage)
         and is_tensor_collection(storage._storage)
         and storage._storage.ndim == 1
-        and all(part is None or isinstance(part, BackStep) for part in parts)  # no-op at sample
+        and all(part is None or isinstance(part, WRITE_TIME) for part in parts)
     )
 
 

@@ -19,7 +19,7 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 from torchrl.data import LazyTensorStorage, ReplayBuffer, TensorDictReplayBuffer
-from torchrl.envs.transforms import Compose
+from torchrl.envs.transforms import Compose, Transform
 
 from ber_torchrl.envs.reversible import ReversibleEnv
 from ber_torchrl.episodes import EPISODE_WINDOW, paper_episode
@@ -27,14 +27,15 @@ from ber_torchrl.replay.base import Replay, draw
 from ber_torchrl.replay.persistence import buffer_state, load_buffer_state
 from ber_torchrl.replay.schedules import Schedule
 from ber_torchrl.transforms.back_step import BackStep
+from ber_torchrl.transforms.twin_filter import TwinFilter
 
 COUNTS = ("episodes", "epochs")  # what i of P_{t,b} and P_b counts (see BERReplay)
 
 
-def _has_back_step(replay: ReplayBuffer) -> bool:
+def _transform_parts(replay: ReplayBuffer) -> list[Transform]:
+    """A buffer's write-time transforms: BackStep, and the twin filter where there is one."""
     transform = replay.transform
-    parts = transform.transforms if isinstance(transform, Compose) else [transform]
-    return any(isinstance(part, BackStep) for part in parts)
+    return transform.transforms if isinstance(transform, Compose) else [transform]
 
 
 def make_backward_replay(
@@ -42,14 +43,18 @@ def make_backward_replay(
     storage_size: int,
     *,
     cut_at_goal: bool = True,
+    twin_filter: TwinFilter | None = None,
     **kwargs: Any,
 ) -> TensorDictReplayBuffer:
-    """R_b: a ``TensorDictReplayBuffer`` whose write-time transform is ``BackStep(env)``.
+    """R_b: a ``TensorDictReplayBuffer`` whose write-time transform is ``BackStep(env)``,
+    then ``twin_filter`` where given (the twins that hold, Eq. 2).
 
     ``cut_at_goal`` goes to :class:`BackStep`; ``kwargs`` go to the
     buffer (``sampler``, ``generator``, ``batch_size``…).
     """
     transform = BackStep(env, cut_at_goal=cut_at_goal)
+    if twin_filter is not None:
+        transform = Compose(twin_filter, transform)  # an inverse runs last to first
     return TensorDictReplayBuffer(
         storage=LazyTensorStorage(storage_size), transform=transform, **kwargs
     )
@@ -61,7 +66,8 @@ class BERReplay(Replay):
     Args:
         forward_replay: R_f, any TorchRL replay buffer of transitions.
         backward_replay: R_b, a replay buffer with a :class:`BackStep` write-time transform
-            (see :func:`make_backward_replay`).
+            (see :func:`make_backward_replay`), and a :class:`TwinFilter` after it if any,
+            whose share of dropped twins each epoch is the ``twins_dropped`` figure.
         schedule: P_{t,b} as a function of the paper's epoch i (see ``schedules``).
 
     Keyword Args:
@@ -102,7 +108,8 @@ class BERReplay(Replay):
         keys: list[NestedKey] | None = None,
         distil_at: float | None = None,
     ) -> None:
-        if not _has_back_step(backward_replay):
+        parts = _transform_parts(backward_replay)
+        if not any(isinstance(part, BackStep) for part in parts):
             raise ValueError(
                 "backward_replay must have a BackStep write-time transform "
                 "(build it with make_backward_replay)"
@@ -124,6 +131,7 @@ class BERReplay(Replay):
         self.keys = keys
         self.distil_at = distil_at
         self.distilled_at: int | None = None  # the epoch after which R_b is no longer drawn
+        self.twin_filter = next((p for p in parts if isinstance(p, TwinFilter)), None)
         self.set_epoch(0)
 
     # -- schedule ----------------------------------------------------------------
@@ -148,6 +156,8 @@ class BERReplay(Replay):
                 raise ValueError(f"{key} must be in [0, 1], got {p.tolist()} at epoch {epoch}")
         self.epoch = epoch
         self.p_backward = p_backward
+        if self.twin_filter is not None:
+            self.twin_filter.recount()  # twins_dropped counts the epoch's twins
         self.p_trial = p_trials  # P_b per episode of the epoch ([B] or [1])
 
     def end_epoch(self, window: Sequence[float]) -> None:
@@ -166,7 +176,10 @@ class BERReplay(Replay):
         return rows.expand(self.episodes_per_epoch) if self.count == "epochs" else rows
 
     def epoch_figures(self) -> dict[str, float]:
-        return {"p_backward": self.p_backward}
+        figures = {"p_backward": self.p_backward}
+        if self.twin_filter is not None:
+            figures["twins_dropped"] = self.twin_filter.dropped_share()
+        return figures
 
     # -- writing -----------------------------------------------------------------
 

@@ -266,6 +266,7 @@ def replay_from_config(
         batch_size=algo.batch_size,
         keys=keys,
         distil_at=ber.distil_at,
+        distil_trials=ber.distil_trials,
     )
 
 

@@ -57,6 +57,7 @@ def upgrade_saved(saved: dict[str, Any]) -> dict[str, Any]:
       not a branch;
       nor ``schedule_epochs``: their schedules spanned their ``epochs``.
     * Runs saved before ``algo.ber.distil_at`` have none: never, the paper's schedule alone.
+    * Runs saved before ``algo.ber.distil_trials`` have none: trials kept their schedule.
     * Runs saved before ``algo.ber.twin_filter`` have none: every twin kept, as the paper.
     * Runs saved before backward trials stepped the drawn rows alone have no
       ``algo.ber.backward_rows``: ``all``, the trials they ran (the length of a trial, and so
@@ -71,6 +72,7 @@ def upgrade_saved(saved: dict[str, Any]) -> dict[str, Any]:
     if "backward_replay" in ber:
         ber["backward_draws"] = ber.pop("backward_replay")
     ber.setdefault("distil_at", None)
+    ber.setdefault("distil_trials", False)
     ber.setdefault("twin_filter", None)
     ber.setdefault("backward_rows", "all")
     saved.setdefault("branch", None)

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Issue 22's paired study: DDPG, the paper's BER and the chosen BER (algo=ber_distil) on random
+# Issue 22's paired study: DDPG, the paper's BER and the candidates for a BER that holds on random
 # targets at the paper's 10,000 episodes (1,250 epochs of 8), seeds 0-7, seed by seed so that
 # each finished seed is a complete pair. Each finished run is archived and committed in
 # docs/results/snake/paper_budget/eight_seeds/runs, so rerunning this command continues the
@@ -7,7 +7,8 @@
 #
 #   bash sweeps/eight_seeds.sh [RUNS_DIR] [JOBS]        # JOBS runs at a time (default 1)
 #   SEEDS="0 1" ALGOS="ddpg ber" bash sweeps/eight_seeds.sh
-#   ALGOS=ber_distil bash sweeps/eight_seeds.sh           # the chosen BER (algo=ber_distil)
+#   ALGOS=ber_distil bash sweeps/eight_seeds.sh           # BER distilled at 0.5 (failed: seed 5)
+#   ALGOS=ber_handoff bash sweeps/eight_seeds.sh          # ... and its trials end there too
 set -euo pipefail
 cd "$(dirname "$0")/.."
 RUNS=${1:-runs/eight_seeds}

@@ -31,6 +31,7 @@ def make_ber(
     episodes_per_epoch=1,
     count="episodes",
     distil_at=None,
+    distil_trials=False,
 ) -> BERReplay:
     return BERReplay(
         forward_replay or TensorDictReplayBuffer(storage=LazyTensorStorage(1000)),
@@ -40,6 +41,7 @@ def make_ber(
         count=count,
         generator=torch.Generator().manual_seed(seed),
         distil_at=distil_at,
+        distil_trials=distil_trials,
     )
 
 
@@ -227,9 +229,11 @@ def _window(successes: int, episodes: int = 50) -> list[float]:
     return [1.0] * successes + [0.0] * (episodes - successes)
 
 
-def _after(*windows: list[float], distil_at: float | None = 0.5) -> BERReplay:
+def _after(
+    *windows: list[float], distil_at: float | None = 0.5, distil_trials: bool = False
+) -> BERReplay:
     """A replay at P_{t,b} = 0.4 whose epochs 7, 8, … ended with ``windows``, in the next."""
-    ber = make_ber(BitFlipEnv(4), Constant(0.4), distil_at=distil_at)
+    ber = make_ber(BitFlipEnv(4), Constant(0.4), distil_at=distil_at, distil_trials=distil_trials)
     for epoch, window in enumerate(windows, start=7):
         ber.set_epoch(epoch)
         ber.end_epoch(window)
@@ -264,6 +268,20 @@ def test_distillation_keeps_the_backward_trials_schedule():
 
 def test_without_distil_at_the_schedule_alone_decides():
     assert _after(_window(50), distil_at=None).p_backward == 0.4
+
+
+def test_distil_trials_ends_the_backward_trials_with_the_draws():
+    handoff = _after(_window(50), distil_trials=True)
+    assert (handoff.p_backward, handoff.p_trial.tolist()) == (0.0, [0.0])
+
+
+def test_distil_trials_keeps_the_trials_until_the_gate():
+    assert _after(_window(20), distil_trials=True).p_trial.tolist() == [pytest.approx(0.4)]
+
+
+def test_distil_trials_without_distil_at_is_refused():
+    with pytest.raises(ValueError, match="distil_trials needs distil_at"):
+        make_ber(BitFlipEnv(4), distil_trials=True)
 
 
 def test_distillation_survives_a_checkpoint():

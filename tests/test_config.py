@@ -40,6 +40,15 @@ def test_ber_distil_is_algo_ber_that_distils_at_half_success(config_factory):
     assert distil.algo.name == "ber_distil" and distil.algo.replay == "ber"
 
 
+def test_ber_handoff_is_ber_distil_whose_backward_trials_end_at_the_gate(config_factory):
+    distil, handoff = (
+        config_factory(f"algo={a}", "task=random_target") for a in ("ber_distil", "ber_handoff")
+    )
+    assert (distil.algo.ber.distil_trials, handoff.algo.ber.distil_trials) == (False, True)
+    assert dataclasses.replace(handoff.algo.ber, distil_trials=False) == distil.algo.ber
+    assert handoff.algo.name == "ber_handoff"
+
+
 def test_ber_td3_is_algo_ber_with_td3_as_its_learner(config_factory):
     ber, ber_td3 = (config_factory(f"algo={a}", "task=random_target") for a in ("ber", "ber_td3"))
     assert (ber_td3.algo.name, ber_td3.algo.base, ber_td3.algo.replay) == ("ber_td3", "td3", "ber")
@@ -59,6 +68,7 @@ def test_public_overrides_reach_the_config(config_factory):
         ("seed=-1", "seed"),
         ("algo.ber.p_trial=1.5", "algo.ber.p_trial"),
         ("algo.ber.distil_at=1.5", "algo.ber.distil_at"),
+        ("algo.ber.distil_trials=true", "algo.ber.distil_trials"),
         ("algo.her.ratio=-0.1", "algo.her.ratio"),
         ("algo.ber.schedule.horizon=-5", "algo.ber.schedule.horizon"),
         ("algo.base=ddpg", "algo.base"),

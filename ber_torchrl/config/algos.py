@@ -53,6 +53,9 @@ class BERConfig:
     # episodes) first reaches this level: the distillation of Sec. II-B done at once, not by
     # decay; null: never (the paper). Backward trials keep P_b's schedule.
     distil_at: float | None = None
+    # with distil_at: backward trials end there too (P_b = 0), and the learner goes on as its
+    # plain off-policy base (algo=ber_handoff); false: P_b keeps its schedule
+    distil_trials: bool = False
     cut_at_goal: bool = True  # end each reversed episode at its first twin reaching the goal
     # K_max: each new twin is re-stepped (in an env of its own) and kept in R_b only if its K
     # of Eq. 2 in goal space is at most this (no K: kept), as TR-DRL's dynamics-consistency
@@ -73,6 +76,11 @@ class BERConfig:
             require_one_of(value, allowed, f"algo.ber.{key}")
         require_probability(self.p_trial, "algo.ber.p_trial")
         require_probability(self.distil_at, "algo.ber.distil_at")
+        require(
+            not self.distil_trials or self.distil_at is not None,
+            "algo.ber.distil_trials",
+            "needs algo.ber.distil_at, the level at which the trials end",
+        )
         require(
             self.twin_filter is None or self.twin_filter > 0,
             "algo.ber.twin_filter",

@@ -89,7 +89,10 @@ class BERReplay(Replay):
             given to :meth:`end_epoch`) first reaches this level; None: the schedule alone
             decides. The distillation of Sec. II-B at once rather than by decay: the
             collapse study (``docs/results/snake/collapse.md``) found R_b's draws behind
-            the snake's collapses once it succeeds. P_b keeps its schedule.
+            the snake's collapses once it succeeds. P_b keeps its schedule, unless:
+        distil_trials: P_b = 0 too from then on, so that the learner goes on as its plain
+            off-policy base (a handoff); the backward trials' data after the gate was a
+            suspect in the distilled BER's one collapse (``collapse.md``).
     """
 
     def __init__(
@@ -107,6 +110,7 @@ class BERReplay(Replay):
         batch_size: int | None = None,
         keys: list[NestedKey] | None = None,
         distil_at: float | None = None,
+        distil_trials: bool = False,
     ) -> None:
         parts = _transform_parts(backward_replay)
         if not any(isinstance(part, BackStep) for part in parts):
@@ -116,6 +120,8 @@ class BERReplay(Replay):
             )
         if count not in COUNTS:
             raise ValueError(f"count must be one of {COUNTS}, got {count!r}")
+        if distil_trials and distil_at is None:
+            raise ValueError("distil_trials needs distil_at, the level that ends the trials")
         if episodes_per_epoch < 1:
             raise ValueError(f"episodes_per_epoch must be >= 1, got {episodes_per_epoch}")
         self.forward_replay = forward_replay
@@ -130,6 +136,7 @@ class BERReplay(Replay):
         self.batch_size = batch_size
         self.keys = keys
         self.distil_at = distil_at
+        self.distil_trials = distil_trials
         self.distilled_at: int | None = None  # the epoch after which R_b is no longer drawn
         self.twin_filter = next((p for p in parts if isinstance(p, TwinFilter)), None)
         self.set_epoch(0)
@@ -151,6 +158,8 @@ class BERReplay(Replay):
         p_backward = 0.0 if distilled else self.schedule(last)
         # float32 like the draws, so that B = 1 draws exactly as a scalar P_b would.
         p_trials = torch.tensor([self.trial_schedule(i) for i in episodes], dtype=torch.float32)
+        if distilled and self.distil_trials:
+            p_trials = torch.zeros_like(p_trials)  # the draws are still made: same stream
         for key, p in (("p_backward", torch.tensor(p_backward)), ("p_trial", p_trials)):
             if not ((p >= 0) & (p <= 1)).all():
                 raise ValueError(f"{key} must be in [0, 1], got {p.tolist()} at epoch {epoch}")

@@ -31,6 +31,8 @@ POINTS=${POINTS:-ber/seed2:10 ber/seed1:40 her/seed0:36 ber/seed2:14 ber/seed1:4
 declare -A OVERRIDES=(
   [control]=""                                   # nothing: the parent, replayed whole
   [placebo]="branch_seed=1"                      # other minibatches and noise from N
+  [placebo2]="branch_seed=2"                     # and two more, to tell chance from cause
+  [placebo3]="branch_seed=3"
   [no_draws]="algo.ber.backward_draws=false"     # no minibatch rows from R_b
   [no_trials]="algo.ber.backward_trials=false"   # no backward trials
   [exact_f]="task.back_step=exact"               # the exact back-step map for new twins
@@ -39,8 +41,9 @@ declare -A OVERRIDES=(
   [twin_filter]="algo.ber.twin_filter=1.0"       # new twins kept only where Eq. 2 holds, K <= 1
   [her_half]="algo.her.ratio=0.4"                # HER: half the relabelled share
 )
-BER_VARIANTS="control placebo no_draws no_trials exact_f half_p heading twin_filter"
-HER_VARIANTS="control placebo heading her_half"
+BER_VARIANTS="control placebo placebo2 placebo3 no_draws no_trials exact_f half_p heading twin_filter"
+HER_VARIANTS="control placebo placebo2 placebo3 heading her_half"
+DDPG_VARIANTS="control placebo placebo2 placebo3 heading"
 echo "collapse study: branches at ${POINTS// /, }, $AFTER epochs each, into $RUNS, kept in $ARCHIVE"
 
 keep() {  # keep RUN_DIR KEPT_DIR: the branch's small files, committed with COMMIT=1
@@ -71,6 +74,7 @@ for point in $POINTS; do
   epoch=${point##*:}
   variants=$BER_VARIANTS
   [[ $parent == her/* ]] && variants=$HER_VARIANTS
+  [[ $parent == ddpg/* ]] && variants=$DDPG_VARIANTS
   for variant in ${VARIANTS:-$variants}; do
     [[ " $variants " == *" $variant "* ]] || continue
     mkdir -p "$RUNS/$parent/epoch$epoch"

@@ -2,12 +2,19 @@
 fractions, the collapses, and BER against a baseline over seeds, on runs made up here."""
 
 import numpy as np
+import pytest
 from omegaconf import OmegaConf
 
 from ber_torchrl.episodes import first_episode_reaching
 from ber_torchrl.evaluation.runs import Run
 from ber_torchrl.evaluation.seed_statistics import iqm, mann_whitney
-from ber_torchrl.report.runs import Collapse, collapses, episodes_to_reach, reach_bounds
+from ber_torchrl.report.runs import (
+    Collapse,
+    collapses,
+    episodes_to_reach,
+    lowest_after_success,
+    reach_bounds,
+)
 from ber_torchrl.report.training_table import (
     comparison_rows,
     run_rows,
@@ -79,6 +86,12 @@ def test_neither_a_slow_start_nor_a_shallow_dip_is_a_collapse():
     dip = np.r_[np.ones(100), np.tile([1, 1, 1, 0, 0], 40), np.ones(50)]  # down to 0.6
     assert collapses(_run(np.r_[np.zeros(100), np.ones(100)])) == []
     assert collapses(_run(dip)) == []
+
+
+def test_the_lowest_after_success_is_the_deepest_dip_after_first_reaching_a_half():
+    dip = np.r_[np.ones(100), np.tile([1, 1, 1, 0, 0], 40), np.ones(50)]  # down to 0.6
+    assert lowest_after_success(_run(dip)) == pytest.approx(0.6)
+    assert lowest_after_success(_run(np.zeros(100))) is None
 
 
 def test_a_collapse_without_recovery_is_reported_open():

@@ -171,6 +171,15 @@ def collapses(run: Run) -> list[Collapse]:
     return found
 
 
+def lowest_after_success(run: Run) -> float | None:
+    """The lowest moving training success (at the ends of epochs, as :func:`collapses` reads
+    it) from the first time it reached ``COLLAPSE_AFTER``; None: never reached. It shows how
+    near a run that does not collapse came to it."""
+    curve = success_curve(run)
+    reached = np.flatnonzero(curve >= COLLAPSE_AFTER)
+    return None if not len(reached) else float(curve[reached[0] :].min())
+
+
 def seed_curve(runs: list[Run], column: str, window: int) -> tuple[np.ndarray, np.ndarray]:
     """Mean and sample SD (ddof = 1; 0 for one run) over seeds of the moving-averaged column
     (truncated to the shortest); the success column's moving average is each run's

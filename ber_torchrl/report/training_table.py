@@ -35,6 +35,7 @@ from ber_torchrl.report.runs import (
     COLLAPSE_BELOW,
     collapses,
     episodes_to_reach,
+    lowest_after_success,
     reach_bounds,
     run_window,
     success_curve,
@@ -147,7 +148,8 @@ def _interval(lows: np.ndarray, highs: np.ndarray) -> str:
 
 def run_rows(groups: dict[tuple, list[Run]]) -> list[dict]:
     """One row per run: its window, episodes to 50 and 90 % over it and over the paper's 50
-    episodes (exact, or 'earliest to latest'), the greedy test success and the collapses."""
+    episodes (exact, or 'earliest to latest'), the greedy test success, the lowest moving
+    success after 0.5 and the collapses."""
     rows = []
     for (task, algo), runs in groups.items():
         for run in sorted(runs, key=lambda run: int(run.config.seed)):
@@ -162,6 +164,8 @@ def run_rows(groups: dict[tuple, list[Run]]) -> list[dict]:
                     np.inf if low is None else low, np.inf if high is None else high
                 )
             row["eval_success"] = run.summary.get("eval_success", "")
+            lowest = lowest_after_success(run)
+            row["lowest_after_50"] = "never at 0.5" if lowest is None else round(lowest, 4)
             row["collapses"] = "; ".join(map(str, collapses(run))) or "none"
             rows.append(row)
     return rows
@@ -248,7 +252,8 @@ def write_training_tables(groups: dict[tuple, list[Run]], out: Path) -> list[Pat
             "Training, run by run: the first episode at 50 and 90 % moving training success "
             "over the run's window_episodes, and over exactly 50 episodes (to_*_in_50; "
             "'earliest to latest' where the run kept only each epoch's success fraction), the "
-            f"greedy test success of summary.json, and the collapses ({collapse}: the peak "
+            "greedy test success of summary.json, the lowest moving success after it first "
+            f"reached 0.5 (lowest_after_50), and the collapses ({collapse}: the peak "
             "before, the episode it fell below, the lowest, the episode back).\n\n",
         ),
         write_csv(out / "snake_runs.csv", runs),

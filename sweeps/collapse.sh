@@ -61,8 +61,7 @@ run_branch() {  # run_branch PARENT EPOCH VARIANT
   if python train.py "branch=$PARENTS/$parent" "branch_epoch=$epoch" "epochs=$((epoch + AFTER))" \
       ${OVERRIDES[$variant]} eval_episodes=0 threads=1 rerun.enabled=false resume=auto \
       progress_seconds=600 "hydra.run.dir=$RUNS/$name" > "$RUNS/$name.log" 2>&1; then
-    keep "$RUNS/$name" "$ARCHIVE/$name"
-    echo "done $name"
+    if keep "$RUNS/$name" "$ARCHIVE/$name"; then echo "done $name"; else echo "FAILED to keep $name" >&2; fi
   else
     echo "FAILED $name (exit $?): $(tail -n 1 "$RUNS/$name.log")" >&2
   fi

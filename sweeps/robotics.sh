@@ -34,7 +34,9 @@ for task in ${TASKS:-fetch_reach point_maze_open}; do
         --out "$run" > "$run.log" 2>&1 || { echo "failed $task sb3_her seed=$seed: see $run.log"; status=1; continue; }
     fi
     mkdir -p "$(dirname "$kept")" && cp -r "$run" "$kept"
-    if [ "$COMMIT" = 1 ]; then commit_kept "$kept" "Robotics study: $task/sb3_her/seed$seed archived"; fi
+    if [ "$COMMIT" = 1 ]; then
+      commit_kept "$kept" "Robotics study: $task/sb3_her/seed$seed archived" || { status=1; continue; }
+    fi
     echo "done $task sb3_her seed=$seed"
   done
 done

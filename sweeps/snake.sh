@@ -41,7 +41,7 @@ echo "$STUDY study: $TASKS × $ALGOS × seeds $SEEDS, $EPOCHS epochs × $ENVS ep
 
 # keep RUN_DIR ARCHIVE_DIR: archive a finished run and, with COMMIT=1, commit it.
 keep() {
-  python -m ber_torchrl.archive "$1" --into "$(dirname "$2")" > /dev/null
+  python -m ber_torchrl.archive "$1" --into "$(dirname "$2")" > /dev/null || return 1
   if [ "$COMMIT" = 1 ]; then commit_kept "$2" "${STUDY^} study: ${2#"$ARCHIVE"/} archived"; fi
 }
 export -f keep commit_kept
@@ -71,7 +71,9 @@ done; done; done | xargs -P "$JOBS" -L 1 bash -c '
     snapshot_epochs="$SNAPSHOTS" checkpoint_every="$CHECKPOINT_EVERY" \
     resume=auto hydra.run.dir="$run" $OVERRIDES > "$run.log" 2>&1 \
     || { echo "failed $1 $2 seed=$3: see $run.log"; exit 1; }
-  if [ -n "$ARCHIVE" ]; then keep "$run" "$ARCHIVE/$1/$2/seed$3"; fi
+  if [ -n "$ARCHIVE" ]; then
+    keep "$run" "$ARCHIVE/$1/$2/seed$3" || { echo "failed to archive $1 $2 seed=$3 (the run is in $run)"; exit 1; }
+  fi
   echo "done $1 $2 seed=$3"
 ' "$RUNS" || status=1  # a failed run does not stop the others
 if [ "$status" = 0 ]; then end=finished; else end="finished, with failed runs (above)"; fi

@@ -97,3 +97,9 @@ def test_every_archived_run_in_the_repository_passes_the_checks():
         if not run.is_relative_to(kept_branches):
             check_run_dir(run)  # evaluate's and archive's check
         assert load_run(run).summary == read_summary(run)  # report's loader
+
+
+def test_a_run_of_any_task_archives(tmp_path, config_factory):
+    run = train_run(tmp_path / "bitflip", config_factory, "task=bitflip", "task.n_bits=4")
+    assert archive_runs([run], tmp_path / "archive") == [tmp_path / "archive" / "bitflip"]
+    assert (tmp_path / "archive" / "bitflip" / "policy.pt").is_file()

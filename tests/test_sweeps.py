@@ -106,3 +106,12 @@ def test_a_failed_run_fails_the_study_after_the_others_ran(repo, tmp_path):
     assert output.count("failed fixed_target ddpg") == 2 and "with failed runs" in output
     assert "batch_size" in (tmp_path / "runs" / "fixed_target" / "ddpg" / "seed0.log").read_text()
     assert _committed(repo) == []
+
+
+def test_a_run_that_cannot_be_archived_fails_the_study(repo, tmp_path):
+    blocker = repo / ARCHIVE / "fixed_target" / "ddpg"  # a file where the archive needs a folder
+    blocker.parent.mkdir(parents=True)
+    blocker.write_text("not a folder")
+    output = _study(repo, tmp_path / "runs", rc=1)
+    assert output.count("failed to archive fixed_target ddpg") == 2 and "with failed runs" in output
+    assert "done fixed_target" not in output

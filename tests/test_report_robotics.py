@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from ber_torchrl.evaluation.runs import RunError
+from ber_torchrl.report.__main__ import main
 from ber_torchrl.report.robotics import Learning, on_grid, reached, report_robotics, table_rows
 from tests.cli import train_cli
 
@@ -64,6 +65,12 @@ def test_sb3_runs_read_back_from_their_own_files(tmp_path):
     assert (row["learner"], row["seeds"], row["reached_90"]) == ("sb3_her", "2", "2/2")
     assert row["env_steps_to_90_iqm"] == "2500"
     assert (tmp_path / "out" / "robotics_fetch_reach.png").is_file()
+
+
+def test_the_command_line_writes_the_report(tmp_path, capsys):
+    _sb3_run(tmp_path / "runs" / "fetch_reach" / "sb3_her" / "seed0", 0, [1] * 60)
+    assert main(["robotics", str(tmp_path / "runs"), "--out", str(tmp_path / "out")]) == 0
+    assert "robotics_table.md" in capsys.readouterr().out
 
 
 def test_a_directory_without_runs_is_refused(tmp_path):

@@ -88,6 +88,23 @@ there and at which episode, and the final moving success).""",
         "python -m ber_torchrl.report collapse docs/results/snake/collapse/runs "
         "--out docs/results/snake/collapse",
     ),
+    "robotics": (
+        "the robotics study: our learners and SB3's HER on gymnasium goal tasks",
+        """\
+The robotics study (docs/results/robotics/, sweeps/robotics.sh) from finished
+runs on gymnasium goal tasks: this project's (run directories or folders
+holding them) and Stable-Baselines3's DDPG + HER (benchmarks/sb3_goal_her.py),
+grouped by task and learner.
+
+Writes into --out: robotics_table.md and .csv (per task and learner: the env
+steps and episodes to 90 % moving success over the last 50 episodes, with
+their interquartile mean and bootstrap interval over seeds, the final success,
+the test success and the wall time), robotics_runs.csv (the same run by run)
+and robotics_<task>.png (the moving success against env steps, backward
+trials included, mean over seeds and its 95 % band).""",
+        "python -m ber_torchrl.report robotics docs/results/robotics/runs "
+        "--out docs/results/robotics",
+    ),
 }
 #: What each study reads (the positional arguments).
 INPUTS = {"table1": "per_target.csv files, or folders holding one"}

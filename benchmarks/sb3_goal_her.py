@@ -42,11 +42,17 @@ LEVEL = 0.9
 
 
 class EndAtGoal(gymnasium.Wrapper):
-    """Terminates an episode where it first reaches its goal, as every env here does."""
+    """Terminates an episode where it first reaches its goal, as every env here does, and
+    writes that under ``info["is_success"]``. The goal test is ours (``GoalGymEnv``): the
+    env's sparse reward at least that of the goal reached exactly, since the envs name their
+    own flag differently (FetchReach ``is_success``, PointMaze ``success``)."""
 
     def step(self, action):
         observation, reward, terminated, truncated, info = super().step(action)
-        return observation, reward, terminated or bool(info["is_success"]), truncated, info
+        goal, rewarded = observation["desired_goal"], self.unwrapped.compute_reward
+        reached = rewarded(observation["achieved_goal"], goal, info) >= rewarded(goal, goal, info)
+        info = {**info, "is_success": float(reached)}
+        return observation, reward, terminated or bool(reached), truncated, info
 
 
 def task_config(task: str, overrides: list[str]):

@@ -41,3 +41,15 @@ def test_a_task_without_a_gymnasium_id_is_refused_in_one_line(tmp_path, capsys):
     assert stop.value.code == 2
     assert "--task bitflip: not a gymnasium goal task" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("task", ["fetch_reach", "point_maze_open"])
+def test_an_episode_ends_at_its_goal_and_says_so_on_every_env(task):
+    pytest.importorskip(
+        "gymnasium_robotics", reason="needs the robotics extra: pip install -e '.[robotics]'"
+    )
+    env = sb3_goal_her.make_env(sb3_goal_her.task_config(task, []).task.env)
+    observation, _ = env.reset(seed=0)
+    env.unwrapped.goal = observation["achieved_goal"].copy()  # the goal where it stands
+    *_, terminated, _, info = env.step(env.action_space.sample() * 0)
+    assert terminated and info["is_success"] == 1.0

@@ -23,7 +23,8 @@ hydra:
       run.rrd into outputs/<task>/<algo>/seed<seed>_<time>/ (or hydra.run.dir=DIR).
 
       Main keys (all of them: the dataclasses in ber_torchrl/config/; README "Configs"):
-        algo=dqn|ddpg|td3|sac|ppo|her|ber|ber_her|ber_distil|ber_handoff  the learner, its replay
+        algo=dqn|ddpg|td3|sac|ppo|her|ber|ber_her|ber_distil|ber_handoff|ber_her_handoff
+                                                     the learner and its replay (conf/algo/)
         task=bitflip|fixed_target|random_target      the bit flip, or the snake robot
         task=fetch_reach|point_maze|point_maze_open  gymnasium-robotics (pip install -e ".[robotics]")
         task=plugin +task.env._target_=mypkg.MyEnv   an env of your own (docs/own_env.md)

@@ -49,6 +49,15 @@ def test_ber_handoff_is_ber_distil_whose_backward_trials_end_at_the_gate(config_
     assert handoff.algo.name == "ber_handoff"
 
 
+def test_ber_her_handoff_is_ber_her_handing_off_at_half_success(config_factory):
+    ber_her, handoff = (
+        config_factory(f"algo={a}", "task=random_target") for a in ("ber_her", "ber_her_handoff")
+    )
+    assert (handoff.algo.ber.distil_at, handoff.algo.ber.distil_trials) == (0.5, True)
+    changed = dataclasses.replace(handoff.algo.ber, distil_at=None, distil_trials=False)
+    assert changed == ber_her.algo.ber and handoff.algo.replay == "ber_her"
+
+
 def test_ber_td3_is_algo_ber_with_td3_as_its_learner(config_factory):
     ber, ber_td3 = (config_factory(f"algo={a}", "task=random_target") for a in ("ber", "ber_td3"))
     assert (ber_td3.algo.name, ber_td3.algo.base, ber_td3.algo.replay) == ("ber_td3", "td3", "ber")

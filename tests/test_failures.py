@@ -67,7 +67,8 @@ def _wait_for_rows(process, run_dir, rows):
         (
             "algo=bre",
             "error: algo: no option 'bre' in conf/algo/ (did you mean ber?); one of ber, "
-            "ber_distil, ber_handoff, ber_her, ber_td3, ddpg, dqn, her, ppo, sac, td3",
+            "ber_distil, ber_handoff, ber_her, ber_her_handoff, ber_td3, ddpg, dqn, her, ppo, sac, "
+            "td3",
         ),
         (
             "task.n_bits=[1",

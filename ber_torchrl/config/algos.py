@@ -51,7 +51,7 @@ class BERConfig:
     backward_draws: bool = True  # draw from R_b w.p. P_{t,b}; false: never (P_b keeps schedule)
     # P_{t,b} = 0 from the epoch after the moving success (a full window of the last 50
     # episodes) first reaches this level: the distillation of Sec. II-B done at once, not by
-    # decay; null: never (the paper). Backward trials keep P_b's schedule.
+    # decay; null: never (the paper). Backward trials keep P_b's schedule (see distil_trials).
     distil_at: float | None = None
     # with distil_at: backward trials end there too (P_b = 0), and the learner goes on as its
     # plain off-policy base (algo=ber_handoff); false: P_b keeps its schedule

@@ -10,6 +10,7 @@ import pytest
 from ber_torchrl.archive import archive_runs, main
 from ber_torchrl.evaluation.runs import check_run_dir, load_run, read_summary
 from ber_torchrl.evaluation.study import evaluate_runs
+from ber_torchrl.report.robotics import sb3
 from tests.test_evaluate import NEAR, copy_run, train_run
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -89,11 +90,15 @@ def test_a_damaged_summary_archives_no_run(sweep, tmp_path, capsys):
 def test_every_archived_run_in_the_repository_passes_the_checks():
     """Archived by older versions too: each loads for evaluate and for report. The collapse
     study's branches (its screens too) keep no networks, only what its tables read: they load
-    for report."""
+    for report. SB3's reference runs (episodes.csv) load for report robotics."""
     runs = sorted(path.parent for path in (ROOT / "docs" / "results").rglob("summary.json"))
     assert len(runs) >= 40
     kept_branches = ROOT / "docs" / "results" / "snake" / "collapse"
     for run in runs:
+        if (run / "episodes.csv").is_file():
+            episodes = json.loads((run / "summary.json").read_text())["episodes"]
+            assert len(sb3(run).successes) == episodes
+            continue
         if not run.is_relative_to(kept_branches):
             check_run_dir(run)  # evaluate's and archive's check
         assert load_run(run).summary == read_summary(run)  # report's loader

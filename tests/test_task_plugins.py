@@ -6,7 +6,7 @@ from omegaconf import OmegaConf
 
 from ber_torchrl.build import env_from_config
 from ber_torchrl.command_line import check_command_line
-from ber_torchrl.config import ConfigError
+from ber_torchrl.config import SNAKE_TASKS, ConfigError
 from ber_torchrl.saved_config import (
     LAUNCH_KEYS,
     RESUMABLE_KEYS,
@@ -135,8 +135,12 @@ def test_an_env_that_sets_no_rng_is_refused_once_built_naming_it(config_factory)
 
 
 def test_every_archived_runs_config_loads_naming_its_env():
-    targets = {load_run_config(run_dir).task.env["_target_"] for run_dir in ARCHIVED}
-    assert len(ARCHIVED) > 20 and targets == {"ber_torchrl.envs.snake.SoftSnakeEnv"}
+    """The snake's runs, saved before envs were plug-ins, and the gymnasium tasks' after."""
+    assert len(ARCHIVED) > 20
+    for run_dir in ARCHIVED:
+        task = load_run_config(run_dir).task
+        env = "snake.SoftSnakeEnv" if task.name in SNAKE_TASKS else "goal_gym.GoalGymEnv"
+        assert task.env["_target_"] == f"ber_torchrl.envs.{env}", run_dir
 
 
 def test_every_archived_runs_checkpoint_identity_upgrades_to_its_configs():

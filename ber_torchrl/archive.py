@@ -67,7 +67,7 @@ def archive_run(run_dir: Path, into: Path) -> bool:
     """Archive one finished run into ``into``; False if it was already there."""
     if (into / "summary.json").is_file():
         return False
-    controller = load_controller(run_dir, tasks=None)  # any task's run is archived
+    controller = load_controller(run_dir, snake_only=False)  # any task's run is archived
     into.mkdir(parents=True, exist_ok=True)
     torch.save(controller.learner.policy.state_dict(), into / POLICY_NAME)
     for name in COPIED[::-1]:  # summary.json last: it marks the archive complete

@@ -20,7 +20,7 @@ from ber_torchrl.build import env_from_config, learner_from_config
 from ber_torchrl.checkpoint import CHECKPOINT_NAME, POLICY_NAME
 from ber_torchrl.config import Config
 from ber_torchrl.envs.snake_planner import LEVELS, GreedyPlanner, action_grid
-from ber_torchrl.evaluation.runs import SNAKE_TASKS, check_run_dir, load_config
+from ber_torchrl.evaluation.runs import check_run_dir, load_config
 from ber_torchrl.learners import Learner
 
 #: The planner's name in the tables, as an algorithm and as a run.
@@ -112,15 +112,15 @@ class PlannerController:
 
 
 def load_controller(
-    run_dir: Path, weights: Path | None = None, *, tasks: tuple[str, ...] | None = SNAKE_TASKS
+    run_dir: Path, weights: Path | None = None, *, snake_only: bool = True
 ) -> TrainedController:
     """Rebuild a finished run's learner with the networks of ``weights`` (a checkpoint or
     snapshot) or, by default, its final policy: ``policy.pt`` where the run was archived,
-    else the networks of ``checkpoint.pt``. A run of a task not in ``tasks`` (None: any)
-    is refused."""
+    else the networks of ``checkpoint.pt``. With ``snake_only``, a run of another task is
+    refused."""
     run_dir = Path(run_dir)
     check_run_dir(run_dir)
-    config = load_config(run_dir, tasks)
+    config = load_config(run_dir, snake_only)
     env = env_from_config(config.task, 1, seed=config.seed, device=config.device, evaluation=True)
     learner = learner_from_config(env, config.algo, config.span)
     controller = TrainedController(run_dir, config, env, learner)

@@ -184,13 +184,13 @@ def _number(cell: str) -> float:
     return float(cell) if cell else math.nan
 
 
-def load_config(run_dir: Path, tasks: tuple[str, ...] | None = SNAKE_TASKS) -> Config:
-    """The typed Config of a run of one of ``tasks`` (None: of any task; see
-    :func:`ber_torchrl.saved_config.load_run_config`). Table I's tools test snake runs alone."""
+def load_config(run_dir: Path, snake_only: bool = True) -> Config:
+    """The typed Config of a run (see :func:`ber_torchrl.saved_config.load_run_config`);
+    with ``snake_only``, of a snake run alone, as Table I's tools test."""
     task_name = OmegaConf.select(OmegaConf.load(run_dir / "config.yaml"), "task.name")
-    if tasks is not None and task_name not in tasks:
-        named = ", ".join(tasks)
-        raise RunError(f"{run_dir}: task {task_name!r} is not a snake task ({named})")
+    if snake_only and task_name not in SNAKE_TASKS:
+        tasks = ", ".join(SNAKE_TASKS)
+        raise RunError(f"{run_dir}: task {task_name!r} is not a snake task ({tasks})")
     try:
         return load_run_config(run_dir)
     except ConfigError as error:

@@ -122,7 +122,7 @@ def lineage(config: Config) -> list[tuple[Config, int]]:
     ``(config, N)`` (N ≥ 1: :func:`branched_config`)."""
     if config.branch is None:
         return [(config, 0)]
-    ancestors = lineage(load_run_config(config.branch))
+    ancestors = lineage(load_run_config(config.branch, device=config.device))  # the branch's
     kept = [(c, start) for c, start in ancestors if start < config.branch_epoch]
     return [*kept, (config, config.branch_epoch)]
 

@@ -2,11 +2,13 @@
 
 A checkpoint holds the networks and their targets (the loss module), the exploration state,
 the optimiser, every replay buffer's filled slots (R_f, R_b, HER) with its writer and sampler
-state, the BER schedule's epoch and generator, the RNG states (torch, NumPy, env) and the
-loop's counters. It is written to a temporary file and renamed over the old one
-(``run_directory.write_atomically``), so a crash or a full disk never leaves a half-written
-checkpoint as the latest. Reading one checks every part before anything is restored, and a
-part that does not fit the run is refused naming it, before the run directory changes.
+state, the BER schedule's epoch and generator, the RNG states (torch, NumPy, env, and the GPU's
+on ``device=cuda``) and the loop's counters. It loads onto the run's device, so that a run
+resumes on another (``device`` is resumable). It is written to a temporary file and renamed
+over the old one (``run_directory.write_atomically``), so a crash or a full disk never
+leaves a half-written checkpoint as the latest. Reading one checks every part before
+anything is restored, and a part that does not fit the run is refused naming it, before the
+run directory changes.
 """
 
 from __future__ import annotations
@@ -40,6 +42,8 @@ FORMAT = 1
 PARTS = ("format", "identity", "loop", "loss", "explore_policy", "optimizer", "replay", "rng")
 OPTIONAL_PARTS = ("learner_updates",)
 RNG_PARTS = ("torch", "numpy", "env")
+#: The GPU generator's state, in the checkpoints of runs on one (the learner's draws there).
+CUDA_RNG = "cuda"
 
 
 class CheckpointError(RuntimeError):
@@ -98,8 +102,13 @@ def checkpoint_state(
             "torch": torch.get_rng_state(),
             "numpy": np.random.get_state(),
             "env": env.rng.get_state(),
+            **({CUDA_RNG: torch.cuda.get_rng_state(env.device)} if _on_cuda(env) else {}),
         },
     }
+
+
+def _on_cuda(env: EnvBase) -> bool:
+    return env.device is not None and torch.device(env.device).type == "cuda"
 
 
 def snapshot_path(run_dir: Path, epoch: int) -> Path:
@@ -127,7 +136,7 @@ def read_checkpoint(run_dir: Path, config: Config) -> dict[str, Any]:
     if not path.is_file():
         raise CheckpointError(f"{run_dir}: no {CHECKPOINT_NAME} to resume from")
     try:
-        state = torch.load(path, weights_only=False)
+        state = torch.load(path, weights_only=False, map_location=config.device)
     except Exception as error:
         raise CheckpointError(f"{path}: unreadable checkpoint ({type(error).__name__})") from None
     if not isinstance(state, dict) or state.get("format") != FORMAT:
@@ -161,7 +170,7 @@ def _check_parts(path: Path, state: dict[str, Any]) -> None:
     if extra:
         raise _damaged(path, f"the checkpoint has an unknown part `{extra[0]}`")
     rng = state["rng"]
-    if not isinstance(rng, dict) or sorted(rng) != sorted(RNG_PARTS):
+    if not isinstance(rng, dict) or sorted(set(rng) - {CUDA_RNG}) != sorted(RNG_PARTS):
         raise _damaged(path, f"the checkpoint's `rng` is not the states of {', '.join(RNG_PARTS)}")
 
 
@@ -223,9 +232,13 @@ def apply_learner_settings(learner: Learner, settings: dict[str, Any]) -> None:
 
 
 def _restore_rng(rng: dict[str, Any], env: EnvBase) -> None:
-    torch.set_rng_state(rng["torch"])
+    """The saved states; the GPU's where the run was and is on one (a run moved between
+    the CPU and a GPU continues, though not draw for draw)."""
+    torch.set_rng_state(rng["torch"].cpu())
     np.random.set_state(rng["numpy"])
-    env.rng.set_state(rng["env"])
+    env.rng.set_state(rng["env"].cpu())
+    if CUDA_RNG in rng and _on_cuda(env):
+        torch.cuda.set_rng_state(rng[CUDA_RNG].cpu(), env.device)
 
 
 def _differences(saved: Any, current: Any, prefix: str = "") -> list[str]:

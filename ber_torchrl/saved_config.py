@@ -17,9 +17,13 @@ from omegaconf import DictConfig, OmegaConf
 from ber_torchrl.config import SNAKE_TASKS, TASK_SCHEMAS, AlgoConfig, Config, ConfigError, validate
 
 
-def load_run_config(run_dir: str | Path) -> Config:
-    """The typed config of a run, from its ``config.yaml``."""
-    return typed_config(OmegaConf.load(Path(run_dir) / "config.yaml"), f"{run_dir}/config.yaml")
+def load_run_config(run_dir: str | Path, device: str | None = None) -> Config:
+    """The typed config of a run, from its ``config.yaml``; with ``device``, on that device
+    instead of the one it trained on (a resumable key: where a run computes, not what)."""
+    raw = OmegaConf.load(Path(run_dir) / "config.yaml")
+    if device is not None:
+        raw.device = device
+    return typed_config(raw, f"{run_dir}/config.yaml")
 
 
 #: What a resumed run may change: how it runs, not what it learns.

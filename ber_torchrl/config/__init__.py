@@ -91,6 +91,8 @@ class Config:
     # None: ``epochs``. A branch keeps its parent's, so that a short branch sees what it saw.
     schedule_epochs: int | None = None
     eval_episodes: int = 100  # greedy test episodes at the end of the run
+    # the learner, the replays and the env's tensors (cuda: the snake's fused physics still
+    # runs on the CPU, its state copied there and back); evaluation tools run on the CPU
     device: str = "cpu"
     threads: int = 1  # torch threads; small networks run fastest single-threaded
     checkpoint_every: int = 100  # epochs between checkpoints (also written at the end) ...

@@ -99,12 +99,11 @@ class BitFlipEnv(ReversibleEnv, ResetRestep, EnvBase):
     # -- EnvBase ---------------------------------------------------------------
 
     def _set_seed(self, seed: int | None) -> None:
-        self.rng = torch.Generator(device=self.device)
-        self.rng.manual_seed(int(seed) if seed is not None else 0)
+        self.rng = torch.Generator().manual_seed(int(seed) if seed is not None else 0)
 
     def _random_bits(self) -> torch.Tensor:
         shape = (*self.batch_size, self.n_bits)
-        return torch.randint(0, 2, shape, generator=self.rng, device=self.device)
+        return torch.randint(0, 2, shape, generator=self.rng, device="cpu").to(self.device)
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         # A partial reset ("_reset" set, as after a done inside a rollout) draws afresh; only a

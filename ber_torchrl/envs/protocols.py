@@ -29,7 +29,9 @@ class Trainable(Protocol):
     """What the loop and the checkpoint read on every env (:data:`TRAINABLE_MEMBERS`)."""
 
     max_steps: int  # the longest episode: a trial's rollout length
-    rng: torch.Generator  # every random draw of the env (set in ``_set_seed``); checkpointed
+    # every random draw of the env (set in ``_set_seed``); checkpointed. A CPU generator on
+    # any env device: the same draws on every device, and a checkpoint resumes on another.
+    rng: torch.Generator
 
 
 TRAINABLE_MEMBERS = tuple(Trainable.__annotations__)

@@ -256,7 +256,7 @@ class SoftSnakeEnv(ReversibleEnv, ResetRestep, EnvBase):
         b = self.batch_size.numel()
         # The epoch's episodes; epoch 0 (before training) counts as episode 0.
         first = paper_episode(self.epoch - 1, b) + 1
-        i = (first + torch.arange(b, dtype=torch.float64)).clamp(min=0)
+        i = (first + torch.arange(b, dtype=torch.float64, device="cpu")).clamp(min=0)
         n = paper_episode(self.total_epochs, b)
         psi = (math.pi * i**2 / (4 * n**2)).clamp(max=math.pi / 4)
         return psi.reshape(self.batch_size).to(**kw)
@@ -265,7 +265,8 @@ class SoftSnakeEnv(ReversibleEnv, ResetRestep, EnvBase):
         kw = {"dtype": self.dtype, "device": self.device}
         if self.task == "fixed_target":
             return torch.tensor(self.target, **kw).expand(n, 2).clone()
-        u_radius, u_angle = torch.rand(2, n, generator=self.rng, **kw)
+        draws = torch.rand(2, n, generator=self.rng, dtype=self.dtype, device="cpu")
+        u_radius, u_angle = draws.to(self.device)
         r_min, r_max = RING_RADII
         radius = torch.sqrt(r_min**2 + u_radius * (r_max**2 - r_min**2))
         # Map u ∈ [0, 4ψ) onto the three sectors of widths ψ, 2ψ, ψ.
@@ -305,11 +306,12 @@ class SoftSnakeEnv(ReversibleEnv, ResetRestep, EnvBase):
         state = tensordict[self.state_key]
         last = tensordict[self.history_key][..., :2] * self.params.b_m
         flat_state, flat_last = state.reshape(-1, STATE_DIM), last.reshape(-1, 2)
+        kw = {"dtype": state.dtype, "device": state.device}
         field = PeriodCurvature(
-            flat_last, flat_last, torch.ones(flat_last.shape[0], dtype=state.dtype), self.params
+            flat_last, flat_last, torch.ones(flat_last.shape[0], **kw), self.params
         )
-        s = self.params.body.arc_length(state.dtype)
-        kappa = field(s, torch.zeros(1, 1, 1, dtype=state.dtype))[0]
+        s = self.params.body.arc_length(**kw)
+        kappa = field(s, torch.zeros(1, 1, 1, **kw))[0]
         nodes = body_polyline(
             com(flat_state), heading(flat_state), kappa, self.params.body.segment_length
         )
@@ -318,8 +320,7 @@ class SoftSnakeEnv(ReversibleEnv, ResetRestep, EnvBase):
     # -- EnvBase ---------------------------------------------------------------
 
     def _set_seed(self, seed: int | None) -> None:
-        self.rng = torch.Generator(device=self.device)
-        self.rng.manual_seed(int(seed) if seed is not None else 0)
+        self.rng = torch.Generator().manual_seed(int(seed) if seed is not None else 0)
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         # A partial reset ("_reset" set, as after a done inside a rollout) starts afresh; only

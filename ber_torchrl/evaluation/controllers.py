@@ -127,7 +127,7 @@ def load_controller(
     if weights is not None:
         load_weights(controller, weights)
     elif (run_dir / POLICY_NAME).is_file():
-        state = torch.load(run_dir / POLICY_NAME, weights_only=True)
+        state = torch.load(run_dir / POLICY_NAME, weights_only=True, map_location=config.device)
         controller.learner.policy.load_state_dict(state)
     else:
         load_weights(controller, run_dir / CHECKPOINT_NAME)
@@ -136,5 +136,5 @@ def load_controller(
 
 def load_weights(controller: TrainedController, path: Path) -> None:
     """Load the networks of a checkpoint or snapshot (its ``"loss"`` state) into ``controller``."""
-    state = torch.load(path, weights_only=False)
+    state = torch.load(path, weights_only=False, map_location=controller.config.device)
     controller.learner.loss.load_state_dict(state["loss"])

@@ -185,14 +185,15 @@ def _number(cell: str) -> float:
 
 
 def load_config(run_dir: Path, snake_only: bool = True) -> Config:
-    """The typed Config of a run (see :func:`ber_torchrl.saved_config.load_run_config`);
-    with ``snake_only``, of a snake run alone, as Table I's tools test."""
+    """The typed Config of a run (see :func:`ber_torchrl.saved_config.load_run_config`) on
+    the CPU, whatever device trained it, so that an evaluation gives the same figures on
+    every machine; with ``snake_only``, of a snake run alone, as Table I's tools test."""
     task_name = OmegaConf.select(OmegaConf.load(run_dir / "config.yaml"), "task.name")
     if snake_only and task_name not in SNAKE_TASKS:
         tasks = ", ".join(SNAKE_TASKS)
         raise RunError(f"{run_dir}: task {task_name!r} is not a snake task ({tasks})")
     try:
-        return load_run_config(run_dir)
+        return load_run_config(run_dir, device="cpu")
     except ConfigError as error:
         raise RunError(f"{run_dir}/config.yaml: {error}") from None
 

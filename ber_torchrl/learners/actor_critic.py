@@ -26,7 +26,7 @@ from ber_torchrl.learners.direct import DirectDDPG, DirectSAC, DirectTD3
 
 def _critic(env: EnvBase, hidden_sizes: Sequence[int]) -> TensorDictSequential:
     obs_dim, act_dim = obs_action_dims(env)
-    net = make_mlp(obs_dim + act_dim, 1, hidden_sizes)
+    net = make_mlp(obs_dim + act_dim, 1, hidden_sizes, env.device)
     q = ValueOperator(net, in_keys=[env.observation_key, "action"])
     return TensorDictSequential(env.goal_conditioner(), q)
 
@@ -35,7 +35,7 @@ def _deterministic_actor(env: EnvBase, hidden_sizes: Sequence[int]) -> TensorDic
     """a = tanh-squashed MLP(s ⊙ g), within the action bounds."""
     obs_dim, act_dim = obs_action_dims(env)
     spec = env.full_action_spec_unbatched["action"]
-    mlp = make_mlp(obs_dim, act_dim, hidden_sizes)
+    mlp = make_mlp(obs_dim, act_dim, hidden_sizes, env.device)
     net = TensorDictModule(mlp, [env.observation_key], ["raw_action"])
     squash = TanhModule(["raw_action"], ["action"], spec=spec)
     return TensorDictSequential(env.goal_conditioner(), net, squash)
@@ -43,7 +43,9 @@ def _deterministic_actor(env: EnvBase, hidden_sizes: Sequence[int]) -> TensorDic
 
 def _gaussian_exploration(env: EnvBase, sigma: float) -> AdditiveGaussianModule:
     spec = env.full_action_spec_unbatched["action"]
-    return AdditiveGaussianModule(spec, sigma_init=sigma, sigma_end=sigma, safe=True)
+    return AdditiveGaussianModule(
+        spec, sigma_init=sigma, sigma_end=sigma, safe=True, device=env.device
+    )
 
 
 def _learner(
@@ -122,8 +124,9 @@ def tanh_gaussian_actor(
     """A stochastic actor on s ⊙ g: a Gaussian squashed into the action bounds (SAC, PPO)."""
     obs_dim, act_dim = obs_action_dims(env)
     spec = env.full_action_spec_unbatched["action"]
+    mlp = make_mlp(obs_dim, 2 * act_dim, hidden_sizes, env.device)
     net = TensorDictModule(
-        torch.nn.Sequential(make_mlp(obs_dim, 2 * act_dim, hidden_sizes), NormalParamExtractor()),
+        torch.nn.Sequential(mlp, NormalParamExtractor()),
         [env.observation_key],
         ["loc", "scale"],
     )

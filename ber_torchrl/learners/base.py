@@ -15,13 +15,20 @@ from torchrl.objectives import LossModule, SoftUpdate, TargetNetUpdater
 ACTOR = "loss_actor"  # the loss term of the actor in TorchRL's actor-critic losses
 
 
-def make_mlp(in_features: int, out_features: int, hidden_sizes: Sequence[int]) -> MLP:
-    """The networks' one shape: ReLU layers of ``hidden_sizes``."""
+def make_mlp(
+    in_features: int,
+    out_features: int,
+    hidden_sizes: Sequence[int],
+    device: torch.device | str | None = None,
+) -> MLP:
+    """The networks' one shape: ReLU layers of ``hidden_sizes``, made on ``device`` (the
+    env's: the learner lives where the env's tensors do)."""
     return MLP(
         in_features=in_features,
         out_features=out_features,
         num_cells=list(hidden_sizes),
         activation_class=torch.nn.ReLU,
+        device=device,
     )
 
 

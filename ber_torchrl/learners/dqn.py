@@ -31,7 +31,7 @@ def make_dqn(
     ``eps_end`` over ``eps_decay_epochs`` epochs, double-DQN targets, Polyak step ``tau``."""
     spec = env.full_action_spec_unbatched["action"]
     obs_dim = env.observation_spec[env.observation_key].shape[-1]
-    q_net = make_mlp(obs_dim, spec.n, hidden_sizes)
+    q_net = make_mlp(obs_dim, spec.n, hidden_sizes, env.device)
     actor = QValueActor(q_net, in_keys=[env.observation_key], spec=spec)
     policy = TensorDictSequential(env.goal_conditioner(), actor)
     exploration = EGreedyModule(
@@ -39,6 +39,7 @@ def make_dqn(
         eps_init=eps_start,
         eps_end=eps_end,
         annealing_num_steps=eps_decay_epochs,
+        device=env.device,
     )
     loss = DQNLoss(policy, action_space=spec, delay_value=True, double_dqn=True)
     loss.make_value_estimator(gamma=gamma)

@@ -36,7 +36,9 @@ def make_ppo(
     actor = tanh_gaussian_actor(env, hidden_sizes, return_log_prob=True)
     critic = TensorDictSequential(
         env.goal_conditioner(),
-        ValueOperator(make_mlp(obs_dim, 1, hidden_sizes), in_keys=[env.observation_key]),
+        ValueOperator(
+            make_mlp(obs_dim, 1, hidden_sizes, env.device), in_keys=[env.observation_key]
+        ),
     )
     loss = ClipPPOLoss(
         actor,
@@ -46,5 +48,5 @@ def make_ppo(
         normalize_advantage=True,
     )
     optimizer = adam(loss.parameters(), lr=lr)
-    advantage = GAE(gamma=gamma, lmbda=gae_lambda, value_network=critic)
+    advantage = GAE(gamma=gamma, lmbda=gae_lambda, value_network=critic, device=env.device)
     return Learner(actor, actor, loss, None, optimizer, advantage=advantage)

@@ -18,7 +18,7 @@ from typing import Any
 import torch
 from tensordict import TensorDictBase, is_tensor_collection
 from tensordict.utils import NestedKey
-from torchrl.data import ReplayBuffer, TensorDictReplayBuffer, TensorStorage
+from torchrl.data import LazyTensorStorage, ReplayBuffer, TensorDictReplayBuffer, TensorStorage
 from torchrl.data.replay_buffers.samplers import Sampler
 from torchrl.data.replay_buffers.storages.utils import _collate_id
 from torchrl.envs.transforms import Compose
@@ -29,6 +29,12 @@ from ber_torchrl.transforms.twin_filter import TwinFilter
 
 #: The transforms that act at write time alone: no-ops at sample time.
 WRITE_TIME = (BackStep, TwinFilter)
+
+
+def storage_on(device: torch.device | str | None, size: int) -> LazyTensorStorage:
+    """A ``LazyTensorStorage`` of ``size`` slots on ``device``: an env's, where the learner
+    reads its minibatches (the CPU for an env without a device)."""
+    return LazyTensorStorage(size, device="cpu" if device is None else device)
 
 
 class Replay(abc.ABC):

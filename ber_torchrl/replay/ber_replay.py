@@ -18,12 +18,12 @@ from typing import Any
 import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
-from torchrl.data import LazyTensorStorage, ReplayBuffer, TensorDictReplayBuffer
+from torchrl.data import ReplayBuffer, TensorDictReplayBuffer
 from torchrl.envs.transforms import Compose, Transform
 
 from ber_torchrl.envs.reversible import ReversibleEnv
 from ber_torchrl.episodes import EPISODE_WINDOW, paper_episode
-from ber_torchrl.replay.base import Replay, draw
+from ber_torchrl.replay.base import Replay, draw, storage_on
 from ber_torchrl.replay.persistence import buffer_state, load_buffer_state
 from ber_torchrl.replay.schedules import Schedule
 from ber_torchrl.transforms.back_step import BackStep
@@ -46,8 +46,8 @@ def make_backward_replay(
     twin_filter: TwinFilter | None = None,
     **kwargs: Any,
 ) -> TensorDictReplayBuffer:
-    """R_b: a ``TensorDictReplayBuffer`` whose write-time transform is ``BackStep(env)``,
-    then ``twin_filter`` where given (the twins that hold, Eq. 2).
+    """R_b: a ``TensorDictReplayBuffer`` on the env's device whose write-time transform is
+    ``BackStep(env)``, then ``twin_filter`` where given (the twins that hold, Eq. 2).
 
     ``cut_at_goal`` goes to :class:`BackStep`; ``kwargs`` go to the
     buffer (``sampler``, ``generator``, ``batch_size``…).
@@ -56,7 +56,7 @@ def make_backward_replay(
     if twin_filter is not None:
         transform = Compose(twin_filter, transform)  # an inverse runs last to first
     return TensorDictReplayBuffer(
-        storage=LazyTensorStorage(storage_size), transform=transform, **kwargs
+        storage=storage_on(env.device, storage_size), transform=transform, **kwargs
     )
 
 
@@ -156,11 +156,14 @@ class BERReplay(Replay):
             last, episodes = epoch, [epoch]
         distilled = self.distilled_at is not None and epoch > self.distilled_at
         p_backward = 0.0 if distilled else self.schedule(last)
-        # float32 like the draws, so that B = 1 draws exactly as a scalar P_b would.
-        p_trials = torch.tensor([self.trial_schedule(i) for i in episodes], dtype=torch.float32)
+        # float32 like the draws, so that B = 1 draws exactly as a scalar P_b would; on the
+        # CPU, as the generator's draws are on every device.
+        p_trials = [self.trial_schedule(i) for i in episodes]
+        p_trials = torch.tensor(p_trials, dtype=torch.float32, device="cpu")
         if distilled and self.distil_trials:
             p_trials = torch.zeros_like(p_trials)  # the draws are still made: same stream
-        for key, p in (("p_backward", torch.tensor(p_backward)), ("p_trial", p_trials)):
+        checked = {"p_backward": torch.tensor(p_backward, device="cpu"), "p_trial": p_trials}
+        for key, p in checked.items():
             if not ((p >= 0) & (p <= 1)).all():
                 raise ValueError(f"{key} must be in [0, 1], got {p.tolist()} at epoch {epoch}")
         self.epoch = epoch
@@ -180,7 +183,7 @@ class BERReplay(Replay):
     def backward_trial_rows(self) -> torch.Tensor:
         """Which of the epoch's B episodes are followed by a backward trial (Algorithm 1,
         line 19): bool ``[B]``, each w.p. its P_b (one shared draw when counting epochs)."""
-        draws = torch.rand(self.p_trial.shape, generator=self.generator)
+        draws = torch.rand(self.p_trial.shape, generator=self.generator, device="cpu")
         rows = draws < self.p_trial
         return rows.expand(self.episodes_per_epoch) if self.count == "epochs" else rows
 
@@ -221,7 +224,7 @@ class BERReplay(Replay):
         n_forward, n_backward = len(self.forward_replay), len(self.backward_replay)
         if not n_forward and not n_backward:
             raise RuntimeError("cannot sample: forward_replay and backward_replay are empty")
-        draws = torch.rand(batch_size, generator=self.generator) < self.p_backward
+        draws = torch.rand(batch_size, generator=self.generator, device="cpu") < self.p_backward
         k = int(draws.sum())
         if not n_backward:
             k = 0

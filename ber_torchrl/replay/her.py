@@ -23,9 +23,10 @@ from typing import Any
 
 import torch
 from tensordict import TensorDictBase
-from torchrl.data import HERReplayBuffer, LazyTensorStorage
+from torchrl.data import HERReplayBuffer
 
 from ber_torchrl.envs.reversible import ReversibleEnv, check_reversible
+from ber_torchrl.replay.base import storage_on
 
 
 def make_her_reward_fn(env: ReversibleEnv) -> Callable[[TensorDictBase], torch.Tensor]:
@@ -74,14 +75,15 @@ def make_her_replay(
     strategy: str = "future",
     **kwargs: Any,
 ) -> GoalHERReplayBuffer:
-    """A HER replay over a 1-D ``LazyTensorStorage`` (``HERReplayBuffer`` needs 1-D).
+    """A HER replay over a 1-D ``LazyTensorStorage`` (``HERReplayBuffer`` needs 1-D) on the
+    env's device.
 
     ``kwargs`` go to the buffer (``batch_size``, ``sampler``, ``generator``…). Extend it
     with whole episodes in time order: HER finds episodes from ``("next", "done")``.
     """
     return GoalHERReplayBuffer(
         env,
-        storage=LazyTensorStorage(storage_size),
+        storage=storage_on(env.device, storage_size),
         her_ratio=her_ratio,
         strategy=strategy,
         **kwargs,

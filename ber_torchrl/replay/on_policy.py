@@ -7,9 +7,9 @@ from typing import Any
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
-from torchrl.data import LazyTensorStorage, SamplerWithoutReplacement, TensorDictReplayBuffer
+from torchrl.data import SamplerWithoutReplacement, TensorDictReplayBuffer
 
-from ber_torchrl.replay.base import SingleBufferReplay
+from ber_torchrl.replay.base import SingleBufferReplay, storage_on
 from ber_torchrl.trials import valid_transitions
 
 
@@ -20,16 +20,22 @@ class OnPolicyReplay(SingleBufferReplay):
 
     Advantages are computed on the whole ``[B, T]`` rollout (GAE reads its done flags)
     before the steps after each row's first episode are dropped. Minibatches are drawn
-    without replacement; :meth:`updates` is how many make ``passes`` over the batch.
+    without replacement; :meth:`updates` is how many make ``passes`` over the batch. The
+    batch is stored on ``device`` (the env's).
     """
 
     def __init__(
-        self, advantage: TensorDictModuleBase, capacity: int, batch_size: int, passes: int
+        self,
+        advantage: TensorDictModuleBase,
+        capacity: int,
+        batch_size: int,
+        passes: int,
+        device: torch.device | str | None = None,
     ) -> None:
         self.advantage = advantage
         self.passes = passes
         self.forward_replay = TensorDictReplayBuffer(
-            storage=LazyTensorStorage(capacity),
+            storage=storage_on(device, capacity),
             sampler=SamplerWithoutReplacement(),
             batch_size=batch_size,
         )

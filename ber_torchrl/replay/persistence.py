@@ -30,6 +30,7 @@ def load_buffer_state(replay: ReplayBuffer, state: dict[str, Any]) -> None:
     if len(replay):
         raise ValueError("load_buffer_state needs an empty replay buffer")
     if state["data"] is not None:
-        replay._storage.set(torch.arange(state["data"].shape[0]), state["data"])
+        rows = torch.arange(state["data"].shape[0], device="cpu")  # indices, as the samplers'
+        replay._storage.set(rows, state["data"])
     replay._writer.load_state_dict(state["writer"])
     replay._sampler.load_state_dict(state["sampler"])

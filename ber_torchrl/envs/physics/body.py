@@ -59,10 +59,12 @@ class BodyParams:
     def segment_length(self) -> float:
         return self.length / self.n_segments
 
-    def arc_length(self, dtype: torch.dtype = torch.float32) -> torch.Tensor:
+    def arc_length(
+        self, dtype: torch.dtype = torch.float32, device: torch.device | str = "cpu"
+    ) -> torch.Tensor:
         """Segment midpoints s_j = (j + 1/2) h, measured from the tail."""
         h = self.segment_length
-        return (torch.arange(self.n_segments, dtype=dtype) + 0.5) * h
+        return (torch.arange(self.n_segments, dtype=dtype, device=device) + 0.5) * h
 
 
 def mean_zero_antiderivative(f: torch.Tensor, h: float) -> torch.Tensor:
@@ -78,10 +80,10 @@ def mean_zero_antiderivative(f: torch.Tensor, h: float) -> torch.Tensor:
 def antiderivative_matrix(
     n: int, h: float, dtype: torch.dtype, device: torch.device
 ) -> torch.Tensor:
-    """Mᵀ with (I_0 f)_j = Σ_i M_ji f_i: h·(lower triangle, 1/2 on the diagonal), mean-free."""
-    lower = torch.tril(torch.ones(n, n, dtype=torch.float64)) - 0.5 * torch.eye(
-        n, dtype=torch.float64
-    )
+    """Mᵀ with (I_0 f)_j = Σ_i M_ji f_i: h·(lower triangle, 1/2 on the diagonal), mean-free;
+    made in float64 on the CPU, then cast and moved: the same operator on every device."""
+    cpu64 = {"dtype": torch.float64, "device": "cpu"}
+    lower = torch.tril(torch.ones(n, n, **cpu64)) - 0.5 * torch.eye(n, **cpu64)
     operator = h * (lower - lower.mean(dim=0, keepdim=True))
     return operator.T.contiguous().to(dtype=dtype, device=device)
 

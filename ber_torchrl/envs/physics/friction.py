@@ -37,7 +37,7 @@ def friction_density(u: torch.Tensor, friction: FrictionParams) -> torch.Tensor:
     """
     v2 = friction.v_reg**2
     inv_speed = torch.rsqrt((u * u).sum(-2, keepdim=True) + v2)
-    mu = torch.tensor([[friction.mu_f], [friction.mu_t]], dtype=u.dtype)
+    mu = torch.tensor([[friction.mu_f], [friction.mu_t]], dtype=u.dtype, device=u.device)
     if friction.mu_f != friction.mu_b:
         u_f = u[..., :1, :]
         heaviside = 0.5 * (1.0 + u_f * torch.rsqrt(u_f * u_f + v2))

@@ -256,7 +256,8 @@ def fused_period(
     """The state (x̄, ȳ, θ̄, ẋ̄, ẏ̄, θ̄') [B, 6] after one period from ``state`` [B, 6].
 
     ``b_a``, ``b_a_pre`` [B, 2]: this and the previous period's action biases (kPa);
-    ``c`` [B] ∈ {−1, 1}. CPU tensors; the kernel computes in float64 and returns the dtype
+    ``c`` [B] ∈ {−1, 1}. The kernel runs on the CPU: inputs on another device (``device=cuda``)
+    are copied there and the result back. It computes in float64 and returns the dtype
     of ``state``, except that a float32 state stays float32 between RK4 steps (and in the
     body-frame velocity of each step's first stage), as issue 13's kernel rounded it.
     Raises ``FloatingPointError`` when the end state is not finite.
@@ -265,11 +266,11 @@ def fused_period(
     if n_steps < 1 or abs(n_steps * dt - params.period) > 1e-9 * max(params.period, 1.0):
         raise ValueError(f"period / dt must be a positive integer, got {params.period} / {dt}")
     # Zero-copy views; numba compiles (and caches) one kernel per input dtype and layout.
-    out = torch.empty(state.shape[0], 6, dtype=state.dtype)
-    inputs = (x.detach().numpy() for x in (state, b_a, b_a_pre, c))
+    out = torch.empty(state.shape[0], 6, dtype=state.dtype, device="cpu")
+    inputs = (x.detach().cpu().numpy() for x in (state, b_a, b_a_pre, c))
     if not _period_kernel(*inputs, *_constants(params), n_steps, dt, out.numpy()):
         raise FloatingPointError("the simulated state is no longer finite; reduce dt")
-    return out
+    return out.to(state.device)
 
 
 def reference_period(
@@ -300,11 +301,10 @@ def check_step_size(dt: float, params: PneumaticParams, periods: int = 4, robots
     that stands in for the per-step check the kernel skips (``benchmarks/step_size.py``
     runs it larger).
     """
-    g = torch.Generator().manual_seed(0)
-    state = torch.zeros(robots, 6, dtype=torch.float64)
-    b_a_pre = torch.zeros(robots, 2, dtype=torch.float64)
+    g, cpu64 = torch.Generator().manual_seed(0), {"dtype": torch.float64, "device": "cpu"}
+    state, b_a_pre = torch.zeros(robots, 6, **cpu64), torch.zeros(robots, 2, **cpu64)
     for _ in range(periods):
-        levels = torch.randint(-1, 2, (robots, 3), generator=g).to(torch.float64)
+        levels = torch.randint(-1, 2, (robots, 3), generator=g, device="cpu").to(torch.float64)
         b_a = levels[:, :2] * params.b_m
         c = torch.where(levels[:, 2] >= 0, 1.0, -1.0).to(torch.float64)
         state = reference_period(b_a, b_a_pre, c, state, dt, params)

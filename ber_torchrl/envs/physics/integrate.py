@@ -141,7 +141,8 @@ def simulate(
     ``curvature(s, t)`` gets s [N] (segment midpoints) and t [T, 1, 1] and returns κ (1/m)
     broadcastable to [T, B, N]; it must be written in differentiable torch ops (its time
     derivatives come from forward-mode autodiff). ``pose`` [B, 3] = (x̄, ȳ, θ̄) and
-    ``velocity`` [B, 3] default to zero.
+    ``velocity`` [B, 3] default to zero; the state lives on ``pose``'s device (else
+    ``velocity``'s, else the CPU).
     ``duration / dt`` must be an integer; the state is saved every ``save_every`` steps
     (default: only the start and the end).
 
@@ -163,13 +164,16 @@ def simulate(
     if save_every < 1 or n_steps % save_every:
         raise ValueError(f"save_every must divide the {n_steps} steps, got {save_every}")
 
-    state = torch.zeros(batch_size, 6, dtype=dtype)
+    given = pose if pose is not None else velocity
+    device = given.device if given is not None else torch.device("cpu")
+    state = torch.zeros(batch_size, 6, dtype=dtype, device=device)
     if pose is not None:
         state[:, :3] = pose.to(dtype)
     if velocity is not None:
         state[:, 3:] = velocity.to(dtype)
-    s = body.arc_length(dtype)
-    stage_times = t0 + 0.5 * dt * torch.arange(2 * n_steps + 1, dtype=dtype).view(-1, 1, 1)
+    s = body.arc_length(dtype, device)
+    stage_times = t0 + 0.5 * dt * torch.arange(2 * n_steps + 1, dtype=dtype, device=device)
+    stage_times = stage_times.view(-1, 1, 1)
     kappa, kappa_t, kappa_tt = (
         k.expand(-1, batch_size, -1) for k in with_time_derivatives(curvature, s, stage_times)
     )
@@ -209,7 +213,7 @@ def simulate(
     _check_stability(jacobians, dt, batch_size)
 
     states = torch.stack(saved)
-    save_idx = torch.arange(0, 2 * n_steps + 1, 2 * save_every)
+    save_idx = torch.arange(0, 2 * n_steps + 1, 2 * save_every, device=device)
     shape = body_points(states[..., :2], states[..., 2], kappa[save_idx], body.segment_length)
     return SerpentineTrajectory(
         times=stage_times[save_idx].view(-1),

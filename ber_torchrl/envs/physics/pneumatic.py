@@ -22,13 +22,17 @@ from ber_torchrl.envs.physics.integrate import SerpentineTrajectory, simulate
 from ber_torchrl.envs.physics.params import PneumaticParams
 
 
-def wiring_matrix(params: PneumaticParams, dtype: torch.dtype = torch.float32) -> torch.Tensor:
+def wiring_matrix(
+    params: PneumaticParams,
+    dtype: torch.dtype = torch.float32,
+    device: torch.device | str = "cpu",
+) -> torch.Tensor:
     """W [sections, 4] with Δp = W p: +1 on the left chamber's path, −1 on the right's."""
-    w = torch.zeros(len(params.wiring), 4, dtype=dtype)
+    w = torch.zeros(len(params.wiring), 4, dtype=dtype, device="cpu")
     for k, (left, right) in enumerate(params.wiring):
         w[k, left - 1] += 1.0
         w[k, right - 1] -= 1.0
-    return w
+    return w.to(device)
 
 
 def path_biases(b_a: torch.Tensor) -> torch.Tensor:
@@ -53,7 +57,7 @@ def path_pressures(
     p, ∂p/∂t and ∂²p/∂t², each [..., 4] (kPa, kPa/s, kPa/s²).
     """
     omega = 2 * math.pi / params.period
-    phase = c * omega * t_r + torch.arange(4, dtype=bias.dtype) * (math.pi / 2)
+    phase = c * omega * t_r + torch.arange(4, dtype=bias.dtype, device=bias.device) * (math.pi / 2)
     sin, cos = torch.sin(phase), torch.cos(phase)
     ramp = (bias - bias_pre) / params.period
     pressure = params.p_m * sin + bias_pre + ramp * t_r
@@ -63,7 +67,7 @@ def path_pressures(
 
 def section_curvature(pressures: torch.Tensor, params: PneumaticParams) -> torch.Tensor:
     """Eq. 6: κ_k = K_b (p_left,k − p_right,k), per section [..., sections], in 1/m."""
-    return params.k_b * pressures @ wiring_matrix(params, pressures.dtype).T
+    return params.k_b * pressures @ wiring_matrix(params, pressures.dtype, pressures.device).T
 
 
 @dataclass

@@ -2,23 +2,17 @@
 physics on the CPU, evaluation on the CPU. The GPU cases skip where torch sees no GPU; the
 audit of the package's own tensor factories runs everywhere."""
 
-import sys
 from dataclasses import replace
 
 import pytest
 import torch
-from torch.overrides import TorchFunctionMode
 
 from ber_torchrl.build import build_parts, env_from_config
 from ber_torchrl.checkpoint import read_checkpoint, restore_checkpoint
 from ber_torchrl.envs.physics.fused import fused_period
 from ber_torchrl.envs.physics.params import PneumaticParams
 from ber_torchrl.training import train
-
-GPU = pytest.mark.skipif(
-    not torch.cuda.is_available(), reason="no GPU here (torch.cuda.is_available() is False)"
-)
-DEVICES = ["cpu", pytest.param("cuda", marks=GPU)]
+from tests.devices import DEVICES, GPU, UndevicedFactories, off_device
 
 SHORT = (
     "epochs=3",
@@ -47,53 +41,6 @@ RUNS = {
     "sac_snake": ("task=random_target", "algo=sac", *SNAKE),
     "ppo_snake": ("task=random_target", "algo=ppo", *SNAKE),
 }
-#: The torch functions that make a tensor, and take ``device``.
-FACTORIES = {
-    torch.arange,
-    torch.empty,
-    torch.eye,
-    torch.full,
-    torch.linspace,
-    torch.ones,
-    torch.rand,
-    torch.randint,
-    torch.randn,
-    torch.tensor,
-    torch.zeros,
-}
-
-
-def _modules(learner) -> dict[str, torch.nn.Module]:
-    parts = {"loss": learner.loss, "explore_policy": learner.explore_policy}
-    return parts | ({"advantage": learner.advantage} if learner.advantage is not None else {})
-
-
-def _off_device(learner, device: torch.device) -> list[str]:
-    return [
-        f"{name}.{key} on {tensor.device}"
-        for name, module in _modules(learner).items()
-        for key, tensor in [*module.named_parameters(), *module.named_buffers()]
-        if tensor.device != device
-    ]
-
-
-class _UndevicedFactories(TorchFunctionMode):
-    """Records each call of a :data:`FACTORIES` function made by the package's own code
-    without a device: on ``device=cuda`` such a tensor lands on the CPU."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.sites: set[str] = set()
-
-    def __torch_function__(self, func, types, args=(), kwargs=None):
-        kwargs = kwargs or {}
-        if func in FACTORIES and kwargs.get("device") is None:
-            caller = sys._getframe(1)
-            path = caller.f_code.co_filename.replace("\\", "/")
-            if "/ber_torchrl/" in path and "/site-packages/" not in path:
-                where = path.rsplit("/ber_torchrl/", 1)[1]
-                self.sites.add(f"{where}:{caller.f_lineno} ({func.__name__})")
-        return func(*args, **kwargs)
 
 
 @pytest.mark.parametrize("device", DEVICES)
@@ -104,13 +51,13 @@ def test_a_runs_networks_replays_and_batches_live_on_its_device(
     config = config_factory(*SHORT, *RUNS[run], f"device={device}")
     learner, replay, env = build_parts(config)
     device = torch.device(device)
-    assert _off_device(learner, device) == []
+    assert off_device(learner, device) == []
     summary = train(config, tmp_path, bar=False)
     assert summary["epochs"] == 3
     learner, replay, env = build_parts(config)
     state = read_checkpoint(tmp_path, config)
     restore_checkpoint(state, learner, replay, env, tmp_path)
-    assert _off_device(learner, device) == []
+    assert off_device(learner, device) == []
     assert replay.sample().device == device
     assert env.reset().device == device
 
@@ -118,7 +65,7 @@ def test_a_runs_networks_replays_and_batches_live_on_its_device(
 @pytest.mark.parametrize("run", sorted(RUNS))
 def test_the_package_names_the_device_of_every_tensor_it_makes(config_factory, run, tmp_path):
     config = config_factory(*SHORT, *RUNS[run])
-    audit = _UndevicedFactories()
+    audit = UndevicedFactories()
     with audit:
         train(config, tmp_path, bar=False)
         train(replace(config, epochs=4), tmp_path, resume=True, bar=False)

@@ -15,11 +15,14 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from torchrl.envs.utils import check_env_specs  # noqa: E402
 
+from ber_torchrl.build import build_parts  # noqa: E402
 from ber_torchrl.envs.goal_gym import GoalGymEnv  # noqa: E402
 from ber_torchrl.reversibility import NEAR, random_trials, twin_k  # noqa: E402
+from ber_torchrl.training import train  # noqa: E402
 from ber_torchrl.transforms import BackStep  # noqa: E402
 from ber_torchrl.trials import valid_transitions  # noqa: E402
 from tests.cli import train_cli  # noqa: E402
+from tests.devices import DEVICES, UndevicedFactories, off_device  # noqa: E402
 
 FETCH = {"env_id": "FetchReach-v4", "register": "gymnasium_robotics", "set_state": "fetch"}
 MAZE = {
@@ -127,6 +130,22 @@ def test_train_cli_ber_on_fetch_reach(tmp_path):
     result = train_cli(tmp_path / "run", *run, "threads=1")
     assert result.returncode == 0, result.stderr[-2000:]
     assert (tmp_path / "run" / "metrics.csv").exists()
+
+
+@pytest.mark.parametrize("device", DEVICES)
+def test_a_fetch_reach_run_lives_on_its_device_and_names_every_device(
+    config_factory, tmp_path, device
+):
+    short = ("epochs=2", "eval_episodes=1", "rerun.enabled=false", "algo.warmup_epochs=1")
+    sizes = ("algo.updates_per_epoch=2", "algo.batch_size=8", "algo.hidden_sizes=[16]")
+    run = ("algo=ber", "task=fetch_reach", "task.num_envs=2", f"device={device}")
+    config = config_factory(*run, *short, *sizes, "algo.buffer_size=2000")
+    learner, _, _ = build_parts(config)
+    assert off_device(learner, torch.device(device)) == []
+    audit = UndevicedFactories()
+    with audit:
+        train(config, tmp_path, bar=False)
+    assert not audit.sites, "tensors made with no device: " + ", ".join(sorted(audit.sites))
 
 
 @pytest.mark.parametrize(

@@ -92,33 +92,36 @@ class Learner:
         not known, sample all)."""
         return None if self.direct is None else self.direct.in_keys
 
-    def _terms(self, batch: TensorDictBase) -> tuple[torch.Tensor, ...]:
-        losses = self.loss(batch) if self.direct is None else self.direct(batch)
-        return tuple(losses[key] for key in self.loss_keys)
+    def _terms(self, batch: TensorDictBase, policy_step: bool) -> dict[str, torch.Tensor]:
+        """The terms the update steps on: ``loss_actor`` only at a ``policy_step``."""
+        if self.direct is None:
+            losses = self.loss(batch)
+        else:  # a direct forward leaves the actor's term out where it is not stepped
+            losses = self.direct(batch, actor=policy_step)
+        keys = (k for k in self.loss_keys if policy_step or k != ACTOR)
+        return {key: losses[key] for key in keys}
 
     def update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
-        """One optimisation step on a minibatch; returns the detached loss terms.
+        """One optimisation step on a minibatch; returns the detached loss terms it stepped.
 
         The actor and the target networks move only every ``policy_delay``-th update
-        (Fujimoto et al. 2018): in between, ``loss_actor`` is left out of the backward pass,
-        so the actor's gradients stay None and the optimiser leaves it alone.
+        (Fujimoto et al. 2018): in between, ``loss_actor`` is neither in the backward pass
+        (the actor's gradients stay None and the optimiser leaves it alone) nor returned,
+        so its logged mean is over the policy updates; a direct forward does not compute it.
         """
         if self._loss_terms is None:
             # TensorDict dispatch dominates a small network's loss forward; compiling it
             # (backward and optimiser stay eager) removes most of that overhead.
             self._loss_terms = torch.compile(self._terms) if self.compile else self._terms
-        terms = self._loss_terms(batch)
+        policy_step = (self.updates + 1) % self.policy_delay == 0
+        terms = self._loss_terms(batch, policy_step)
         self.updates += 1
-        policy_step = self.updates % self.policy_delay == 0
-        stepped = [
-            t for k, t in zip(self.loss_keys, terms, strict=True) if policy_step or k != ACTOR
-        ]
         self.optimizer.zero_grad(set_to_none=True)
-        sum(stepped).backward()
+        sum(terms.values()).backward()
         self.optimizer.step()
         if self.target_updater is not None and policy_step:
             self.target_updater.step()
-        return {key: term.detach() for key, term in zip(self.loss_keys, terms, strict=True)}
+        return {key: term.detach() for key, term in terms.items()}
 
     def end_epoch(self) -> None:
         if self.exploration is not None:

@@ -147,16 +147,18 @@ class _Direct:
         weights = self.loss._maybe_get_priority_weight(batch)
         return self.loss._reduce_loss(loss, tensordict=batch, weights=weights)
 
-    def __call__(self, batch: TensorDictBase) -> Terms:
+    def __call__(self, batch: TensorDictBase, actor: bool = True) -> Terms:
+        """The loss's terms; without ``actor``, the actor's term may be left out (an update
+        that will not step the actor: TD3's delayed policy update)."""
         if not self._built:  # at the first update, after the learner has found its device
             self.build()
             self._built = True
-        return self.terms(batch)
+        return self.terms(batch, actor)
 
     def build(self) -> None:
         """Look up the loss's parameter sets."""
 
-    def terms(self, batch: TensorDictBase) -> Terms:
+    def terms(self, batch: TensorDictBase, actor: bool = True) -> Terms:
         raise NotImplementedError
 
 
@@ -178,7 +180,7 @@ class DirectDQN(_Direct):
         self.q_online = self.q.params_in(self.loss.value_network_params)
         self.q_target = self.q.params_in(self.loss.target_value_network_params)
 
-    def terms(self, batch: TensorDictBase) -> Terms:
+    def terms(self, batch: TensorDictBase, actor: bool = True) -> Terms:
         loss, q = self.loss, self.q
         obs, next_obs = self.observations(batch)
         action = batch.get(self.action_key)
@@ -225,7 +227,7 @@ class DirectDDPG(_DirectActorCritic):
             raise ValueError("DirectDDPG needs target actor and target critic")
         super().__init__(loss, loss.value_network)
 
-    def terms(self, batch: TensorDictBase) -> Terms:
+    def terms(self, batch: TensorDictBase, actor: bool = True) -> Terms:
         loss, critic = self.loss, self.critic
         obs, next_obs = self.observations(batch)
         # loss_value: Q(s, a) against r + γ (1 − terminated) Q'(s', μ'(s'))
@@ -235,6 +237,8 @@ class DirectDDPG(_DirectActorCritic):
             next_value = critic(self.critic_target, next_obs, next_action)
         target = self.td0_target(batch, next_value)
         loss_value = self.reduce(distance_loss(pred, target, loss.loss_function), batch)
+        if not actor:
+            return {"loss_value": loss_value}
         # loss_actor: −Q(s, μ(s)) through a detached critic
         action = self.policy(self.actor_online, obs)
         q = critic(_detached(self.critic_online), obs, action)
@@ -260,13 +264,14 @@ class DirectTD3(_DirectActorCritic):
         expanded = (x.expand(n, *x.shape) for x in (obs, action))
         return self.critics(params, *expanded).squeeze(-1)
 
-    def terms(self, batch: TensorDictBase) -> Terms:
+    def terms(self, batch: TensorDictBase, actor: bool = True) -> Terms:
         loss = self.loss
         obs, next_obs = self.observations(batch)
-        # loss_actor: −Q_1(s, μ(s)) through detached critics
-        action = self.policy(self.actor_online, obs)
-        q = self.ensemble(_detached(self.critic_online), obs, action)
-        loss_actor = self.reduce(-q[0], batch)
+        terms = {}
+        if actor:  # loss_actor: −Q_1(s, μ(s)) through detached critics (draws nothing)
+            action = self.policy(self.actor_online, obs)
+            q = self.ensemble(_detached(self.critic_online), obs, action)
+            terms["loss_actor"] = self.reduce(-q[0], batch)
         # loss_qvalue: each Q_i(s, a) against r + γ (1 − terminated) min_i Q'_i(s', ã')
         taken = batch.get(self.action_key)
         noise = (torch.randn_like(taken) * loss.policy_noise).clamp(
@@ -279,7 +284,7 @@ class DirectTD3(_DirectActorCritic):
         pred = self.ensemble(self.critic_online, obs, taken)
         target = self.td0_target(batch, next_q.unsqueeze(-1))
         loss_q = distance_loss(pred, target.expand_as(pred), loss.loss_function).sum(0)
-        return {"loss_actor": loss_actor, "loss_qvalue": self.reduce(loss_q, batch)}
+        return terms | {"loss_qvalue": self.reduce(loss_q, batch)}
 
 
 class DirectSAC(_Direct):
@@ -315,7 +320,9 @@ class DirectSAC(_Direct):
         dist = module.distribution_class(loc=loc, scale=scale, **module.distribution_kwargs)
         return compute_rsample_log_prob(dist)
 
-    def terms(self, batch: TensorDictBase) -> Terms:
+    def terms(self, batch: TensorDictBase, actor: bool = True) -> Terms:
+        # every term, ``actor`` or not: the α loss needs the actor's sample, and the sample's
+        # draws follow the next action's
         loss = self.loss
         alpha = loss._alpha
         obs, next_obs = self.observations(batch)

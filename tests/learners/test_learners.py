@@ -33,7 +33,7 @@ def _learner_and_batch(base, action_space):
 def test_one_update_gives_finite_losses_and_moves_the_parameters(base, action_space):
     _, learner, batch = _learner_and_batch(base, action_space)
     before = [p.detach().clone() for p in learner.loss.parameters()]
-    losses = learner.update(batch)
+    losses = [learner.update(batch) for _ in range(learner.policy_delay)][-1]  # a policy step
     assert set(losses) == set(learner.loss_keys) and losses
     assert all(torch.isfinite(value) for value in losses.values())
     assert any(
@@ -139,6 +139,13 @@ def test_td3_updates_actor_and_targets_only_every_policy_delay_updates():
     }
     learner.update(batch)
     assert all(_moved(first, _snapshot(learner)).values())
+
+
+def test_td3_returns_and_computes_its_actor_term_at_policy_updates_alone():
+    _, learner, batch = _learner_and_batch("td3", "continuous")
+    assert set(learner.update(batch)) == {"loss_qvalue"}
+    assert set(learner.update(batch)) == {"loss_actor", "loss_qvalue"}
+    assert set(learner.direct(batch, actor=False)) == {"loss_qvalue"}
 
 
 def test_ddpg_updates_its_actor_and_targets_at_every_update():

@@ -160,11 +160,12 @@ def learner_config(algo: Algo, setting: Setting) -> AlgoConfig:
 
 
 def ours(env, config: AlgoConfig, trials: int) -> tuple[Learner, Replay]:
-    """The library's learner and replay, the replay filled with ``trials`` trials of the
-    exploring policy (at the start of training: ε = 1, full noise) and set to epoch 1."""
+    """The library's learner and replay as a run builds them (minibatches of the entries the
+    update reads), the replay filled with ``trials`` trials of the exploring policy (at the
+    start of training: ε = 1, full noise) and set to epoch 1."""
     torch.manual_seed(0)
     learner = learner_from_config(env, config, trials)
-    replay = replay_from_config(env, config, 0, learner.advantage)
+    replay = replay_from_config(env, config, 0, learner.advantage, learner.in_keys)  # as a run
     with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
         for _ in range(trials):
             replay.extend(run_trial(env, learner.explore_policy))

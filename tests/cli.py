@@ -38,3 +38,9 @@ def files(run_dir):
         for p in sorted(run_dir.rglob("*"))
         if p.is_file()
     }
+
+
+def benchmark(script: str, *args: str) -> subprocess.CompletedProcess:
+    """``python benchmarks/<script> <args>`` from the repository root, its output captured."""
+    command = [sys.executable, f"benchmarks/{script}", *args]
+    return subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=120)

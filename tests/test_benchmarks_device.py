@@ -1,26 +1,10 @@
 """benchmarks/device_updates.py --quick runs to its end and prints its table."""
 
-import subprocess
-import sys
-
-from tests.cli import ROOT
+from tests.cli import benchmark
 
 
 def test_the_device_benchmark_smoke_run_prints_a_row_per_algorithm_and_batch():
-    result = subprocess.run(
-        [
-            sys.executable,
-            "benchmarks/device_updates.py",
-            "--quick",
-            "--no-compile",
-            "--device",
-            "cpu",
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    result = benchmark("device_updates.py", "--quick", "--no-compile", "--device", "cpu")
     assert result.returncode == 0, result.stderr[-2000:]
     out = result.stdout
     assert "- device: cpu (CPU, one thread)" in out

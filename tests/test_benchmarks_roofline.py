@@ -1,19 +1,10 @@
 """benchmarks/roofline.py --quick runs to its end and prints one table per algorithm."""
 
-import subprocess
-import sys
-
-from tests.cli import ROOT
+from tests.cli import benchmark
 
 
 def test_the_roofline_smoke_run_prints_every_table_and_ends():
-    result = subprocess.run(
-        [sys.executable, "benchmarks/roofline.py", "--quick"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    result = benchmark("roofline.py", "--quick")
     assert result.returncode == 0, result.stderr[-2000:]
     out = result.stdout
     for title in ("DQN, bit flip", "DDPG, snake", "TD3, snake", "SAC, snake", "BER's R_f + R_b"):

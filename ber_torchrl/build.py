@@ -26,7 +26,7 @@ from ber_torchrl.envs.protocols import (
 )
 from ber_torchrl.envs.reversible import ReversibleEnv, check_reversible, missing_methods
 from ber_torchrl.learners import Learner, action_space, make_learner
-from ber_torchrl.replay.base import Replay, storage_on
+from ber_torchrl.replay.base import Replay, lazy_storage
 from ber_torchrl.replay.ber_replay import BERReplay, make_backward_replay
 from ber_torchrl.replay.forward import ForwardReplay
 from ber_torchrl.replay.her import make_her_replay
@@ -213,7 +213,7 @@ def _forward_replay(
             batch_size=batch_size,
         )
     return TensorDictReplayBuffer(
-        storage=storage_on(env.device, algo.buffer_size), batch_size=batch_size
+        storage=lazy_storage(algo.buffer_size), batch_size=batch_size
     )
 
 
@@ -235,8 +235,7 @@ def replay_from_config(
             raise ValueError("the on_policy replay needs the learner's advantage module")
         # The warm-up's epochs add up in the batch (the policy has not moved yet).
         capacity = env.batch_size.numel() * env.max_steps * (algo.warmup_epochs + 1)
-        ppo = algo.ppo
-        return OnPolicyReplay(advantage, capacity, ppo.minibatch_size, ppo.passes, env.device)
+        return OnPolicyReplay(advantage, capacity, algo.ppo.minibatch_size, algo.ppo.passes)
     her = algo.replay in ("her", "ber_her")
     if algo.replay in ("uniform", "her"):
         return ForwardReplay(_forward_replay(env, algo, her, algo.batch_size), keys)

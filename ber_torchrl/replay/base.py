@@ -31,10 +31,11 @@ from ber_torchrl.transforms.twin_filter import TwinFilter
 WRITE_TIME = (BackStep, TwinFilter)
 
 
-def storage_on(device: torch.device | str | None, size: int) -> LazyTensorStorage:
-    """A ``LazyTensorStorage`` of ``size`` slots on ``device``: an env's, where the learner
-    reads its minibatches (the CPU for an env without a device)."""
-    return LazyTensorStorage(size, device="cpu" if device is None else device)
+def lazy_storage(size: int) -> LazyTensorStorage:
+    """A ``LazyTensorStorage`` of ``size`` slots on the device of the first data written
+    (TorchRL's ``device="auto"``): the env's, where the learner reads its minibatches, and
+    a checkpoint's as it was loaded."""
+    return LazyTensorStorage(size, device="auto")
 
 
 class Replay(abc.ABC):

@@ -23,7 +23,7 @@ from torchrl.envs.transforms import Compose, Transform
 
 from ber_torchrl.envs.reversible import ReversibleEnv
 from ber_torchrl.episodes import EPISODE_WINDOW, paper_episode
-from ber_torchrl.replay.base import Replay, draw, storage_on
+from ber_torchrl.replay.base import Replay, draw, lazy_storage
 from ber_torchrl.replay.persistence import buffer_state, load_buffer_state
 from ber_torchrl.replay.schedules import Schedule
 from ber_torchrl.transforms.back_step import BackStep
@@ -56,7 +56,7 @@ def make_backward_replay(
     if twin_filter is not None:
         transform = Compose(twin_filter, transform)  # an inverse runs last to first
     return TensorDictReplayBuffer(
-        storage=storage_on(env.device, storage_size), transform=transform, **kwargs
+        storage=lazy_storage(storage_size), transform=transform, **kwargs
     )
 
 

@@ -26,7 +26,7 @@ from tensordict import TensorDictBase
 from torchrl.data import HERReplayBuffer
 
 from ber_torchrl.envs.reversible import ReversibleEnv, check_reversible
-from ber_torchrl.replay.base import storage_on
+from ber_torchrl.replay.base import lazy_storage
 
 
 def make_her_reward_fn(env: ReversibleEnv) -> Callable[[TensorDictBase], torch.Tensor]:
@@ -83,7 +83,7 @@ def make_her_replay(
     """
     return GoalHERReplayBuffer(
         env,
-        storage=storage_on(env.device, storage_size),
+        storage=lazy_storage(storage_size),
         her_ratio=her_ratio,
         strategy=strategy,
         **kwargs,

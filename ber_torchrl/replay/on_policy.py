@@ -9,7 +9,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.data import SamplerWithoutReplacement, TensorDictReplayBuffer
 
-from ber_torchrl.replay.base import SingleBufferReplay, storage_on
+from ber_torchrl.replay.base import SingleBufferReplay, lazy_storage
 from ber_torchrl.trials import valid_transitions
 
 
@@ -21,7 +21,7 @@ class OnPolicyReplay(SingleBufferReplay):
     Advantages are computed on the whole ``[B, T]`` rollout (GAE reads its done flags)
     before the steps after each row's first episode are dropped. Minibatches are drawn
     without replacement; :meth:`updates` is how many make ``passes`` over the batch. The
-    batch is stored on ``device`` (the env's).
+    batch is stored on the trials' device.
     """
 
     def __init__(
@@ -30,12 +30,11 @@ class OnPolicyReplay(SingleBufferReplay):
         capacity: int,
         batch_size: int,
         passes: int,
-        device: torch.device | str | None = None,
     ) -> None:
         self.advantage = advantage
         self.passes = passes
         self.forward_replay = TensorDictReplayBuffer(
-            storage=storage_on(device, capacity),
+            storage=lazy_storage(capacity),
             sampler=SamplerWithoutReplacement(),
             batch_size=batch_size,
         )

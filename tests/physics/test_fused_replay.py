@@ -1,13 +1,18 @@
-"""The fused kernel's output, pinned to the bit: archived runs are replayed bit for bit.
+"""The fused kernel's output, pinned to the bit, and the same on every x86-64 CPU.
 
 ``python train.py branch=<run> branch_epoch=N`` replays a run's first epochs and refuses to go
 on when a metric differs, so a kernel change that moves one ulp breaks every archived run.
-``fused_replay.json`` holds the end states (``float.hex``) that the kernel of issue 13 gave for
-the inputs below, on x86-64 Linux (glibc's libm, FMA). It must not be regenerated: a change
-that needs new values is a change of the physics, and the archived runs stop replaying.
+``fused_replay.json`` holds the end states (``float.hex``) of the inputs below. It was made
+once, when the kernel's sin and cos became :mod:`trig`'s (issue 33: the C library's differ
+by CPU), by ``python -m tests.physics.test_fused_replay > tests/physics/fused_replay.json``;
+a change that needs new values is a change of the physics, and the archived runs stop
+replaying.
 """
 
 import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -71,10 +76,34 @@ def _hex(state: torch.Tensor) -> list[list[str]]:
     return [[float(x).hex() for x in row] for row in state.tolist()]
 
 
+def all_end_states() -> dict[str, list[list[str]]]:
+    return {case: _hex(end_states(*CASES[case])) for case in CASES}
+
+
+#: Ways another CPU would compile or dispatch: glibc without its AVX2 and FMA variants of the
+#: maths functions (the names since glibc 2.33, then those before), numba for other targets.
+DISPATCH = {
+    "glibc_without_avx2_fma": {
+        "GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA,-AVX2_Usable,-FMA_Usable"
+    },
+    "numba_generic": {"NUMBA_CPU_NAME": "generic"},
+    "numba_haswell": {"NUMBA_CPU_NAME": "haswell"},
+}
+
+
 @pytest.mark.parametrize("case", CASES)
-def test_end_states_are_bit_identical_to_the_archived_kernel(case):
+def test_end_states_are_bit_identical_to_the_fixture(case):
     expected = json.loads(FIXTURE.read_text())[case]
     assert _hex(end_states(*CASES[case])) == expected
+
+
+@pytest.mark.parametrize("dispatch", DISPATCH)
+def test_end_states_do_not_depend_on_the_cpu(dispatch):
+    command = [sys.executable, "-m", "tests.physics.test_fused_replay"]
+    root = Path(__file__).parents[2]
+    env = {**os.environ, **DISPATCH[dispatch], "PYTHONPATH": str(root)}
+    out = subprocess.run(command, cwd=root, env=env, capture_output=True, text=True, check=True)
+    assert json.loads(out.stdout) == json.loads(FIXTURE.read_text())
 
 
 def test_the_envs_strided_state_moves_as_a_contiguous_one():
@@ -89,3 +118,7 @@ def test_a_robot_moves_the_same_alone_and_in_a_batch(dtype):
     batch = end_states(robot, dtype, dt, rows=range(9))
     for b in range(9):
         assert torch.equal(end_states(robot, dtype, dt, rows=[b])[0], batch[b])
+
+
+if __name__ == "__main__":
+    print(json.dumps(all_end_states(), indent=1))

@@ -17,7 +17,9 @@ The loops run in one numba kernel (compiled on first use, cached on disk), one r
 other. Archived runs are replayed bit for bit, so every operation of the shape terms, the
 friction and RK4 is the one the fastmath build of issue 13 compiled to (its fused
 multiply-adds, its reciprocals, the order of its vectorised sums), written out under strict
-IEEE semantics; ``tests/physics/test_fused_replay.py`` pins the result to the bit. Unlike
+IEEE semantics, and sin and cos are :mod:`trig`'s, not the C library's, whose bits depend on
+the CPU (issue 33). The result is a function of the inputs alone, on any x86-64 CPU and for
+any numba target: ``tests/physics/test_fused_replay.py`` pins it to the bit. Unlike
 :func:`integrate.simulate` the kernel does not check RK4's stability per step: that is proved
 once per (dt, robot) by :func:`check_step_size`, which the env calls when it is built. The
 end state is still checked for NaN/inf.
@@ -40,6 +42,7 @@ from ber_torchrl.envs.physics.fused_shape import stage_terms, term_index, worksp
 from ber_torchrl.envs.physics.params import SIMULATORS, PneumaticParams
 from ber_torchrl.envs.physics.pneumatic import simulate_period, wiring_matrix
 from ber_torchrl.envs.physics.simd import fma, lane, load, splat, sqrt, sum_lanes
+from ber_torchrl.envs.physics.trig import sincos
 
 
 def pressure_to_angle(params: PneumaticParams) -> np.ndarray:
@@ -51,7 +54,10 @@ def pressure_to_angle(params: PneumaticParams) -> np.ndarray:
     per_segment = np.repeat(
         wiring_matrix(params, torch.float64).numpy(), params.segments_per_section, 0
     )
-    return params.k_b * antiderivative @ per_segment
+    # Each entry a correctly rounded sum, not BLAS's product, whose blocking (so its bits)
+    # depends on the CPU.
+    scaled = params.k_b * antiderivative
+    return np.array([[math.fsum(row * column) for column in per_segment.T] for row in scaled])
 
 
 def _frame_velocity(state):
@@ -64,14 +70,15 @@ def _frame_velocity_in(state):
     if state.dtype == types.float32:
 
         def single(state):
-            cos, sin = math.cos(state[2]), math.sin(state[2])
+            sin64, cos64 = sincos(float(state[2]))
+            sin, cos = np.float32(sin64), np.float32(cos64)
             v_x, v_y = fma(cos, state[3], state[4] * sin), fma(state[4], cos, -(state[3] * sin))
             return float(cos), float(sin), float(v_x), float(v_y)
 
         return single
 
     def double(state):
-        cos, sin = math.cos(state[2]), math.sin(state[2])
+        sin, cos = sincos(state[2])
         return cos, sin, fma(state[4], sin, cos * state[3]), fma(state[4], cos, -(sin * state[3]))
 
     return double
@@ -179,7 +186,7 @@ def _kernel_sources() -> str:
     """A digest of the modules the kernel compiles from: numba keys a cached function on its
     own file alone, so a cached kernel would outlive an edit of ``fused_shape`` or ``simd``."""
     here = Path(__file__).parent
-    files = (here / name for name in ("fused.py", "fused_shape.py", "simd.py"))
+    files = (here / name for name in ("fused.py", "fused_shape.py", "simd.py", "trig.py"))
     return hashlib.sha256(b"".join(path.read_bytes() for path in files)).hexdigest()
 
 

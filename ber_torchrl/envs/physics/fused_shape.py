@@ -4,8 +4,9 @@ The terms depend on a robot's actions and on the time only, so the 2n + 1 stage 
 period are independent: they run four at a time (:mod:`simd`) down the body, whose loops are
 sequential. Archived runs are replayed bit for bit, so each operation is the one that the
 fastmath build of issue 13 compiled to, written out: its fused multiply-adds, its reciprocals
-(1/T, 1/N, 1/I), and the order of its vectorised sums (:func:`_sum_along`, :func:`_levers`).
-``tests/physics/test_fused_replay.py`` pins the result to the bit.
+(1/T, 1/N, 1/I), and the order of its vectorised sums (:func:`_sum_along`, :func:`_levers`);
+sin and cos are :mod:`trig`'s. ``tests/physics/test_fused_replay.py`` pins the result to the
+bit.
 
 ``model`` is :func:`fused._constants`' tuple: A [N, 4], the distinct rows of K_b W [U, 4], the
 row of each segment [N], the scalar parameters.
@@ -13,12 +14,11 @@ row of each segment [N], the scalar parameters.
 
 from __future__ import annotations
 
-import math
-
 import numba
 import numpy as np
 
 from ber_torchrl.envs.physics.simd import fma, lane, load, pack, splat, store
+from ber_torchrl.envs.physics.trig import sincos
 
 
 @numba.njit(inline="always")
@@ -37,10 +37,11 @@ def term_index(stage: int, n: int, q: int, j: int) -> int:
 
 @numba.njit(inline="always")
 def _sincos(v):
-    """sin and cos of each lane (libm, one lane at a time)."""
-    a, b, c, d = lane(v, 0), lane(v, 1), lane(v, 2), lane(v, 3)
-    sin = pack(math.sin(a), math.sin(b), math.sin(c), math.sin(d))
-    return sin, pack(math.cos(a), math.cos(b), math.cos(c), math.cos(d))
+    """sin and cos of each lane, one lane at a time (:func:`trig.sincos`: the same bits on
+    every CPU, where the C library's differ by CPU)."""
+    (sa, ca), (sb, cb) = sincos(lane(v, 0)), sincos(lane(v, 1))
+    (sc, cc), (sd, cd) = sincos(lane(v, 2)), sincos(lane(v, 3))
+    return pack(sa, sb, sc, sd), pack(ca, cb, cc, cd)
 
 
 @numba.njit(inline="always")

@@ -2,12 +2,13 @@
 tables need, small enough to commit.
 
 For each finished run at or below the given directories, ``DIR/<its path below the sweep
-folder>/`` gets ``config.yaml``, ``metrics.csv``, ``summary.json`` and ``policy.pt`` (the
-final greedy policy's weights, a few hundred kB, against the checkpoint's tens of MB of
-replays). ``python -m ber_torchrl.evaluate`` and ``report`` read such a directory as they
-read the run itself, so Table I and Figs. 6, 8 and 9 can be rebuilt from the repository
-alone; Fig. 7 needs the snapshots, which stay with the run. A run already archived is left
-as it is, so the command can be repeated while a study goes on.
+folder>/`` gets ``config.yaml``, ``metrics.csv``, ``summary.json``, ``origin.json`` (where it
+was made, :mod:`ber_torchrl.origin`) and ``policy.pt`` (the final greedy policy's weights, a
+few hundred kB, against the checkpoint's tens of MB of replays).
+``python -m ber_torchrl.evaluate`` and ``report`` read such a directory as they read the run
+itself, so Table I and Figs. 6, 8 and 9 can be rebuilt from the repository alone; Fig. 7
+needs the snapshots, which stay with the run. A run already archived is left as it is, so
+the command can be repeated while a study goes on.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ Reads finished runs: run directories (config.yaml, metrics.csv, summary.json and
 checkpoint.pt), or folders holding them such as a sweep's output, where runs not
 finished yet are left out with a note. For each run it writes the directory
 INTO/<the run's path below the folder given> holding config.yaml, metrics.csv,
-summary.json and policy.pt (the final greedy policy's weights: a few hundred kB
+summary.json, origin.json and policy.pt (the final greedy policy's weights: a few hundred kB
 against the checkpoint's tens of MB). python -m ber_torchrl.evaluate and
 python -m ber_torchrl.report read an archived run as they read the run itself,
 so Table I and Figs. 6, 8 and 9 can be rebuilt from the archive alone; Fig. 7
@@ -59,6 +60,7 @@ import torch  # noqa: E402
 from ber_torchrl.checkpoint import POLICY_NAME  # noqa: E402
 from ber_torchrl.evaluation.controllers import load_controller  # noqa: E402
 from ber_torchrl.evaluation.runs import RunError, check_run_dir, finished_run_dirs  # noqa: E402
+from ber_torchrl.origin import ORIGIN_NAME  # noqa: E402
 
 COPIED = ("config.yaml", "metrics.csv", "summary.json")
 
@@ -70,6 +72,8 @@ def archive_run(run_dir: Path, into: Path) -> bool:
     controller = load_controller(run_dir, snake_only=False)  # any task's run is archived
     into.mkdir(parents=True, exist_ok=True)
     torch.save(controller.learner.policy.state_dict(), into / POLICY_NAME)
+    if (run_dir / ORIGIN_NAME).is_file():  # runs made before origin.json have none
+        shutil.copyfile(run_dir / ORIGIN_NAME, into / ORIGIN_NAME)
     for name in COPIED[::-1]:  # summary.json last: it marks the archive complete
         shutil.copyfile(run_dir / name, into / name)
     return True

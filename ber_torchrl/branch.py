@@ -22,6 +22,7 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from ber_torchrl.config import Config, ConfigError
+from ber_torchrl.origin import replay_obstacle
 from ber_torchrl.run_directory import CONFIG_NAME, METRICS_NAME
 from ber_torchrl.saved_config import (
     load_run_config,
@@ -108,6 +109,9 @@ def branched_config(cfg: DictConfig, overrides: Sequence[str], run_dir: Path) ->
         saved.branch_seed = cfg.branch_seed
         saved.resume, saved.overwrite = cfg.resume, False
     config = typed_config(saved, f"{parent}/{CONFIG_NAME} with the overrides")
+    obstacle = replay_obstacle(parent, epoch, kernel=getattr(config.task, "physics", "") == "fused")
+    if obstacle is not None:
+        raise BranchError(f"branch: {parent} would not replay here: {obstacle}")
     if config.epochs <= epoch:
         raise BranchError(
             f"epochs: the branch ends at epoch {config.epochs}, not after its branch_epoch "

@@ -27,8 +27,11 @@ LOCK_NAME = "run.lock"
 #: The files whose presence says a run has started in a directory.
 RUN_FILES = (CONFIG_NAME, METRICS_NAME, SUMMARY_NAME, CHECKPOINT_NAME)
 #: Every name a run writes at the top of its directory: its files, their temporary files
-#: (:func:`write_atomically`), the recording and its resumed pieces (``run.resume<epoch>.rrd``).
-_OWN_FILE = re.compile(r"(config|metrics|summary|checkpoint)\.tmp|run\.rrd|run\.resume\d+\.rrd")
+#: (:func:`write_atomically`), where it was made (``origin.json``), the recording and its resumed
+#: pieces (``run.resume<epoch>.rrd``).
+_OWN_FILE = re.compile(
+    r"(config|metrics|summary|checkpoint|origin)\.tmp|origin\.json|run\.rrd|run\.resume\d+\.rrd"
+)
 #: A snapshot (:func:`snapshot_name`; the epoch its group) and its temporary file.
 _OWN_SNAPSHOT = re.compile(r"epoch(\d{5,})\.(pt|tmp)")
 

@@ -45,6 +45,7 @@ from ber_torchrl.episodes import SUCCESSES_COLUMN, extend_window, paper_episode,
 from ber_torchrl.evaluation.protocol import greedy_figures
 from ber_torchrl.failures import BranchFailed, NumericsError, is_bug, run_failure
 from ber_torchrl.learners import Learner
+from ber_torchrl.origin import ORIGIN_NAME, recorded
 from ber_torchrl.replay.base import Replay
 from ber_torchrl.run_directory import (
     CHECKPOINT_NAME,
@@ -164,7 +165,7 @@ def train(
         path = run_dir / CHECKPOINT_NAME
         state = read_checkpoint(run_dir, config)
         run.loop = restore_checkpoint(state, run.learner, run.replay, run.env, path)
-        run.checkpoint_epoch = run.loop.epoch
+        run.checkpoint_epoch = run.first_epoch = run.loop.epoch
         run.started -= run.loop.wall_s
     else:
         run_dir.mkdir(parents=True, exist_ok=True)
@@ -235,14 +236,18 @@ class _Run:
         self.logger: RunLogger | None = None
         self.checkpoint_epoch: int | None = None  # the epoch of the checkpoint on disk
         self.committed = False  # config.yaml is this run's, and summary.json no longer stale
+        self.first_epoch = 0  # the epoch this process started from (a resume's, or 0)
         self.at_boundary = True  # the state is between epochs: a checkpoint may be taken
         self.started = time.perf_counter()
         self.checkpointed = time.monotonic()
 
     def commit(self) -> None:
-        """Write this run's config.yaml and drop a summary it has outgrown."""
+        """Write this run's config.yaml and where it ran (origin.json), and drop a summary it
+        has outgrown."""
         yaml = OmegaConf.to_yaml(OmegaConf.structured(self.config))
         write_text_atomically(self.run_dir / CONFIG_NAME, yaml)
+        origin = recorded(self.run_dir, self.first_epoch)
+        write_text_atomically(self.run_dir / ORIGIN_NAME, origin)
         (self.run_dir / SUMMARY_NAME).unlink(missing_ok=True)
         self.committed = True
 

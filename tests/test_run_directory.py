@@ -20,6 +20,7 @@ RUN_OWN = [
     "config.yaml",
     "metrics.csv",
     "summary.json",
+    "origin.json",
     "checkpoint.pt",
     "checkpoint.tmp",
     "run.rrd",

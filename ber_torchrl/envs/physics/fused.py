@@ -28,9 +28,7 @@ end state is still checked for NaN/inf.
 from __future__ import annotations
 
 import functools
-import hashlib
 import math
-from pathlib import Path
 
 import numba
 import numpy as np
@@ -39,6 +37,7 @@ from numba import types
 from numba.extending import overload
 
 from ber_torchrl.envs.physics.fused_shape import stage_terms, term_index, workspace
+from ber_torchrl.envs.physics.kernel_version import kernel_digest
 from ber_torchrl.envs.physics.params import SIMULATORS, PneumaticParams
 from ber_torchrl.envs.physics.pneumatic import simulate_period, wiring_matrix
 from ber_torchrl.envs.physics.simd import fma, lane, load, splat, sqrt, sum_lanes
@@ -182,17 +181,10 @@ def _rk4(x, terms, scalars, n, consts, dt, k):
             x[i] = fma(sixth, fma(2.0, k2[i] + k3[i], k4[i] + k1[i]), float(x[i]))
 
 
-def _kernel_sources() -> str:
-    """A digest of the modules the kernel compiles from: numba keys a cached function on its
-    own file alone, so a cached kernel would outlive an edit of ``fused_shape`` or ``simd``."""
-    here = Path(__file__).parent
-    files = (here / name for name in ("fused.py", "fused_shape.py", "simd.py", "trig.py"))
-    return hashlib.sha256(b"".join(path.read_bytes() for path in files)).hexdigest()
-
-
 def _compile(sources: str):
-    """The cached kernel, its cache keyed on ``sources`` too (numba hashes a closure's cells
-    into the key); the functions it calls compile into it and are not cached apart."""
+    """The cached kernel, its cache keyed on ``sources`` (:func:`kernel_digest`) too: numba
+    hashes a closure's cells into the key; the functions it calls compile into it and are
+    not cached apart."""
 
     @numba.njit(cache=True)
     def period_kernel(state, b_a, b_a_pre, c, angle, curvature, rows, consts, n_steps, dt, out):
@@ -225,7 +217,7 @@ def _compile(sources: str):
     return period_kernel
 
 
-_period_kernel = _compile(_kernel_sources())
+_period_kernel = _compile(kernel_digest())
 
 
 @functools.lru_cache(maxsize=16)

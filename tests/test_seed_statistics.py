@@ -8,6 +8,9 @@ import pytest
 from ber_torchrl.evaluation.seed_statistics import (
     iqm,
     mann_whitney,
+    optimality_gap,
+    performance_profile,
+    probability_of_improvement,
     sample_sd,
     stratified_bootstrap,
 )
@@ -121,3 +124,86 @@ def test_mann_whitney_with_ties_and_unreached_runs_equals_scipys_full_permutatio
 def test_mann_whitney_refuses_an_empty_group():
     with pytest.raises(ValueError, match="both groups"):
         mann_whitney([], [1.0])
+
+
+def test_probability_of_improvement_of_two_small_samples_by_hand():
+    # of the 2 × 3 pairs, 3 wins X beats Y: (4, 1), (4, 3), (2, 1); 2 is below 3 and 5
+    estimate, _ = probability_of_improvement([[4.0, 2.0]], [[1.0, 3.0, 5.0]])
+    assert estimate == pytest.approx(3 / 6)
+    estimate, _ = probability_of_improvement([[1.0, 3.0, 5.0]], [[4.0, 2.0]])
+    assert estimate == pytest.approx(3 / 6)  # P(X > Y) + P(Y > X) = 1 without ties
+
+
+def test_probability_of_improvement_counts_a_tie_as_half():
+    # pairs of (2, 2) against (2, 1): two ties and two wins
+    assert probability_of_improvement([[2.0, 2.0]], [[2.0, 1.0]])[0] == pytest.approx(3 / 4)
+    # runs that never reached the level (-inf where fewer episodes win) tie with each other
+    unreached = [[-np.inf, -100.0]], [[-np.inf, -200.0]]
+    assert probability_of_improvement(*unreached)[0] == pytest.approx((0.5 + 0 + 1 + 1) / 4)
+
+
+def test_probability_of_improvement_is_mann_whitneys_u_over_the_pairs():
+    first, second = [3.1, 0.2, 5.5, 7.0, 1.1], [4.0, 6.6, 8.8, 9.1, 2.2, 10.0]
+    u, _ = mann_whitney(first, second)
+    assert probability_of_improvement([first], [second])[0] == pytest.approx(u / 30)
+
+
+def test_probability_of_improvement_is_averaged_over_tasks():
+    # task 1: X wins every pair (1); task 2: X loses every pair (0)
+    first, second = [[5.0, 6.0], [0.0]], [[1.0], [3.0, 4.0]]
+    assert probability_of_improvement(first, second)[0] == pytest.approx(0.5)
+
+
+def test_performance_profile_at_a_threshold_counted_by_hand():
+    # task 1: 2 of 4 runs above 0.5 (0.5 itself is not above); task 2: 1 of 2
+    scores = [[0.2, 0.5, 0.7, 1.0], [0.9, 0.1]]
+    (estimate, _), (at_zero, _) = performance_profile(scores, [0.5, 0.0])
+    assert estimate == pytest.approx((2 / 4 + 1 / 2) / 2)
+    assert at_zero == 1.0
+
+
+def test_optimality_gap_by_hand():
+    # max(1 - s, 0) of 0.2, 0.9, 1.3: 0.8, 0.1 and 0, a run above γ counting as at it
+    assert optimality_gap([[0.2, 0.9, 1.3]])[0] == pytest.approx(0.9 / 3)
+    assert optimality_gap([[0.2, 0.9, 1.3]], gamma=2.0)[0] == pytest.approx((1.8 + 1.1 + 0.7) / 3)
+
+
+AGGREGATES = {
+    "improvement": lambda x, y, **kw: probability_of_improvement([x], [y], **kw),
+    "profile": lambda x, y, **kw: performance_profile([x], [0.5], **kw)[0],
+    "gap": lambda x, y, **kw: optimality_gap([x], **kw),
+}
+
+
+@pytest.mark.parametrize("aggregate", AGGREGATES.values(), ids=AGGREGATES)
+def test_the_interval_holds_the_estimate(aggregate):
+    rng = np.random.default_rng(1)
+    estimate, (low, high) = aggregate(rng.uniform(size=6), rng.uniform(size=5), n_boot=2000)
+    assert low <= estimate <= high and low < high
+
+
+@pytest.mark.parametrize("aggregate", AGGREGATES.values(), ids=AGGREGATES)
+def test_the_interval_shrinks_with_more_runs(aggregate):
+    rng = np.random.default_rng(2)
+    x, y = rng.uniform(0.2, 1.2, size=400), rng.uniform(size=400)
+    few, many = (aggregate(x[:n], y[:n], n_boot=2000)[1] for n in (10, 400))
+    assert many[1] - many[0] < (few[1] - few[0]) / 3
+
+
+@pytest.mark.parametrize("aggregate", AGGREGATES.values(), ids=AGGREGATES)
+def test_the_same_seed_gives_the_same_interval(aggregate):
+    x, y = np.random.default_rng(3).uniform(size=(2, 7))
+    assert aggregate(x, y, n_boot=500)[1] == aggregate(x, y, n_boot=500)[1]
+
+
+def test_the_bootstrap_resamples_within_each_task():
+    # every task's runs are equal: any mixing across tasks would give other values than 1/2
+    first, second = [[1.0, 1.0], [0.0, 0.0]], [[0.5, 0.5], [0.5, 0.5]]
+    assert probability_of_improvement(first, second, n_boot=500) == (0.5, (0.5, 0.5))
+
+
+def test_the_aggregates_refuse_scores_not_given_per_task():
+    with pytest.raises(ValueError, match="same tasks"):
+        probability_of_improvement([[1.0], [2.0]], [[1.0]])
+    with pytest.raises(ValueError, match="per task"):
+        optimality_gap([0.5, 0.7])

@@ -6,7 +6,10 @@ the edge of the statistical precipice").
 - :func:`iqm`: the interquartile mean, the mean of the middle half of the seeds;
 - :func:`stratified_bootstrap`: a percentile interval for any statistic of groups of seeds,
   each group (an algorithm) resampled with replacement within itself;
-- :func:`mann_whitney`: the exact two-sided Mann-Whitney U test of two small groups.
+- :func:`mann_whitney`: the exact two-sided Mann-Whitney U test of two small groups;
+- rliable's aggregates over tasks (Agarwal et al. 2021, Sec. 4; the ``rliable`` package no
+  longer imports): :func:`probability_of_improvement`, :func:`performance_profile` and
+  :func:`optimality_gap`, each with its stratified bootstrap interval.
 
 A level a run never reached (episodes to 90 %) is ``np.inf``: ranked last by the test, and
 cut off by the IQM while no more than a quarter of the seeds lack it.
@@ -14,6 +17,7 @@ cut off by the IQM while no more than a quarter of the seeds lack it.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from collections.abc import Callable, Sequence
@@ -23,6 +27,11 @@ import numpy as np
 #: Bootstrap resamples and generator seed of every interval in the tables.
 N_BOOT = 10_000
 BOOT_SEED = 0
+
+#: One algorithm's scores for the aggregates: per task, one score per run (seed).
+TaskScores = Sequence[Sequence[float]]
+#: An aggregate and its percentile bootstrap interval (low, high).
+Estimate = tuple[float, tuple[float, float]]
 
 
 def sample_sd(values: Sequence[float]) -> float:
@@ -93,7 +102,7 @@ def mann_whitney(first: Sequence[float], second: Sequence[float]) -> tuple[float
         raise ValueError("both groups need at least one value")
     if math.comb(n, n1) > 2_000_000:
         raise ValueError(f"C({n}, {n1}) splits are too many to enumerate")
-    ranks = _midranks(pooled)
+    ranks = midranks(pooled)
     offset = n1 * (n1 + 1) / 2  # U = rank sum − n₁(n₁ + 1)/2
     observed = ranks[:n1].sum() - offset
     centre = n1 * (n - n1) / 2
@@ -102,7 +111,7 @@ def mann_whitney(first: Sequence[float], second: Sequence[float]) -> tuple[float
     return float(observed), float(extreme.mean())
 
 
-def _midranks(values: np.ndarray) -> np.ndarray:
+def midranks(values: np.ndarray) -> np.ndarray:
     """Ranks from 1, tied values sharing the mean of their ranks (``np.inf`` ties with itself)."""
     order = np.argsort(values, kind="stable")
     ranks = np.empty(len(values))
@@ -111,3 +120,71 @@ def _midranks(values: np.ndarray) -> np.ndarray:
         tied = values == value
         ranks[tied] = ranks[tied].mean()
     return ranks
+
+
+def probability_of_improvement(first: TaskScores, second: TaskScores, **bootstrap) -> Estimate:
+    """P(X > Y) of ``first`` (X) over ``second`` (Y), rliable's probability of improvement
+    (Agarwal et al. 2021, Sec. 4.3): per task, the share of the pairs (a run of X, a run of Y)
+    that X wins, a tie counting 1/2 (Mann-Whitney's U over n·m), averaged over the tasks. It
+    says how often X beats Y, not by how much, so it needs no common scale across tasks. A
+    higher score wins; give ``-episodes`` where fewer is better (``-np.inf``, never reached,
+    ties with itself). ``bootstrap``: :func:`stratified_bootstrap`'s options, each task's runs
+    of each algorithm resampled within themselves."""
+    return _over_tasks(_improvement, first, second, **bootstrap)
+
+
+def performance_profile(
+    scores: TaskScores, thresholds: Sequence[float], **bootstrap
+) -> list[Estimate]:
+    """Per threshold τ, the fraction of runs whose score is above τ (strictly), per task and
+    averaged over tasks: rliable's run-score distribution (Sec. 4.2), which shows the whole
+    spread of the runs where a mean would hide a few failures. Every τ's interval comes from
+    the same resamples (one generator seed), as rliable draws one band."""
+    return [
+        _over_tasks(functools.partial(_above, tau=float(tau)), scores, **bootstrap)
+        for tau in thresholds
+    ]
+
+
+def optimality_gap(scores: TaskScores, gamma: float = 1.0, **bootstrap) -> Estimate:
+    """How far the runs fall short of the target score γ: the mean of max(γ − score, 0), per
+    task and averaged over tasks (Sec. 4.3). A run above γ counts as at it, so it cannot make
+    up for another's failure; lower is better. For a success rate and γ = 1 it is 1 − the
+    mean."""
+    return _over_tasks(functools.partial(_gap, gamma=gamma), scores, **bootstrap)
+
+
+def _improvement(x: np.ndarray, y: np.ndarray, axis: int = -1) -> np.ndarray:
+    x, y = np.moveaxis(x, axis, -1)[..., :, None], np.moveaxis(y, axis, -1)[..., None, :]
+    return ((x > y) + 0.5 * (x == y)).mean(axis=(-2, -1))
+
+
+def _above(x: np.ndarray, axis: int = -1, tau: float = 0.0) -> np.ndarray:
+    return np.mean(x > tau, axis=axis)
+
+
+def _gap(x: np.ndarray, axis: int = -1, gamma: float = 1.0) -> np.ndarray:
+    return np.mean(np.maximum(gamma - x, 0.0), axis=axis)
+
+
+def _over_tasks(
+    statistic: Callable[..., np.ndarray], *algorithms: TaskScores, **bootstrap
+) -> Estimate:
+    """``statistic`` of each algorithm's runs on one task (reducing ``axis``), averaged over
+    the tasks, each weighing the same (rliable pools the runs, the same where every task has
+    as many), and its interval by :func:`stratified_bootstrap` with every (algorithm, task)
+    group of runs as a stratum: the runs of a task are never mixed with another's, nor one
+    algorithm's with another's (Sec. 4.1)."""
+    tasks = len(algorithms[0])
+    groups = [np.asarray(runs, dtype=float) for algorithm in algorithms for runs in algorithm]
+    if any(len(algorithm) != tasks for algorithm in algorithms):
+        raise ValueError("every algorithm needs scores on the same tasks")
+    if tasks == 0 or any(group.ndim != 1 for group in groups):
+        raise ValueError("scores go per task: one sequence of runs per task, at least one task")
+
+    def mean_over_tasks(*samples: np.ndarray, axis: int = -1) -> np.ndarray:
+        per_task = [statistic(*samples[task::tasks], axis=axis) for task in range(tasks)]
+        return np.mean(per_task, axis=0)
+
+    interval = stratified_bootstrap(groups, mean_over_tasks, **bootstrap)
+    return float(mean_over_tasks(*groups)), interval

@@ -9,14 +9,20 @@ import pytest
 
 from ber_torchrl.evaluation.runs import RunError
 from ber_torchrl.report.__main__ import main
-from ber_torchrl.report.robotics import Learning, on_grid, reached, report_robotics, table_rows
+from ber_torchrl.report.robotics import (
+    Learning,
+    on_grid,
+    reached,
+    report_robotics,
+    table_rows,
+    write_aggregates,
+)
 from tests.cli import train_cli
+from tests.fakes import drawn_figures
 
 
-def _learning(successes, steps, learner="her", seed=0) -> Learning:
-    return Learning(
-        "fetch_reach", learner, seed, np.array(successes, float), np.array(steps), 1.0, 1.0
-    )
+def _learning(successes, steps, learner="her", seed=0, test=1.0, task="fetch_reach") -> Learning:
+    return Learning(task, learner, seed, np.array(successes, float), np.array(steps), 1.0, test)
 
 
 def test_steps_to_90_are_the_steps_by_the_end_of_the_first_episode_whose_last_50_reach_it():
@@ -93,3 +99,57 @@ def test_our_episodes_share_their_epochs_step_count_backward_trials_included(tmp
         last = list(csv.DictReader(f))[-1]
     assert (row["learner"], row["episodes"]) == ("ber", "8")
     assert row["env_steps"] == last["env_steps"]
+
+
+def _runs(learner, tests, task="fetch_reach", successes=(1,) * 60):
+    return [
+        _learning(successes, np.arange(1, 61), learner, s, t, task) for s, t in enumerate(tests)
+    ]
+
+
+def test_each_arm_is_compared_with_its_base_by_the_probability_of_improvement(tmp_path):
+    groups = {
+        ("fetch_reach", "her"): _runs("her", [0.9, 0.5]),
+        ("fetch_reach", "sb3_her"): _runs("sb3_her", [0.7, 0.5, 0.3]),
+    }
+    write_aggregates(groups, tmp_path)
+    with (tmp_path / "robotics_improvement.csv").open() as f:
+        test, steps = csv.DictReader(f)
+    # her over sb3_her on test success: 0.9 beats all three, 0.5 ties one and beats one
+    assert (test["comparison"], test["P(X > Y)"]) == ("her over sb3_her", f"{4.5 / 6:.2f}")
+    assert steps["P(X > Y)"] == "0.50"  # every run reaches 90 % at the same step
+    assert (tmp_path / "robotics_profiles.png").is_file()
+
+
+def test_the_probability_of_improvement_over_all_tasks_averages_them(tmp_path):
+    groups = {
+        (task, learner): _runs(learner, tests, task)
+        for task, wins in (("fetch_reach", True), ("point_maze_open", False))
+        for learner, tests in (("her", [1.0 if wins else 0.0]), ("sb3_her", [0.5]))
+    }
+    write_aggregates(groups, tmp_path)
+    with (tmp_path / "robotics_improvement.csv").open() as f:
+        rows = [row for row in csv.DictReader(f) if row["measure"] == "test success"]
+    assert [(r["task"], r["P(X > Y)"]) for r in rows] == [
+        ("fetch_reach", "1.00"),
+        ("point_maze_open", "0.00"),
+        ("all tasks", "0.50"),
+    ]
+
+
+def test_the_profiles_draw_each_learner_on_each_task_it_ran(tmp_path):
+    groups = {
+        ("fetch_reach", "her"): _runs("her", [0.9, 0.5]),
+        ("fetch_reach", "ddpg"): _runs("ddpg", [0.2]),
+    }
+    with drawn_figures() as drawn:
+        write_aggregates(groups, tmp_path)
+    lines = drawn["robotics_profiles.png"]["lines"]
+    assert sorted(lines) == ["ddpg", "her"]
+    # her's runs at 0.9 and 0.5: both above τ = 0, one above τ = 0.5, none above 0.9
+    assert lines["her"][0][[0, 50, 90]] == pytest.approx([1.0, 0.5, 0.0])
+
+
+def test_no_comparison_table_without_an_arm_and_its_base(tmp_path):
+    write_aggregates({("fetch_reach", "her"): _runs("her", [0.9])}, tmp_path)
+    assert not (tmp_path / "robotics_improvement.md").exists()

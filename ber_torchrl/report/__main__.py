@@ -99,9 +99,12 @@ grouped by task and learner.
 Writes into --out: robotics_table.md and .csv (per task and learner: the env
 steps and episodes to 90 % moving success over the last 50 episodes, with
 their interquartile mean and bootstrap interval over seeds, the final success,
-the test success and the wall time), robotics_runs.csv (the same run by run)
-and robotics_<task>.png (the moving success against env steps, backward
-trials included, mean over seeds and its 95 % band).""",
+the test success and the wall time), robotics_runs.csv (the same run by run),
+robotics_<task>.png (the moving success against env steps, backward trials
+included, mean over seeds and its 95 % band), robotics_improvement.md and .csv
+(each arm's probability of improvement over its base, with its stratified
+bootstrap interval) and robotics_profiles.png (performance profiles of the
+test success).""",
         "python -m ber_torchrl.report robotics docs/results/robotics/runs "
         "--out docs/results/robotics",
     ),

@@ -33,6 +33,7 @@ from ber_torchrl.evaluation.seed_statistics import (  # noqa: E402
     stratified_bootstrap,
 )
 from ber_torchrl.evaluation.tables import write_csv, write_markdown  # noqa: E402
+from ber_torchrl.report.aggregates import BOOTSTRAP, improvement_rows, plot_profiles  # noqa: E402
 from ber_torchrl.report.runs import moving_average  # noqa: E402
 
 SB3 = "sb3_her"
@@ -44,6 +45,9 @@ COLORS = {
     "ber_her": "tab:purple",
     SB3: "tab:gray",
 }
+#: Each arm and the base it is compared with: a BER against the learner it extends, our HER
+#: against SB3's.
+BASES = {"ber": "ddpg", "ber_her": "her", "ber_her_handoff": "her", "her": SB3}
 GRID = 100  # points of each curve
 
 
@@ -211,6 +215,36 @@ def _plot(groups: dict[tuple[str, str], list[Learning]], out: Path) -> list[Path
     return written
 
 
+IMPROVEMENT = (
+    "Each arm over its base, over seeds: P(X > Y), the chance that a run of X beats a run of "
+    "Y (a tie counting 1/2; Agarwal et al. 2021's probability of improvement), per task and "
+    "averaged over the tasks both ran, and its 95 % interval by "
+    f"{BOOTSTRAP}. test success: the greedy test's; env steps to 90 %: the fewer win, "
+    "backward trials included, a run that never reached 90 % losing to one that did and "
+    "tying with another that did not. robotics_profiles.png gives the fraction of runs "
+    "whose test success is above each threshold; the optimality gap of the test success "
+    "(γ = 1) is 1 − its mean, robotics_table.md's test_success_mean.\n\n"
+)
+
+
+def write_aggregates(groups: dict[tuple[str, str], list[Learning]], out: Path) -> list[Path]:
+    """``robotics_profiles.png``, and ``robotics_improvement.md``/``.csv`` where an arm and
+    its base both ran."""
+    tests = {key: np.array([run.test_success for run in runs]) for key, runs in groups.items()}
+    steps = {key: -np.array([reached(run)[1] for run in runs]) for key, runs in groups.items()}
+    thresholds = np.linspace(0.0, 1.0, 101)
+    written = [
+        plot_profiles(tests, COLORS, out / "robotics_profiles.png", "test success", thresholds)
+    ]
+    rows = improvement_rows({"test success": tests, "env steps to 90 %": steps}, BASES)
+    if rows:
+        written += [
+            write_markdown(out / "robotics_improvement.md", rows, IMPROVEMENT),
+            write_csv(out / "robotics_improvement.csv", rows),
+        ]
+    return written
+
+
 def _table_order(learning: Learning) -> tuple:
     """By task, then learner as in :data:`COLORS` (others after them), then seed."""
     order = list(COLORS)
@@ -219,7 +253,8 @@ def _table_order(learning: Learning) -> tuple:
 
 
 def report_robotics(paths: list[Path], out: Path) -> list[Path]:
-    """``robotics_table.md``/``.csv``, ``robotics_runs.csv`` and a curve per task."""
+    """``robotics_table.md``/``.csv``, ``robotics_runs.csv``, a curve per task, and the
+    aggregates (:func:`write_aggregates`)."""
     learnings = find_learnings(paths)
     groups: dict[tuple[str, str], list[Learning]] = {}
     for learning in sorted(learnings, key=_table_order):
@@ -247,4 +282,5 @@ def report_robotics(paths: list[Path], out: Path) -> list[Path]:
         write_csv(out / "robotics_table.csv", rows),
         write_csv(out / "robotics_runs.csv", per_run),
         *_plot(groups, out),
+        *write_aggregates(groups, out),
     ]

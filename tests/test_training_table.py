@@ -124,6 +124,21 @@ def test_the_comparison_tests_the_seeds_of_both_algorithms():
     )
 
 
+def test_the_comparison_gives_the_chance_that_a_ber_run_gets_there_first():
+    (row,) = comparison_rows(_groups())
+    # episodes to 90 %: BER 55, 75, 195 against DDPG 85, 105, 125; 55 and 75 are first
+    # against all three, 195 against none: 6 of the 9 pairs
+    assert row["P(first)"] == f"{6 / 9:.2f}"
+
+
+def test_runs_that_never_get_there_tie_in_the_chance_of_getting_there_first():
+    never = [_run(np.zeros(200), seed=s, algo=a) for s, a in ((0, "ber"), (1, "ddpg"))]
+    groups = {("t", "ber"): never[:1], ("t", "ddpg"): never[1:]}
+    groups = {key: runs * 2 for key, runs in groups.items()}  # two seeds each, all unreached
+    (row,) = comparison_rows(groups)
+    assert (row["P(first)"], row["P's 95 % interval"]) == ("0.50", "[0.50, 0.50]")
+
+
 def test_the_comparison_at_50_percent_reads_the_episodes_to_50():
     (row,) = comparison_rows(_groups(), level=0.5)
     # a late learner with z zeros first has 25 successes in its last 50 at episode z + 25

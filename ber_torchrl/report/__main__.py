@@ -58,7 +58,8 @@ snake_training.md and .csv (the final training figures, the episodes to a
 moving training success of 50 % and 90 % with their interquartile mean and
 bootstrap interval over seeds, and the collapses), snake_runs.md and .csv (the
 same run by run), snake_comparisons.md (BER against each algorithm over seeds,
-with the Mann-Whitney test) and report.rrd (every figure as a Rerun image).
+with the Mann-Whitney test and the probability of improvement) and report.rrd
+(every figure as a Rerun image).
 Table I itself comes from python -m ber_torchrl.evaluate.""",
         "python -m ber_torchrl.report snake docs/results/snake/paper_budget/runs --out report",
     ),

@@ -26,6 +26,7 @@ from ber_torchrl.evaluation.seed_statistics import (
     N_BOOT,
     iqm,
     mann_whitney,
+    probability_of_improvement,
     sample_sd,
     stratified_bootstrap,
 )
@@ -176,7 +177,9 @@ def comparison_rows(
 ) -> list[dict]:
     """Per task, ``reference`` against each other algorithm with 2 seeds or more, on episodes
     to ``level`` over the paper's 50 episodes: each one's median and IQM over seeds, the IQM's
-    difference with its stratified bootstrap interval, and Mann-Whitney's exact test."""
+    difference with its stratified bootstrap interval, Mann-Whitney's exact test, and P(first),
+    the probability of improvement of the reference (a run of it reaches ``level`` in fewer
+    episodes than a run of the other, a tie counting 1/2) with its interval."""
     rows = []
     for (task, algo), runs in groups.items():
         first = groups.get((task, reference))
@@ -187,6 +190,9 @@ def comparison_rows(
         slow = stratified_bootstrap([low1, high2], _difference)[0]
         fast = stratified_bootstrap([high1, low2], _difference)[1]
         (u_low, p_one), (u_high, p_two) = mann_whitney(low1, high2), mann_whitney(high1, low2)
+        # P(reference first) at the extremes: the reference early (best), then late (worst)
+        best = probability_of_improvement([-low1], [-high2])
+        worst = probability_of_improvement([-high1], [-low2])
         rows.append(
             {
                 "task": task,
@@ -205,6 +211,8 @@ def comparison_rows(
                 "its 95 % interval": f"[{_signed(slow)}, {_signed(fast)}]",
                 "Mann-Whitney U": " / ".join(sorted({f"{u_low:g}", f"{u_high:g}"})),
                 "p (exact, two-sided)": " / ".join(sorted({f"{p_one:.3f}", f"{p_two:.3f}"})),
+                "P(first)": " to ".join(dict.fromkeys(f"{p:.2f}" for p, _ in (worst, best))),
+                "P's 95 % interval": f"[{worst[1][0]:.2f}, {best[1][1]:.2f}]",
             }
         )
     return rows
@@ -278,10 +286,15 @@ def write_training_tables(groups: dict[tuple, list[Run]], out: Path) -> list[Pat
             "(never reached ranked last), the median and interquartile "
             f"mean of each, the IQM's difference and its 95 % interval by {BOOTSTRAP}, each "
             "algorithm's seeds resampled within it, and Mann-Whitney's exact two-sided test "
-            "(every split of the pooled ranks, midranks for ties). A range 'low to high' spans "
-            "the earliest and latest episodes the per-epoch fractions allow; the U and p of "
-            "Mann-Whitney are given at the two extremes (the reference early and the other "
-            "late, and back), one value where they agree.\n\n",
+            "(every split of the pooled ranks, midranks for ties). P(first): the probability "
+            "of improvement (Agarwal et al. 2021), the chance that a run of the BER reaches "
+            "the level in fewer episodes than a run of the other, a tie counting 1/2 (two "
+            "runs that never reach it tie), and its 95 % interval by the same bootstrap. A "
+            "range 'low to high' spans the earliest and latest episodes the per-epoch "
+            "fractions allow; the U and p of Mann-Whitney are given at the two extremes (the "
+            "reference early and the other late, and back), one value where they agree, P(first) "
+            "as the range from the reference late to it early, and its interval from the low end "
+            "of the one to the high end of the other.\n\n",
         )
         written.append(path)
     return written

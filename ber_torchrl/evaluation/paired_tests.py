@@ -22,7 +22,7 @@ import numpy as np
 
 from ber_torchrl.evaluation.seed_statistics import midranks
 
-#: The most pairs an exact test enumerates (2²⁴ sign vectors, about a second).
+#: The most pairs an exact test enumerates (2²⁴ sign vectors, a tenth of a second here).
 MAX_PAIRS = 24
 _BLOCK = 16  # the signs of this many pairs are enumerated at once, as one array
 

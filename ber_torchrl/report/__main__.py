@@ -58,7 +58,8 @@ snake_training.md and .csv (the final training figures, the episodes to a
 moving training success of 50 % and 90 % with their interquartile mean and
 bootstrap interval over seeds, and the collapses), snake_runs.md and .csv (the
 same run by run), snake_comparisons.md (BER against each algorithm over seeds,
-with the Mann-Whitney test) and report.rrd (every figure as a Rerun image).
+with the Mann-Whitney test and the probability of improvement) and report.rrd
+(every figure as a Rerun image).
 Table I itself comes from python -m ber_torchrl.evaluate.""",
         "python -m ber_torchrl.report snake docs/results/snake/paper_budget/runs --out report",
     ),
@@ -99,9 +100,12 @@ grouped by task and learner.
 Writes into --out: robotics_table.md and .csv (per task and learner: the env
 steps and episodes to 90 % moving success over the last 50 episodes, with
 their interquartile mean and bootstrap interval over seeds, the final success,
-the test success and the wall time), robotics_runs.csv (the same run by run)
-and robotics_<task>.png (the moving success against env steps, backward
-trials included, mean over seeds and its 95 % band).""",
+the test success and the wall time), robotics_runs.csv (the same run by run),
+robotics_<task>.png (the moving success against env steps, backward trials
+included, mean over seeds and its 95 % band), robotics_improvement.md and .csv
+(each arm's probability of improvement over its base, with its stratified
+bootstrap interval) and robotics_profiles.png (performance profiles of the
+test success).""",
         "python -m ber_torchrl.report robotics docs/results/robotics/runs "
         "--out docs/results/robotics",
     ),

@@ -63,11 +63,25 @@ def seed_everything(seed: int) -> None:
     np.random.seed(seed)
 
 
-def greedy_test(config: Config, learner: Learner, episodes: int) -> dict[str, float]:
-    """Greedy test trials on fresh starts and goals (a seed stream apart from training)."""
-    env = env_from_config(
-        config.task, episodes, seed=config.seed + 1_000_003, device=config.device, evaluation=True
+#: The test env's seed, apart from training's: the same starts and goals at every test.
+_TEST_SEED = 1_000_003
+
+
+def test_env(config: Config, episodes: int) -> EnvBase:
+    return env_from_config(
+        config.task, episodes, seed=config.seed + _TEST_SEED, device=config.device, evaluation=True
     )
+
+
+def greedy_test(
+    config: Config, learner: Learner, episodes: int, env: EnvBase | None = None
+) -> dict[str, float]:
+    """Greedy test trials on fresh starts and goals (a seed stream apart from training);
+    ``env``: a :func:`test_env` to reuse, its seed set again so that it draws the same ones."""
+    if env is None:
+        env = test_env(config, episodes)
+    else:
+        env.set_seed(config.seed + _TEST_SEED)
     stats = greedy_figures(env, learner.policy)
     return {f"eval_{key}": value.float().mean().item() for key, value in stats.items()}
 
@@ -237,6 +251,7 @@ class _Run:
         self.checkpoint_epoch: int | None = None  # the epoch of the checkpoint on disk
         self.committed = False  # config.yaml is this run's, and summary.json no longer stale
         self.first_epoch = 0  # the epoch this process started from (a resume's, or 0)
+        self.test_env: EnvBase | None = None  # eval_every's, built at its first test
         self.at_boundary = True  # the state is between epochs: a checkpoint may be taken
         self.started = time.perf_counter()
         self.checkpointed = time.monotonic()
@@ -319,6 +334,7 @@ class _Run:
         if reached is None and loop.episodes_to_90 is not None:
             loop.epochs_to_90, loop.env_steps_to_90 = epoch, loop.env_steps
         success_mean = float(np.mean(loop.window))
+        tested = self._periodic_test(epoch)
         self.replay.end_epoch(loop.window)
         loop.epoch, loop.wall_s = epoch + 1, time.perf_counter() - self.started
         self.at_boundary = True
@@ -333,6 +349,7 @@ class _Run:
                 "wall_s": loop.wall_s,
                 **losses,
                 **figures,
+                **tested,
             }
         )
         if epoch % config.rerun.episode_every == 0 or epoch == config.epochs - 1:
@@ -340,6 +357,19 @@ class _Run:
         due = time.monotonic() - self.checkpointed >= 60 * config.checkpoint_minutes
         if not self.replaying and (due or loop.epoch % config.checkpoint_every == 0):
             self.save_checkpoint()
+
+    def _periodic_test(self, epoch: int) -> dict[str, float]:
+        """``test_success`` of a greedy test after every ``eval_every``-th epoch (NaN between
+        tests; no column without ``eval_every``), in one test env kept for the run."""
+        every, episodes = self.config.eval_every, self.config.eval_episodes
+        if not every:
+            return {}
+        if (epoch + 1) % every and epoch + 1 != self.config.epochs:
+            return {"test_success": float("nan")}
+        if self.test_env is None:
+            self.test_env = test_env(self.config, episodes)
+        figures = greedy_test(self.config, self.learner, episodes, self.test_env)
+        return {"test_success": figures["eval_success"]}
 
     def failed(self, error: BaseException) -> BaseException:
         """What to raise for ``error``: the run's own kinds of failure, or ``error`` itself

@@ -91,6 +91,9 @@ class Config:
     # None: ``epochs``. A branch keeps its parent's, so that a short branch sees what it saw.
     schedule_epochs: int | None = None
     eval_episodes: int = 100  # greedy test episodes at the end of the run
+    # a greedy test of eval_episodes episodes every this many epochs (the test_success column
+    # of metrics.csv: one fixed set of starts and goals, apart from training); 0: none
+    eval_every: int = 0
     # the learner, the replays and the env's tensors (cuda: the snake's fused physics still
     # runs on the CPU, its state copied there and back); evaluation tools run on the CPU
     device: str = "cpu"
@@ -116,6 +119,12 @@ class Config:
             f"must be >= 1, got {self.schedule_epochs}",
         )
         require(self.eval_episodes >= 0, "eval_episodes", "must be >= 0")
+        require(self.eval_every >= 0, "eval_every", f"must be >= 0, got {self.eval_every}")
+        require(
+            self.eval_every == 0 or self.eval_episodes >= 1,
+            "eval_every",
+            "needs eval_episodes >= 1 (the episodes of each test)",
+        )
         require(self.threads >= 1, "threads", f"must be >= 1, got {self.threads}")
         require(self.checkpoint_every >= 1, "checkpoint_every", "must be >= 1")
         require(self.checkpoint_minutes > 0, "checkpoint_minutes", "must be > 0")

@@ -7,6 +7,8 @@ The envs, the learners and the replays take plain arguments; what each key of ``
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import asdict
+from pathlib import Path
 from typing import Any
 
 import torch
@@ -32,6 +34,7 @@ from ber_torchrl.replay.forward import ForwardReplay
 from ber_torchrl.replay.her import make_her_replay
 from ber_torchrl.replay.on_policy import OnPolicyReplay
 from ber_torchrl.replay.schedules import Constant, Schedule, make_schedule
+from ber_torchrl.runlog.loggers import Loggers, open_loggers
 from ber_torchrl.transforms.twin_filter import TwinFilter
 
 # -- the env ------------------------------------------------------------------------
@@ -283,3 +286,23 @@ def build_parts(config: Config) -> tuple[Learner, Replay, EnvBase]:
     restep_env = restep_env_from_config(task, algo, seed, device, config.span)
     replay = replay_from_config(env, algo, seed, learner.advantage, learner.in_keys, restep_env)
     return learner, replay, env
+
+
+def loggers_from_config(
+    config: Config, run_dir: Path, run_name: str, run_id: str, start_epoch: int
+) -> Loggers | None:
+    """TorchRL's loggers that ``logger`` names, for the run ``run_id`` in ``run_dir`` (from
+    ``start_epoch`` on when resumed), with ``wandb.*``; None when it names none."""
+    if not config.logger:
+        return None
+    wandb = config.wandb
+    return open_loggers(
+        config.logger,
+        run_dir,
+        run_name,
+        run_id,
+        start_epoch,
+        wandb_project=wandb.project,
+        wandb_mode_name=wandb.mode,
+        hparams=asdict(config),
+    )

@@ -29,6 +29,7 @@ from omegaconf.errors import (
 )
 
 from ber_torchrl.config import Config, ConfigError
+from ber_torchrl.config.loggers import check_logger_packages
 from ber_torchrl.launch import prepare, task_config
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
@@ -100,7 +101,9 @@ def _check_job(config_name: str, overrides: list[str], number: int, multirun: bo
             run_dir = Path(str(cfg.hydra.sweep.dir)) / str(cfg.hydra.sweep.subdir)
         else:
             run_dir = Path(str(cfg.hydra.run.dir))
-    check_env(prepare(task_config(cfg), overrides, run_dir).config)
+    config = prepare(task_config(cfg), overrides, run_dir).config
+    check_logger_packages(config.logger)
+    check_env(config)
 
 
 def _with_config_dir(overrides: list[str], config_dir: str) -> list[str]:

@@ -24,6 +24,8 @@ SUMMARY_NAME = "summary.json"
 CHECKPOINT_NAME = "checkpoint.pt"
 SNAPSHOT_DIR = "snapshots"
 LOCK_NAME = "run.lock"
+#: TorchRL's loggers' folder (``runlog.loggers``): every file under it is the run's.
+LOGGERS_DIR = "loggers"
 #: The files whose presence says a run has started in a directory.
 RUN_FILES = (CONFIG_NAME, METRICS_NAME, SUMMARY_NAME, CHECKPOINT_NAME)
 #: Every name a run writes at the top of its directory: its files, their temporary files
@@ -53,6 +55,9 @@ def run_files(run_dir: Path) -> list[Path]:
     snapshots = run_dir / SNAPSHOT_DIR
     if snapshots.is_dir():
         own += [p for p in snapshots.iterdir() if p.is_file() and _OWN_SNAPSHOT.fullmatch(p.name)]
+    loggers = run_dir / LOGGERS_DIR
+    if loggers.is_dir():
+        own += [p for p in loggers.rglob("*") if p.is_file() or p.is_symlink()]
     return sorted(own)
 
 
@@ -64,15 +69,25 @@ def clear_run_files(run_dir: Path) -> tuple[list[str], list[str]]:
     for path in run_files(run_dir):
         path.unlink()
         removed.append(str(path.relative_to(run_dir)))
-    snapshots = run_dir / SNAPSHOT_DIR
-    if snapshots.is_dir() and not any(snapshots.iterdir()):
-        snapshots.rmdir()
+    for folder in (run_dir / SNAPSHOT_DIR, run_dir / LOGGERS_DIR):
+        remove_empty_dirs(folder)
     kept = sorted(
         str(p.relative_to(run_dir))
         for p in run_dir.rglob("*")
         if p.is_file() and p.name != LOCK_NAME
     )
     return removed, kept
+
+
+def remove_empty_dirs(folder: Path) -> None:
+    """Remove ``folder`` and the folders under it that hold no file, deepest first."""
+    if not folder.is_dir() or folder.is_symlink():
+        return
+    for sub in sorted((p for p in folder.rglob("*") if p.is_dir()), reverse=True):
+        if not sub.is_symlink() and not any(sub.iterdir()):
+            sub.rmdir()
+    if not any(folder.iterdir()):
+        folder.rmdir()
 
 
 def write_atomically(path: Path, write: Callable[[BinaryIO], None]) -> Path:

@@ -37,6 +37,8 @@ RESUMABLE_KEYS = (
     "progress_seconds",
     "snapshot_epochs",
     "rerun",
+    "logger",
+    "wandb",
 )
 #: How the command line asks for the run (continue it, start over), not part of it.
 LAUNCH_KEYS = ("resume", "overwrite")

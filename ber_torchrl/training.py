@@ -27,7 +27,7 @@ from tensordict import TensorDictBase
 from torchrl.envs import EnvBase
 
 from ber_torchrl.branch import first_difference, lineage
-from ber_torchrl.build import build_parts, env_from_config
+from ber_torchrl.build import build_parts, env_from_config, loggers_from_config
 from ber_torchrl.checkpoint import (
     CheckpointError,
     LoopState,
@@ -171,6 +171,7 @@ def train(
         run.loop.recording_id = f"{run_name}-{uuid.uuid4().hex[:8]}"
         run.commit()
     loop = run.loop
+    run_id = loop.recording_id or run_name
     if starting is not None:
         starting(loop.epoch)
     try:
@@ -179,11 +180,12 @@ def train(
                 run_dir,
                 config.epochs,
                 run_name,
-                recording_id=loop.recording_id or run_name,
+                recording_id=run_id,
                 rerun_enabled=config.rerun.enabled,
                 show_progress=bar,
                 start_epoch=loop.epoch,
                 progress_seconds=config.progress_seconds,
+                loggers=loggers_from_config(config, run_dir, run_name, run_id, loop.epoch),
             )
             for epoch in range(loop.epoch, config.epochs):
                 run.epoch(epoch)

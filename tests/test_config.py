@@ -104,6 +104,9 @@ def test_public_overrides_reach_the_config(config_factory):
         (("algo=ppo", "task=fixed_target", "algo.ppo.clip_epsilon=-1"), "algo.ppo.clip_epsilon"),
         ("checkpoint_minutes=0", "checkpoint_minutes"),
         ("progress_seconds=-1", "progress_seconds"),
+        ("logger=tensorbord", "logger: no logger 'tensorbord' (did you mean tensorboard?)"),
+        ("logger=[csv,csv]", "logger: each logger once"),
+        ("wandb.mode=bogus", "wandb.mode"),
     ],
 )
 def test_bad_values_raise_an_error_naming_the_key(config_factory, override, key):
@@ -148,7 +151,13 @@ def test_a_device_this_machine_lacks_is_refused(config_factory):
 
 @pytest.mark.parametrize(
     "overrides",
-    [("epochs=0",), ("+epoch=5",), (*SNAKE, "task.dt=0.03"), ("rerun.episode_every=0",)],
+    [
+        ("epochs=0",),
+        ("+epoch=5",),
+        (*SNAKE, "task.dt=0.03"),
+        ("rerun.episode_every=0",),
+        ("logger=tensorbord",),
+    ],
 )
 def test_bad_value_creates_no_directory(tmp_path, overrides):
     run_dir = tmp_path / "run"

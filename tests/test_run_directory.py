@@ -26,6 +26,8 @@ RUN_OWN = [
     "run.resume40.rrd",
     "snapshots/epoch00100.pt",
     "snapshots/epoch00100.tmp",
+    "loggers/tensorboard/events.out.tfevents.1797936241.host.10786.0",
+    "loggers/csv/scalars/train/success.csv",
 ]
 FOREIGN = ["run_colleague.rrd", "draft.tmp", "notes.txt", "snapshots/epoch_best_manual.pt"]
 

@@ -31,6 +31,7 @@ from ber_torchrl.config.algos import (
     ScheduleConfig,
 )
 from ber_torchrl.config.checks import ConfigError, require
+from ber_torchrl.config.loggers import WandbConfig, logger_names
 from ber_torchrl.config.tasks import (
     SNAKE_TASKS,
     TASK_SCHEMAS,
@@ -60,6 +61,7 @@ __all__ = [
     "ScheduleConfig",
     "SnakeTaskConfig",
     "TaskConfig",
+    "WandbConfig",
     "register_configs",
     "validate",
 ]
@@ -106,8 +108,13 @@ class Config:
     branch_epoch: int | None = None  # ... and from which it runs with its own overrides
     branch_seed: int | None = None  # a placebo branch: other draws from branch_epoch on
     rerun: RerunConfig = field(default_factory=RerunConfig)
+    # TorchRL's loggers beside metrics.csv and Rerun, into the run's loggers/: csv, tensorboard,
+    # wandb, a list of them, or none (the default: a run needs no optional package)
+    logger: Any = field(default_factory=list)
+    wandb: WandbConfig = field(default_factory=WandbConfig)
 
     def __post_init__(self) -> None:
+        self.logger = logger_names(self.logger)
         require(0 <= self.seed <= MAX_SEED, "seed", f"must be in [0, {MAX_SEED}], got {self.seed}")
         require(self.epochs >= 1, "epochs", f"must be >= 1, got {self.epochs}")
         require(

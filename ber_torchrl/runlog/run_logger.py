@@ -1,4 +1,5 @@
-"""One run's log in its directory: ``metrics.csv``, ``run.rrd``, and its progress bar or lines.
+"""One run's log in its directory: ``metrics.csv``, ``run.rrd``, and its progress bar or lines
+(and TorchRL's loggers, where the run names any: ``runlog.loggers``).
 
 A value that does not exist for an epoch (a loss during warm-up, the backward success of an
 epoch without a backward trial) is an empty cell in the CSV and no point in the recording.
@@ -24,15 +25,16 @@ import numpy as np
 import rerun as rr
 
 from ber_torchrl.run_directory import METRICS_NAME, write_atomically, write_text_atomically
+from ber_torchrl.runlog.loggers import Loggers
 from ber_torchrl.runlog.progress import Progress
 
 APPLICATION_ID = "ber_torchrl"
 
 
 class RunLogger:
-    """Writes per-epoch metrics to CSV and Rerun (``epoch`` timeline) and shows progress
-    (``show_progress``: the bar, or plain lines every ``progress_seconds``; None: the bar at
-    a terminal)."""
+    """Writes per-epoch metrics to CSV, Rerun (``epoch`` timeline) and ``loggers`` (opened
+    for this run: ``runlog.loggers.open_loggers``), and shows progress (``show_progress``:
+    the bar, or plain lines every ``progress_seconds``; None: the bar at a terminal)."""
 
     def __init__(
         self,
@@ -44,8 +46,10 @@ class RunLogger:
         show_progress: bool | None = None,
         start_epoch: int = 0,
         progress_seconds: float = 60.0,
+        loggers: Loggers | None = None,
     ) -> None:
         self.run_dir = Path(run_dir)
+        self.loggers = loggers
         self.run_dir.mkdir(parents=True, exist_ok=True)
         self.metrics_path = self.run_dir / METRICS_NAME
         self._csv_file = None
@@ -115,11 +119,17 @@ class RunLogger:
             self._csv_file.flush()
         except OSError as error:  # a full disk: name the file
             raise OSError(error.errno, error.strerror, str(self.metrics_path)) from error
+        scalars = {
+            k: float(v)
+            for k, v in row.items()
+            if k != "epoch" and k not in missing and not isinstance(v, str)
+        }
         if self.recording is not None:
             self.recording.set_time("epoch", sequence=int(row["epoch"]))
-            for key, value in row.items():
-                if key != "epoch" and key not in missing and not isinstance(value, str):
-                    self.recording.log(f"train/{key}", rr.Scalars(float(value)))
+            for key, value in scalars.items():
+                self.recording.log(f"train/{key}", rr.Scalars(value))
+        if self.loggers is not None:
+            self.loggers.log_epoch(int(row["epoch"]), scalars)
         self.progress.update(row.get("success_mean50", row["success"]))
 
     def log_tensor(self, epoch: int, path: str, value: np.ndarray) -> None:
@@ -145,6 +155,8 @@ class RunLogger:
         self.progress.close()
         if self._csv_file is not None:
             self._csv_file.close()
+        if self.loggers is not None:
+            self.loggers.close(summary)
         if self.recording is not None:
             for key, value in (summary or {}).items():
                 if isinstance(value, int | float):
@@ -154,8 +166,12 @@ class RunLogger:
 
     def discard(self) -> None:
         """Take back what this resumed run added: its rows of ``metrics.csv`` and its piece of
-        the recording; used when the resume fails before its first checkpoint."""
+        the recording and the loggers'; used when the resume fails before its first
+        checkpoint."""
+        loggers, self.loggers = self.loggers, None
         self.close()
+        if loggers is not None:
+            loggers.discard()
         if self._before_columns is not None:
             before = self._before_columns
             write_atomically(self.metrics_path, lambda f: f.write(before))

@@ -31,6 +31,7 @@ hydra:
         seed=0   epochs=2000   task.n_bits=8   algo.base=auto|dqn|ddpg|td3|sac
         task.num_envs=1   task.robot.wiring=per_actuator|per_section   (the snake)
         checkpoint_every=100   checkpoint_minutes=5   progress_seconds=60
+        logger=csv|tensorboard|wandb|[tensorboard,wandb]   TorchRL's loggers (README "Loggers")
         resume=<run dir>|auto   overwrite=true       continue a run, or start afresh over one
         branch=<run dir> branch_epoch=N              replay a run to epoch N, then go on with
                                                      the other overrides (README "Counterfactual branches")

@@ -9,33 +9,33 @@ from ber_torchrl.config import ConfigError
 from ber_torchrl.config import loggers as logger_keys
 from ber_torchrl.runlog.loggers import open_loggers, wandb_mode
 from ber_torchrl.training import train
-from tests.cli import files
+from tests.cli import files, train_cli
 
 SMALL = ("algo=dqn", "task.n_bits=3", "eval_episodes=0", "rerun.enabled=false")
 
 
 def _success(run_dir):
-    """metrics.csv's success per epoch."""
+    """metrics.csv's success per epoch, as (epoch, success) pairs."""
     with (run_dir / "metrics.csv").open() as f:
-        return {int(row["epoch"]): float(row["success"]) for row in csv.DictReader(f)}
+        return [(int(row["epoch"]), float(row["success"])) for row in csv.DictReader(f)]
 
 
 def _event_success(run_dir):
-    """The TensorBoard event files' ``train/success`` per step, as TensorBoard shows it."""
+    """The TensorBoard event files' ``train/success``, (step, value) pairs as TensorBoard
+    shows them."""
     pytest.importorskip("tensorboard")
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     events = EventAccumulator(str(run_dir / "loggers" / "tensorboard"))
     events.Reload()
-    return {event.step: event.value for event in events.Scalars("train/success")}
+    return [(event.step, event.value) for event in events.Scalars("train/success")]
 
 
 def _csv_success(run_dir):
-    """TorchRL's CSV logger's ``train/success`` per step."""
+    """TorchRL's CSV logger's ``train/success``, (step, value) pairs in file order."""
     path = run_dir / "loggers" / "csv" / "scalars" / "train" / "success.csv"
     steps = [line.split(",") for line in path.read_text().splitlines()]
-    assert len({int(step) for step, _ in steps}) == len(steps), "a step logged twice"
-    return {int(step): float(value) for step, value in steps}
+    return [(int(step), float(value)) for step, value in steps]
 
 
 def _run(config_factory, run_dir, *overrides, resume=False):
@@ -51,7 +51,7 @@ def test_tensorboard_events_hold_the_success_of_each_epoch_of_metrics_csv(
     assert len(_success(tmp_path)) == 12
 
 
-def test_a_resume_continues_the_tensorboard_log_over_a_killed_sessions_extra_epochs(
+def test_resume_continues_the_tensorboard_log_over_a_killed_sessions_extra_epochs(
     tmp_path, config_factory
 ):
     pytest.importorskip("tensorboard")
@@ -62,7 +62,8 @@ def test_a_resume_continues_the_tensorboard_log_over_a_killed_sessions_extra_epo
     for step in (8, 9, 10):
         killed.add_scalar("train/success", 0.5, step)
     killed.close()
-    _run(config_factory, tmp_path, "epochs=14", "logger=tensorboard", resume=True)
+    result = train_cli(None, f"resume={tmp_path}", "epochs=14")  # its config.yaml's logger
+    assert result.returncode == 0, result.stderr[-2000:]
     assert len(list((tmp_path / "loggers" / "tensorboard").iterdir())) == 3  # appended
     assert _event_success(tmp_path) == _success(tmp_path)
 
@@ -74,7 +75,7 @@ def test_a_resume_appends_to_the_csv_logger_each_epoch_once(tmp_path, config_fac
         f.write("8,0.5\n9,0.5\n")  # a killed session's epochs past its checkpoint
     _run(config_factory, tmp_path, "epochs=14", "logger=csv", resume=True)
     assert _csv_success(tmp_path) == _success(tmp_path)
-    assert list(_csv_success(tmp_path)) == list(range(14))
+    assert [epoch for epoch, _ in _success(tmp_path)] == list(range(14))
 
 
 def test_wandb_with_no_account_logs_offline_and_a_resume_continues_the_same_run(

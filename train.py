@@ -28,6 +28,7 @@ from omegaconf import DictConfig, OmegaConf
 from ber_torchrl import launch
 from ber_torchrl.config import ConfigError, register_configs
 from ber_torchrl.launch import Exit
+from ber_torchrl.origin import pin_dispatch
 from ber_torchrl.run_directory import (
     LOCK_NAME,
     SUMMARY_NAME,
@@ -94,6 +95,10 @@ def main(cfg: DictConfig) -> dict:
 
 
 def _train(plan: launch.Launch, sweep: bool) -> dict:
+    try:
+        pin_dispatch(plan.config.reproducible)  # before torch loads
+    except ConfigError as error:
+        launch.fail(str(error))
     from ber_torchrl.checkpoint import CheckpointError  # torch loads here
     from ber_torchrl.failures import BranchFailed, NumericsError, OutOfMemory, WriteFailed
     from ber_torchrl.training import train

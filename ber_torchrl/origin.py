@@ -3,21 +3,25 @@
 A run is deterministic on one machine. Its bits depend on the fused kernel (the same on
 every x86-64 CPU since issue 33: :mod:`envs.physics.trig`), on the libraries' versions, and on
 the CPU's instruction set, by which torch (``ATEN_CPU_CAPABILITY``) and MKL pick their
-kernels. ``origin.json`` records them when a run is made, and again when it is resumed where
-they differ; a branch, which replays its parent, is refused before any work where a record
-of the epochs it replays differs from here (:func:`replay_obstacle`). Torch-free: it is
-checked with the config.
+kernels, unless ``reproducible=true`` pins them (:func:`pin_dispatch`). ``origin.json``
+records them when a run is made, and again when it is resumed where they differ; a branch,
+which replays its parent, is refused before any work where a record of the epochs it
+replays differs from here (:func:`replay_obstacle`). Torch-free: it is checked with the
+config.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import os
 import platform
+import sys
 from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from ber_torchrl.config import ConfigError
 from ber_torchrl.envs.physics.kernel_version import kernel_digest
 
 ORIGIN_NAME = "origin.json"
@@ -41,8 +45,13 @@ ISA_FLAGS = (
     "amx_bf16",
     "amx_int8",
 )
-#: What must match for a replay to be exact, in the order a difference is named.
-REPLAYED = ("kernel", *PACKAGES, "isa")
+#: What ``reproducible=true`` sets before torch loads: torch's kernels without AVX2 or AVX-512
+#: (its own choice varies by CPU), MKL's code path fixed (its Conditional Numerical
+#: Reproducibility). ``python -m ber_torchrl.validation.cpu_dispatch`` measures what they do.
+PINNED_DISPATCH = {"ATEN_CPU_CAPABILITY": "default", "MKL_CBWR": "COMPATIBLE"}
+#: What must match for a replay to be exact, in the order a difference is named; ``isa``
+#: only where a record's dispatch was not pinned.
+REPLAYED = ("kernel", *PACKAGES, "pinned", "isa")
 UNKNOWN = "unknown"
 #: The kernel of runs made before origin.json: issue 13's, with the C library's sin and cos.
 LIBM_KERNEL = "libm"
@@ -62,6 +71,26 @@ def _cpu_info() -> tuple[str, set[str]]:
     return fields.get("model name", UNKNOWN), set(fields.get("flags", "").split())
 
 
+def pinned() -> bool:
+    """Whether this process's dispatch is :data:`PINNED_DISPATCH`'s."""
+    return all(os.environ.get(key) == value for key, value in PINNED_DISPATCH.items())
+
+
+def pin_dispatch(reproducible: bool) -> None:
+    """Set :data:`PINNED_DISPATCH` for a ``reproducible`` run before torch loads. Raises
+    ``ConfigError`` where torch has loaded with the other dispatch: a sweep's jobs share
+    one process, so they must agree on ``reproducible``."""
+    if reproducible and "torch" not in sys.modules:
+        os.environ.update(PINNED_DISPATCH)
+    if pinned() != reproducible:
+        raise ConfigError(
+            f"reproducible: {str(reproducible).lower()}, but this process's torch was loaded "
+            f"with{'out' if reproducible else ''} the pinned dispatch (a sweep's jobs share "
+            "one process: give them all the same reproducible, or unset "
+            f"{', '.join(PINNED_DISPATCH)})"
+        )
+
+
 def here() -> dict[str, Any]:
     """This machine's record: the CPU, its instruction set (and a digest of it), the
     kernel, the C library, Python and :data:`PACKAGES`."""
@@ -74,6 +103,7 @@ def here() -> dict[str, Any]:
         "kernel": kernel_digest()[:12],
         "libc": " ".join(platform.libc_ver()) or UNKNOWN,
         "python": platform.python_version(),
+        "pinned": pinned(),
     }
     for package in PACKAGES:
         try:
@@ -105,6 +135,8 @@ def recorded(run_dir: Path, from_epoch: int) -> str:
 
 def _differences(old: dict[str, Any], new: dict[str, Any], keys) -> list[str]:
     """The keys known in both records on which they differ."""
+    both_pinned = old.get("pinned") is True and new["pinned"]
+    keys = [k for k in keys if not (k == "isa" and both_pinned)]
     return [k for k in keys if old.get(k, UNKNOWN) not in (UNKNOWN, new[k])]
 
 
@@ -134,6 +166,12 @@ def replay_obstacle(run_dir: Path, epochs: int, kernel: bool) -> str | None:
                 f"it ran on a CPU with {flags} ({record.get('cpu', UNKNOWN)}, {start}), this "
                 f"one has {' '.join(now['isa_flags'])} ({now['cpu']}); branch it on a CPU "
                 "of the first kind"
+            )
+        if key == "pinned":
+            made = "pinned (reproducible=true)" if record[key] else "this CPU's own"
+            return (
+                f"it ran with {made} dispatch ({start}), here the other; give "
+                f"reproducible={str(bool(record[key])).lower()}"
             )
         return f"it ran with {key} {record[key]} ({start}), here {now[key]}; install that one"
     return None

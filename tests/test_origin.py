@@ -1,12 +1,14 @@
 """Runs say where they were made, and a branch that would not replay there is refused."""
 
 import json
+import os
 import shutil
 
 import pytest
+import torch
 
-from ber_torchrl.origin import ORIGIN_NAME, here, recorded, replay_obstacle
-from tests.cli import train_cli
+from ber_torchrl.origin import ORIGIN_NAME, PINNED_DISPATCH, here, recorded, replay_obstacle
+from tests.cli import metrics, train_cli
 
 PARENT = ["algo=ber", "task.n_bits=3", "epochs=6", "eval_episodes=0", "threads=1"]
 
@@ -90,3 +92,36 @@ def test_only_the_replayed_epochs_records_count(tmp_path, parent):
     (tmp_path / ORIGIN_NAME).write_text(json.dumps(origin))
     assert replay_obstacle(tmp_path, 4, kernel=False) is None
     assert "torch 2.11.0 (from epoch 4)" in replay_obstacle(tmp_path, 5, kernel=False)
+
+
+def test_a_branch_of_a_pinned_run_made_on_another_instruction_set_replays(
+    tmp_path, parent, monkeypatch
+):
+    for key, value in PINNED_DISPATCH.items():
+        monkeypatch.setenv(key, value)
+    (tmp_path / ORIGIN_NAME).write_text(recorded(tmp_path, 0))
+    origin = json.loads((tmp_path / ORIGIN_NAME).read_text())
+    origin["segments"][0].update(isa="0123456789ab", isa_flags=["avx2", "avx512f"])
+    (tmp_path / ORIGIN_NAME).write_text(json.dumps(origin))
+    assert replay_obstacle(tmp_path, 5, kernel=True) is None
+    monkeypatch.delenv("ATEN_CPU_CAPABILITY")
+    assert "pinned (reproducible=true) dispatch" in replay_obstacle(tmp_path, 5, kernel=True)
+
+
+def test_a_reproducible_run_computes_as_torch_without_avx2_would(tmp_path):
+    runs = {
+        "pinned": ({}, ["reproducible=true"]),
+        "default": ({"ATEN_CPU_CAPABILITY": "default"}, []),
+        "host": ({}, []),
+    }
+    rows = {}
+    for name, (env, extra) in runs.items():
+        result = train_cli(
+            tmp_path / name, *PARENT, *extra, "rerun.enabled=false", env={**os.environ, **env}
+        )
+        assert result.returncode == 0, result.stderr[-2000:]
+        rows[name] = metrics(tmp_path / name)
+    assert json.loads((tmp_path / "pinned" / ORIGIN_NAME).read_text())["segments"][0]["pinned"]
+    assert rows["pinned"] == rows["default"]
+    if torch.backends.cpu.get_cpu_capability() != "DEFAULT":  # the pin changes something here
+        assert rows["pinned"] != rows["host"]

@@ -100,6 +100,9 @@ class Config:
     # runs on the CPU, its state copied there and back); evaluation tools run on the CPU
     device: str = "cpu"
     threads: int = 1  # torch threads; small networks run fastest single-threaded
+    # pin torch's and MKL's CPU dispatch (origin.PINNED_DISPATCH), so that the run's numbers
+    # are the same on every x86-64 CPU, not only on CPUs of this one's instruction set; slower
+    reproducible: bool = False
     checkpoint_every: int = 100  # epochs between checkpoints (also written at the end) ...
     checkpoint_minutes: float = 5.0  # ... and minutes between them, whichever comes first
     progress_seconds: float = 60.0  # seconds between progress lines when not at a terminal

@@ -31,6 +31,7 @@ from omegaconf.errors import (
 from ber_torchrl.config import Config, ConfigError
 from ber_torchrl.config.loggers import check_logger_packages
 from ber_torchrl.launch import prepare, task_config
+from ber_torchrl.origin import pin_dispatch
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 #: Hydra flags that answer without running a job (help, the composed config, completion).
@@ -103,6 +104,7 @@ def _check_job(config_name: str, overrides: list[str], number: int, multirun: bo
             run_dir = Path(str(cfg.hydra.run.dir))
     config = prepare(task_config(cfg), overrides, run_dir).config
     check_logger_packages(config.logger)
+    pin_dispatch(config.reproducible)  # before check_env loads torch
     check_env(config)
 
 

@@ -108,20 +108,28 @@ def test_a_branch_of_a_pinned_run_made_on_another_instruction_set_replays(
     assert "pinned (reproducible=true) dispatch" in replay_obstacle(tmp_path, 5, kernel=True)
 
 
-def test_a_reproducible_run_computes_as_torch_without_avx2_would(tmp_path):
+#: Another CPU's MKL, oneDNN and C library, imitated here (validation/cpu_dispatch.py).
+ELSEWHERE = {
+    "MKL_ENABLE_INSTRUCTIONS": "SSE4_2",
+    "DNNL_MAX_CPU_ISA": "SSE41",
+    "GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA",
+}
+
+
+def test_a_reproducible_run_computes_the_same_under_another_cpus_dispatch(tmp_path):
     runs = {
         "pinned": ({}, ["reproducible=true"]),
-        "default": ({"ATEN_CPU_CAPABILITY": "default"}, []),
+        "pinned_elsewhere": (ELSEWHERE, ["reproducible=true"]),
         "host": ({}, []),
     }
-    rows = {}
+    rows, run = {}, ["algo=dqn", "task.n_bits=4", "epochs=10", "eval_episodes=0", "threads=1"]
     for name, (env, extra) in runs.items():
         result = train_cli(
-            tmp_path / name, *PARENT, *extra, "rerun.enabled=false", env={**os.environ, **env}
+            tmp_path / name, *run, *extra, "rerun.enabled=false", env={**os.environ, **env}
         )
         assert result.returncode == 0, result.stderr[-2000:]
         rows[name] = metrics(tmp_path / name)
     assert json.loads((tmp_path / "pinned" / ORIGIN_NAME).read_text())["segments"][0]["pinned"]
-    assert rows["pinned"] == rows["default"]
-    if torch.backends.cpu.get_cpu_capability() != "DEFAULT":  # the pin changes something here
+    assert rows["pinned"] == rows["pinned_elsewhere"]
+    if torch.backends.cpu.get_cpu_capability() != "DEFAULT":  # torch's own choice is pinned
         assert rows["pinned"] != rows["host"]

@@ -80,7 +80,7 @@ def test_each_finished_run_is_archived_and_committed(repo, tmp_path):
     assert _committed(repo) == [
         f"{ARCHIVE}/fixed_target/ddpg/seed{seed}/{name}"
         for seed in (0, 1)
-        for name in ("config.yaml", "metrics.csv", "policy.pt", "summary.json")
+        for name in ("config.yaml", "metrics.csv", "origin.json", "policy.pt", "summary.json")
     ]
 
 
@@ -115,3 +115,31 @@ def test_a_run_that_cannot_be_archived_fails_the_study(repo, tmp_path):
     output = _study(repo, tmp_path / "runs", rc=1)
     assert output.count("failed to archive fixed_target ddpg") == 2 and "with failed runs" in output
     assert "done fixed_target" not in output
+
+
+def _preregistered(repo: Path, runs: Path) -> str:
+    variables = {
+        "PARTS": "snake",
+        "SEEDS": "100",
+        "ARMS": "ddpg ber",
+        "OVERRIDES": f"{TINY.replace('task.target=[0,0.1] ', '')} epochs=2 task.num_envs=2",
+        "ARCHIVE": "docs/results/preregistered/runs",
+    }
+    result = subprocess.run(
+        ["bash", "sweeps/preregistered.sh", str(runs), "2"],
+        cwd=repo,
+        env={**_git_env(), **variables},
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    return result.stdout
+
+
+def test_the_preregistered_study_archives_each_arm_and_continues_from_its_archive(repo, tmp_path):
+    output = _preregistered(repo, tmp_path / "runs")
+    assert "done random_target ddpg seed=100" in output and "done random_target ber" in output
+    shutil.rmtree(tmp_path / "runs")
+    again = _preregistered(repo, tmp_path / "runs")
+    assert again.count("archived already: random_target") == 2 and "start" not in again

@@ -212,9 +212,7 @@ def _forward_replay(
             strategy=algo.her.strategy,
             batch_size=batch_size,
         )
-    return TensorDictReplayBuffer(
-        storage=lazy_storage(algo.buffer_size), batch_size=batch_size
-    )
+    return TensorDictReplayBuffer(storage=lazy_storage(algo.buffer_size), batch_size=batch_size)
 
 
 def replay_from_config(
@@ -252,8 +250,17 @@ def replay_from_config(
         if restep_env is None or restep_env is env:
             raise ValueError("algo.ber.twin_filter needs an env of its own (restep_env)")
         twin_filter = TwinFilter(restep_env, ber.twin_filter)
+    # S_t's draws, the backward trials' and the twins' future goals: one generator, which
+    # the checkpoint keeps
+    generator = torch.Generator().manual_seed(seed)
     backward = make_backward_replay(
-        env, algo.buffer_size, cut_at_goal=ber.cut_at_goal, twin_filter=twin_filter
+        env,
+        algo.buffer_size,
+        cut_at_goal=ber.cut_at_goal,
+        twin_filter=twin_filter,
+        time_reversal=ber.time_reversal,
+        future_share=ber.future_goal_share(),
+        twin_generator=generator,
     )
     return BERReplay(
         forward,
@@ -262,7 +269,7 @@ def replay_from_config(
         trial_schedule=trial_schedule,
         episodes_per_epoch=env.batch_size.numel(),
         count=ber.schedule.count,
-        generator=torch.Generator().manual_seed(seed),
+        generator=generator,
         batch_size=algo.batch_size,
         keys=keys,
         distil_at=ber.distil_at,

@@ -11,7 +11,9 @@ the env vouches for its re-step (``restep_spaces``). A twin that does not move t
 (s_{t+1} = s_t) has no K: it is counted apart. The verdict reads the goal space's median
 (:func:`verdict`). The same ratio on the forward transitions themselves, re-stepped, is the
 re-step's own error: 0 where the env sets its whole state, a floor under the twins' K where it
-cannot (Fetch's arm).
+cannot (Fetch's arm). K is given twice: on the twins as the paper builds them (forward
+velocities), and on the time-reversed twins (``algo.ber.time_reversal=true``: both states
+seen running backwards, ``env.time_reversed``, and f reading them so).
 
     python -m ber_torchrl.reversibility task=<task> [episodes=16] [seed=0] [threads=1]
         [task.<key>=…] [algo.ber.cut_at_goal=false]
@@ -168,16 +170,21 @@ def own_keys(argv: Sequence[str]) -> tuple[dict[str, int], list[str]]:
     return own, rest
 
 
+#: The twins' two constructions (``BackStep``'s ``time_reversal``), as the report names them.
+REVERSALS = {False: "twins", True: "time-reversed twins"}
+
+
 def report(
     task: str,
     episodes: int,
     max_steps: int,
     seed: int,
-    k: dict[str, torch.Tensor],
+    k: dict[bool, dict[str, torch.Tensor]],
     own_error: dict[str, torch.Tensor],
 ) -> str:
-    """What the command prints: the budget, K's table by space (the twins', then the forward
-    transitions' own: the re-step's error), the verdict and the re-step's error."""
+    """What the command prints: the budget, K's table by space (the twins' without and with
+    time reversal, keyed by ``time_reversal``, then the forward transitions' own: the re-step's
+    error), the verdicts and the re-step's error."""
     own = figures(own_error[GOAL_SPACE])
     return "\n".join(
         [
@@ -185,10 +192,14 @@ def report(
             f"to {max_steps} steps (seed {seed}), re-stepped by the env",
             "",
             *TABLE_HEAD,
-            *(row(f"{space}, twins", values) for space, values in k.items()),
+            *(
+                row(f"{space}, {REVERSALS[reversal]}", values)
+                for reversal, spaces in k.items()
+                for space, values in spaces.items()
+            ),
             *(row(f"{space}, forward (re-step error)", v) for space, v in own_error.items()),
             "",
-            f"verdict: {verdict(k[GOAL_SPACE])}",
+            *(f"verdict, {REVERSALS[r]}: {verdict(spaces[GOAL_SPACE])}" for r, spaces in k.items()),
             f"re-step error: median K {own.get('median', 0):.3f}, max {own.get('max', 0):.3f} on "
             "the forward transitions in goal space (0: exact; else a floor under the twins' K)",
         ]
@@ -213,11 +224,13 @@ def main(argv: Sequence[str] | None = None) -> None:
     except ConfigError as error:
         fail(str(error))
     trajectory = random_trials(env, config.seed)
-    twins = BackStep(env, cut_at_goal=config.algo.ber.cut_at_goal).back_step(trajectory)
-    try:
-        k = twin_k(env, twins)
-    except ValueError as error:  # a re-step the env's arguments do not allow
-        fail(str(error))
+    k = {}
+    for reversal in REVERSALS:
+        back_step = BackStep(env, cut_at_goal=config.algo.ber.cut_at_goal, time_reversal=reversal)
+        try:
+            k[reversal] = twin_k(env, back_step.back_step(trajectory))
+        except ValueError as error:  # a re-step the env's arguments do not allow
+            fail(str(error))
     own_error = twin_k(env, valid_transitions(trajectory))
     print(report(config.task.name, episodes, env.max_steps, config.seed, k, own_error))
 

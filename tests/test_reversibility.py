@@ -91,7 +91,8 @@ def test_the_command_prints_k_and_the_verdict(capsys):
     main(["task=bitflip", "task.n_bits=4", "episodes=8", "seed=3"])
     out = capsys.readouterr().out
     assert "| goal, twins |" in out and "8 random-action episodes of up to 4 steps (seed 3)" in out
-    assert "verdict: reversible:" in out
+    for twins in ("twins", "time-reversed twins"):
+        assert f"verdict, {twins}: reversible:" in out
 
 
 @pytest.mark.parametrize(

@@ -17,6 +17,10 @@ HER_STRATEGIES = ("future", "final", "episode", "random")  # TorchRL's HERReplay
 SCHEDULE_COUNTS = ("episodes", "epochs")
 #: Which rows a backward trial steps (``trials.epoch_trials``): those P_b drew, or the batch.
 BACKWARD_ROWS = ("drawn", "all")
+#: The goal a twin is given (``transforms.back_step.BackStep``): its segment's start s_0 (the
+#: paper's rule), an achieved goal later along its reversed episode (HER's ``future``), or
+#: ``future`` for a share ``algo.ber.future_share`` of the twins and s_0 for the rest.
+TWIN_GOALS = ("start", "future", "mix")
 
 
 @dataclass
@@ -65,6 +69,15 @@ class BERConfig:
     # others masked out: what runs saved before the key did, so that they replay exactly)
     backward_rows: str = "drawn"
     back_step: str | None = None  # moved to task.back_step (the snake's f); still sets it
+    # see both states of every twin running backwards (env.time_reversed: velocities negated;
+    # f reads them so); false: the twins keep the forward velocities (the paper's construction)
+    time_reversal: bool = False
+    twin_goal: str = "start"  # start (s_0, the paper's) | future (HER's, on R_b) | mix
+    future_share: float = 0.5  # with twin_goal=mix: the share of twins given a future goal
+
+    def future_goal_share(self) -> float:
+        """The share of twins that ``twin_goal`` gives a future goal."""
+        return {"start": 0.0, "future": 1.0, "mix": self.future_share}[self.twin_goal]
 
     def __post_init__(self) -> None:
         for key, value, allowed in (
@@ -72,9 +85,11 @@ class BERConfig:
             ("schedule.count", self.schedule.count, SCHEDULE_COUNTS),
             ("back_step", self.back_step, (None, *BACK_STEPS)),
             ("backward_rows", self.backward_rows, BACKWARD_ROWS),
+            ("twin_goal", self.twin_goal, TWIN_GOALS),
         ):
             require_one_of(value, allowed, f"algo.ber.{key}")
         require_probability(self.p_trial, "algo.ber.p_trial")
+        require_probability(self.future_share, "algo.ber.future_share")
         require_probability(self.distil_at, "algo.ber.distil_at")
         require(
             not self.distil_trials or self.distil_at is not None,

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import difflib
 import importlib
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import gymnasium
@@ -25,61 +25,31 @@ from tensordict.nn import TensorDictModule
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase, GymWrapper
 
+from ber_torchrl.envs.goal_gym_maps import (
+    BACK_STEPS,
+    MODEL_BACK_STEPS,
+    SETTERS,
+    WHOLE_OBSERVATION,
+    named,
+    reversal_for,
+)
 from ber_torchrl.envs.partial_steps import keep_unstepped, stepped_rows
 from ber_torchrl.envs.protocols import ResetRestep
 from ber_torchrl.envs.reversible import ReversibleEnv
 
 GOAL_KEYS = ("observation", "achieved_goal", "desired_goal")
-#: What ``set_state`` does to an unwrapped gymnasium env: put it at ``(observation,
-#: achieved_goal)`` (numpy rows of the state), and return its gymnasium observation dict.
-StateSetter = Callable[[Any, np.ndarray, np.ndarray], dict[str, np.ndarray]]
 
 
-def negate(transition: TensorDictBase) -> torch.Tensor:
-    """f(s, a, s') = −a: exact where the action is a displacement (FetchReach's mocap)."""
-    return -transition["action"]
+def _backward_generators(seed: int, rows: int) -> list[np.random.Generator]:
+    """A generator per row for the resets of backward trials, apart from the forward ones'."""
+    return [np.random.default_rng([seed, row, 1]) for row in range(rows)]
 
 
-def set_fetch_gripper(env: Any, observation: np.ndarray, achieved: np.ndarray) -> dict:
-    """A Fetch arm with its gripper at ``achieved``: the mocap is moved by the gap and the
-    arm settles, as ``MujocoFetchEnv._env_setup`` places it (again while a far move lags)."""
-    for _ in range(6):
-        grip = env._utils.get_site_xpos(env.model, env.data, "robot0:grip")
-        if np.linalg.norm(achieved - grip) < 5e-4:
-            break
-        env._utils.reset_mocap2body_xpos(env.model, env.data)
-        env.data.mocap_pos[0] += achieved - grip
-        for _ in range(10):
-            env._mujoco.mj_step(env.model, env.data, nstep=env.n_substeps)
-    return env._get_obs()
-
-
-def set_point_maze(env: Any, observation: np.ndarray, achieved: np.ndarray) -> dict:
-    """A point maze's ball at ``achieved`` with the state's velocity (``observation[2:]``)."""
-    env.point_env.set_state(np.asarray(achieved, np.float64), observation[2:].astype(np.float64))
-    return env._get_obs(env.point_env._get_obs()[0])  # PointEnv._get_obs: (obs, info)
-
-
-#: The setters that set the whole observation (PointMaze's ball: position and velocity), so
-#: that a re-stepped twin is the real outcome in observation space too, not only in goal space.
-WHOLE_OBSERVATION = (set_point_maze,)
-#: Back-step maps and state setters by the names a task config may give.
-BACK_STEPS: dict[str, Callable[[TensorDictBase], torch.Tensor]] = {"negate": negate}
-SETTERS: dict[str, StateSetter] = {"fetch": set_fetch_gripper, "point_maze": set_point_maze}
-
-
-def named(value: str, table: dict[str, Any], key: str) -> Callable:
-    """``table[value]``, or the callable that the dotted path ``value`` names."""
-    if value in table:
-        return table[value]
-    module_name, _, name = value.rpartition(".")
-    try:
-        found = getattr(importlib.import_module(module_name), name, None) if module_name else None
-    except ImportError:
-        found = None
-    if not callable(found):
-        raise ValueError(f"{key}: {value!r} is not one of {sorted(table)} or a dotted callable")
-    return found
+def _gym_envs(env: Any) -> list[Any]:
+    """An unwrapped gymnasium env and those it holds (PointMaze's ball), whose generators a
+    reset draws from."""
+    held = [value for value in vars(env).values() if isinstance(value, gymnasium.Env)]
+    return [env, *(inner.unwrapped for inner in held)]
 
 
 def make_goal_env(env_id: str, register: str | None = None, **kwargs: Any) -> gymnasium.Env:
@@ -109,7 +79,15 @@ def _state_and_goal(state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
 
 class GoalGymEnv(ReversibleEnv, ResetRestep, EnvBase):
     """A batch of one gymnasium goal env (``env_id``) for BER; ``back_step`` is f, by name
-    (``negate``) or dotted path, and ``set_state`` how a backward trial is placed."""
+    (``negate``, ``ball``) or dotted path, and ``set_state`` how a backward trial is placed.
+
+    ``reverse`` is the time reversal of the gymnasium observation (:data:`REVERSALS` by name,
+    or a dotted path to a function of the observation [..., o]; None: the id's own, Fetch's
+    and PointMaze's velocities, else ``identity``). ``paired``: a backward trial's reset draws
+    from a generator of its own (:meth:`_backward_reset`), so that the forward trials' starts
+    and goals for a seed are the same for every learner; false: from the gymnasium env's own,
+    as runs saved before the key did.
+    """
 
     @classmethod
     def check_arguments(
@@ -119,11 +97,14 @@ class GoalGymEnv(ReversibleEnv, ResetRestep, EnvBase):
         back_step: str = "negate",
         set_state: str | None = None,
         gym_kwargs: dict[str, Any] | None = None,
+        reverse: str | None = None,
         **others: Any,
     ) -> None:
         """Before any run directory: the id is registered and a goal env, f and the setter
         are found (``protocols.CHECK_ARGUMENTS``); ``ValueError`` naming the key."""
-        named(back_step, BACK_STEPS, "task.env.back_step")
+        if back_step not in MODEL_BACK_STEPS:
+            named(back_step, BACK_STEPS, "task.env.back_step")
+        reversal_for(env_id, reverse)
         if set_state:
             named(set_state, SETTERS, "task.env.set_state")
         try:
@@ -144,15 +125,23 @@ class GoalGymEnv(ReversibleEnv, ResetRestep, EnvBase):
         set_state: str | None = None,
         max_steps: int | None = None,
         gym_kwargs: dict[str, Any] | None = None,
+        reverse: str | None = None,
+        paired: bool = False,
     ) -> None:
         super().__init__(batch_size=torch.Size(batch_size), device=device)
         if len(self.batch_size) != 1:
             raise ValueError(f"GoalGymEnv: batch_size must be one-dimensional, got {batch_size}")
-        self._f = named(back_step, BACK_STEPS, "task.env.back_step")
         self._set_state = named(set_state, SETTERS, "task.env.set_state") if set_state else None
+        self._reverse = reversal_for(env_id, reverse)
+        self._paired = paired
         gyms = [make_goal_env(env_id, register, **(gym_kwargs or {})) for _ in range(*batch_size)]
         self._rows = [GymWrapper(env, device="cpu") for env in gyms]
         self._gym = gyms[0].unwrapped
+        if back_step in MODEL_BACK_STEPS:
+            self._f = MODEL_BACK_STEPS[back_step](self._gym)
+        else:
+            self._f = named(back_step, BACK_STEPS, "task.env.back_step")
+        self._backward_rngs = _backward_generators(0, len(gyms))
         self.max_steps = int(max_steps or gyms[0].spec.max_episode_steps)
         self._seeds: list[int | None] = [None] * len(gyms)
         space = gyms[0].observation_space
@@ -183,6 +172,11 @@ class GoalGymEnv(ReversibleEnv, ResetRestep, EnvBase):
 
     def achieved_goal(self, state: torch.Tensor) -> torch.Tensor:
         return state[..., self._sizes[0] :]
+
+    def time_reversed(self, state: torch.Tensor) -> torch.Tensor:
+        """The observation part seen backwards (``task.env.reverse``), the achieved goal kept."""
+        o = self._sizes[0]
+        return torch.cat([self._reverse(state[..., :o]), state[..., o:]], -1)
 
     def goal_reached(self, achieved_goal: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
         # the env's own sparse reward, compared with the reward of the goal reached exactly
@@ -229,6 +223,7 @@ class GoalGymEnv(ReversibleEnv, ResetRestep, EnvBase):
     def _set_seed(self, seed: int | None) -> None:
         self.rng = torch.Generator().manual_seed(int(seed or 0))
         self._seeds = [int(seed or 0) + i for i in range(len(self._rows))]
+        self._backward_rngs = _backward_generators(int(seed or 0), len(self._rows))
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         given = tensordict is not None and "_reset" not in tensordict.keys()
@@ -242,7 +237,10 @@ class GoalGymEnv(ReversibleEnv, ResetRestep, EnvBase):
                 rows.append(self._last[i])
                 continue
             seed, self._seeds[i] = self._seeds[i], None
-            out = row.reset(seed=seed) if seed is not None else row.reset()
+            if given and self._paired and seed is None:
+                out = self._backward_reset(row, i)
+            else:
+                out = row.reset(seed=seed) if seed is not None else row.reset()
             if given:
                 state = tensordict["state"][i].detach().cpu().double().numpy()
                 env = row._env.unwrapped
@@ -254,6 +252,20 @@ class GoalGymEnv(ReversibleEnv, ResetRestep, EnvBase):
             rows.append(self._observe(out))
         self._last = torch.stack(rows).to(self.device)
         return self._last.clone()
+
+    def _backward_reset(self, row: GymWrapper, i: int) -> TensorDictBase:
+        """A reset of row ``i`` that draws from the row's backward generator, not from the
+        gymnasium env's own, so that the forward starts and goals are a learner's whatever
+        its backward trials (``paired``)."""
+        envs = _gym_envs(row._env.unwrapped)
+        own = [env.np_random for env in envs]
+        for env in envs:
+            env.np_random = self._backward_rngs[i]
+        try:
+            return row.reset()
+        finally:
+            for env, generator in zip(envs, own, strict=True):
+                env.np_random = generator
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         stepped, steps = stepped_rows(self, tensordict), {}

@@ -20,7 +20,10 @@ back-stepped one (s_{t+1}, ã_t, s_t) whose goal is the trajectory's own start s
 
 Optional, with defaults: an action history in the state (``history_length`` > 0 entries of
 ``history_entry(a)`` [*B, d] under ``history_key``, most recent first, rebuilt for reversed
-time) and ``with_episode_start``, for a state that records where its episode began. What the
+time), ``with_episode_start``, for a state that records where its episode began, and
+``time_reversed(state)``, the same state seen running backwards (its velocities negated;
+the identity by default), which ``BackStep`` applies to both states of every twin where
+``algo.ber.time_reversal`` asks. Then f reads the reversed states: it is written for them. What the
 loop, the checkpoint and the logger ask beside this: ``envs.protocols``.
 """
 
@@ -87,6 +90,11 @@ class ReversibleEnv(abc.ABC):
     def with_episode_start(self, state: torch.Tensor, start: torch.Tensor) -> torch.Tensor:
         """``state`` with its record of the episode's start set to ``start``'s; by default
         states keep no such record and are returned unchanged."""
+        return state
+
+    def time_reversed(self, state: torch.Tensor) -> torch.Tensor:
+        """``state`` [*B, S] seen running backwards: every velocity in it negated, positions
+        kept. By default a state holds no velocity and is returned unchanged."""
         return state
 
     def history_entry(self, action: torch.Tensor) -> torch.Tensor:

@@ -1,8 +1,7 @@
 """The soft snake robot's locomotion and navigation task (paper Sec. III-B) as a TorchRL env.
 
-Over ~300 lines because the env is one unit: its specs, the reversible-env contract BER
-needs (f, ⊙, the backward start), the reward (Eqs. 12-14), the random-target curriculum and
-the paper's figures of merit all read the same state (named in ``snake_state``).
+Over ~300 lines because the env is one unit: its specs, BER's contract (f, ⊙, the backward
+start), the reward (Eqs. 12-14), the curriculum and the figures of merit read one state.
 """
 
 from __future__ import annotations
@@ -18,6 +17,7 @@ from torch.linalg import vector_norm
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from ber_torchrl.envs import snake_state
 from ber_torchrl.envs.partial_steps import keep_unstepped, on_rows, stepped_rows
 from ber_torchrl.envs.physics.body import body_polyline
 from ber_torchrl.envs.physics.fused import PERIODS, check_step_size
@@ -209,6 +209,8 @@ class SoftSnakeEnv(ReversibleEnv, ResetRestep, EnvBase):
     def with_episode_start(self, state: torch.Tensor, start: torch.Tensor) -> torch.Tensor:
         """The start COM (x̄_0, ȳ_0) that fixes ΔL_0 of Eq. 13, set to ``start``'s COM."""
         return make_state(motion(state), com(start))
+
+    time_reversed = staticmethod(snake_state.time_reversed)  # the COM's velocity negated
 
     def goal_reached(self, achieved_goal: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
         return vector_norm(goal - achieved_goal, dim=-1, keepdim=True) <= self.success_radius

@@ -52,3 +52,11 @@ def start_com(state: torch.Tensor) -> torch.Tensor:
 def with_com(state: torch.Tensor, new_com: torch.Tensor) -> torch.Tensor:
     """``state`` with its COM replaced (a relabelled achieved goal)."""
     return torch.cat([new_com.to(state.dtype), state[..., 2:]], dim=-1)
+
+
+def time_reversed(state: torch.Tensor) -> torch.Tensor:
+    """The state seen running backwards: the COM's velocity (ẋ̄, ẏ̄, θ̄') negated, the pose and
+    the start kept. Eq. 12's state holds no velocity (⊙ drops it), so that only the re-step
+    (K, the twin filter) reads it."""
+    pose_and_velocity = motion(state)
+    return make_state(torch.cat([pose(state), -pose_and_velocity[..., 3:]], -1), start_com(state))

@@ -26,6 +26,7 @@ from ber_torchrl.episodes import EPISODE_WINDOW, paper_episode
 from ber_torchrl.replay.base import Replay, draw, lazy_storage
 from ber_torchrl.replay.persistence import buffer_state, load_buffer_state
 from ber_torchrl.replay.schedules import Schedule
+from ber_torchrl.replay.twin_goals import GoalCounts
 from ber_torchrl.transforms.back_step import BackStep
 from ber_torchrl.transforms.twin_filter import TwinFilter
 
@@ -44,20 +45,28 @@ def make_backward_replay(
     *,
     cut_at_goal: bool = True,
     twin_filter: TwinFilter | None = None,
+    time_reversal: bool = False,
+    future_share: float = 0.0,
+    twin_generator: torch.Generator | None = None,
     **kwargs: Any,
 ) -> TensorDictReplayBuffer:
     """R_b: a ``TensorDictReplayBuffer`` on the env's device whose write-time transform is
     ``BackStep(env)``, then ``twin_filter`` where given (the twins that hold, Eq. 2).
 
-    ``cut_at_goal`` goes to :class:`BackStep`; ``kwargs`` go to the
+    ``cut_at_goal``, ``time_reversal``, ``future_share`` and ``twin_generator`` (BackStep's
+    ``generator``: the future goals' draws) go to :class:`BackStep`; ``kwargs`` go to the
     buffer (``sampler``, ``generator``, ``batch_size``…).
     """
-    transform = BackStep(env, cut_at_goal=cut_at_goal)
+    transform = BackStep(
+        env,
+        cut_at_goal=cut_at_goal,
+        time_reversal=time_reversal,
+        future_share=future_share,
+        generator=twin_generator,
+    )
     if twin_filter is not None:
         transform = Compose(twin_filter, transform)  # an inverse runs last to first
-    return TensorDictReplayBuffer(
-        storage=lazy_storage(storage_size), transform=transform, **kwargs
-    )
+    return TensorDictReplayBuffer(storage=lazy_storage(storage_size), transform=transform, **kwargs)
 
 
 class BERReplay(Replay):
@@ -139,6 +148,8 @@ class BERReplay(Replay):
         self.distil_trials = distil_trials
         self.distilled_at: int | None = None  # the epoch after which R_b is no longer drawn
         self.twin_filter = next((p for p in parts if isinstance(p, TwinFilter)), None)
+        self.goal_key = next(p for p in parts if isinstance(p, BackStep)).env.goal_key
+        self.twin_goals = GoalCounts()  # the twins per goal: twins_top_goal
         self.set_epoch(0)
 
     # -- schedule ----------------------------------------------------------------
@@ -188,7 +199,7 @@ class BERReplay(Replay):
         return rows.expand(self.episodes_per_epoch) if self.count == "epochs" else rows
 
     def epoch_figures(self) -> dict[str, float]:
-        figures = {"p_backward": self.p_backward}
+        figures = {"p_backward": self.p_backward, "twins_top_goal": self.twin_goals.top_share()}
         if self.twin_filter is not None:
             figures["twins_dropped"] = self.twin_filter.dropped_share()
         return figures
@@ -207,7 +218,9 @@ class BERReplay(Replay):
             forward = forward[mask.reshape(forward.shape[0], -1).all(-1)]
         if forward.shape[0]:
             self.forward_replay.extend(forward)
-        self.backward_replay.extend(trajectory)
+        written = self.backward_replay.extend(trajectory)
+        if len(written):
+            self.twin_goals.add(self.backward_replay.storage[written][self.goal_key])
 
     # -- sampling ----------------------------------------------------------------
 
@@ -253,6 +266,10 @@ class BERReplay(Replay):
         # Without the write-time transform: R_b's BackStep must not run again on its twins.
         load_buffer_state(self.forward_replay, state_dict["forward_replay"])
         load_buffer_state(self.backward_replay, state_dict["backward_replay"])
+        self.twin_goals = GoalCounts()  # counted again from what R_b holds
+        stored = len(self.backward_replay.storage)
+        if stored:
+            self.twin_goals.add(self.backward_replay.storage[:stored][self.goal_key])
         self.generator.set_state(state_dict["generator"])
         self.distilled_at = state_dict.get("distilled_at")  # older checkpoints: not yet
         self.set_epoch(state_dict["epoch"])

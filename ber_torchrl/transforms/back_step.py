@@ -59,7 +59,14 @@ class BackStep(Transform):
       and states that record their episode's start get the reversed one's
       (``env.with_episode_start``, the segment's last state);
     * the desired goal (root and next) is g_b = achieved_goal(s_0), s_0 the first state of
-      the transition's episode segment; achieved goals are recomputed;
+      the transition's episode segment (``future_share`` = 0, the paper's rule); with
+      ``future_share`` > 0, that share of the twins (each drawn from ``generator``) takes
+      instead a goal drawn uniformly from the achieved goals that come later along its
+      reversed episode (those of s_t, s_{t−1}, … down to the reversed episode's end), as HER's
+      ``future`` strategy does; achieved goals are recomputed;
+    * with ``time_reversal``, both states of every twin are seen running backwards
+      (``env.time_reversed``: velocities negated), and f reads them so: the transition it
+      gets holds s_t and s_{t+1} reversed;
     * ``action`` = ã_t = f(s_t, a_t, s_{t+1}); ``("next", "reward")`` = r(s_{t+1}, ã_t, s_t, g_b);
     * ``("next", "terminated")`` = ``done`` = goal_reached(achieved_goal(s_t), g_b),
       ``truncated`` = False (root flags likewise for s_{t+1});
@@ -69,9 +76,9 @@ class BackStep(Transform):
     * ``step_count`` and ``is_init``, when present, count reversed time;
     * the policy input is rebuilt by ``env.goal_conditioner()`` (⊙);
     * with ``cut_at_goal`` (the default), each reversed segment ends at its first twin
-      whose next state reaches the goal (``terminated``); the later twins are dropped. The
+      whose next state reaches g_b (its start s_0); the later twins are dropped. The
       kept ones are the reversed episode's first steps, so their histories and step counts
-      are those of the uncut segment.
+      are those of the uncut segment. The cut reads g_b whatever goal a twin is given.
 
     Episode segments are cut at ``("next", "done")``, at invalid steps (``mask_key``, e.g. the
     collector's ``("collector", "mask")``; invalid steps are dropped) and where ``is_init``
@@ -89,6 +96,9 @@ class BackStep(Transform):
         env: ReversibleEnv,
         *,
         cut_at_goal: bool = True,
+        time_reversal: bool = False,
+        future_share: float = 0.0,
+        generator: torch.Generator | None = None,
         action_key: NestedKey = "action",
         reward_key: NestedKey = "reward",
         mask_key: NestedKey = ("collector", "mask"),
@@ -99,7 +109,12 @@ class BackStep(Transform):
         # Kept out of the module tree: the env is a collaborator, not buffer state.
         self.__dict__["env"] = check_reversible(env)
         self.goal_conditioner = env.goal_conditioner()
+        if not 0.0 <= future_share <= 1.0:
+            raise ValueError(f"future_share must be in [0, 1], got {future_share}")
         self.cut_at_goal = cut_at_goal
+        self.time_reversal = time_reversal
+        self.future_share = future_share
+        self.generator = torch.Generator() if generator is None else generator
         self.action_key = action_key
         self.reward_key = reward_key
         self.mask_key = mask_key
@@ -142,12 +157,26 @@ class BackStep(Transform):
 
         state_key = env.state_key
         s_t, s_next = out[state_key], out["next", state_key]
-        goal = env.achieved_goal(flat[state_key][(row + start)[valid]])
+        segment = (row + start)[valid]
+        start_goal = env.achieved_goal(flat[state_key][segment])
+        if self.time_reversal:  # f is written for the reversed states, so it reads them
+            out[state_key] = env.time_reversed(s_t)
+            out["next", state_key] = env.time_reversed(s_next)
         tilde_a = env.back_step_action(out)
         # The reversed episode starts where the forward segment ended.
         reversed_start = flat["next", state_key][(row + last)[valid]]
         s_t = env.with_episode_start(s_t, reversed_start)
         s_next = env.with_episode_start(s_next, reversed_start)
+        if self.time_reversal:
+            s_t, s_next = env.time_reversed(s_t), env.time_reversed(s_next)
+        end = start[valid]  # each twin's reversed episode ends at forward time ``end``
+        if self.cut_at_goal:  # at its first twin reaching g_b = s_0
+            reached_start = env.goal_reached(env.achieved_goal(s_t), start_goal).reshape(-1)
+            end = _episode_end(reached_start, segment, t_fwd, n_rows * horizon)
+        goal = start_goal
+        if self.future_share > 0:
+            offsets = row.expand(n_rows, horizon)[valid]
+            goal = self._future_goals(flat[state_key], start_goal, offsets, end, t_fwd)
 
         _swap_root_and_next(out)
         out[state_key], out["next", state_key] = s_next, s_t
@@ -167,9 +196,29 @@ class BackStep(Transform):
         self.goal_conditioner(out)
         self.goal_conditioner(out["next"])
         if self.cut_at_goal:
-            segment = (row + start)[valid]
-            out = out[_before_goal(reached.reshape(-1), segment, t_fwd, n_rows * horizon)]
+            out = out[t_fwd >= end]
         return out
+
+    def _future_goals(
+        self,
+        states: torch.Tensor,
+        start_goal: torch.Tensor,
+        row: torch.Tensor,
+        end: torch.Tensor,
+        t: torch.Tensor,
+    ) -> torch.Tensor:
+        """HER's ``future`` goals on the reversed episodes: for ``future_share`` of the twins,
+        the achieved goal of s_j, j uniform in [``end``, t] (the twin's next state s_t and those
+        after it in reversed time, down to the reversed episode's last); g_b for the others.
+
+        ``states`` is the flat forward grid's root states, ``row`` each twin's row offset in it.
+        """
+        n = t.shape[0]
+        u = torch.rand(2, n, generator=self.generator, device="cpu").to(t.device)
+        j = end + (u[1] * (t - end + 1)).long().clamp(max=t - end)
+        future = self.env.achieved_goal(states[row + j])
+        chosen = (u[0] < self.future_share).unsqueeze(-1)
+        return torch.where(chosen, future.to(start_goal.dtype), start_goal)
 
     def _set_reversed_time(self, out: TensorDictBase, steps: torch.Tensor) -> None:
         """step_count and is_init of the reversed episode, which starts at the segment's end.
@@ -217,10 +266,11 @@ class BackStep(Transform):
         out["next", key] = torch.cat(lagged[:-1], -1).to(dtype)
 
 
-def _before_goal(
+def _episode_end(
     reached: torch.Tensor, segment: torch.Tensor, t: torch.Tensor, n_segments: int
 ) -> torch.Tensor:
-    """Which twins a reversed episode keeps: those up to its first one that reaches the goal.
+    """The forward time of each twin's reversed episode's last twin: its first one that
+    reaches the goal; a reversed episode keeps the twins of t ≥ that.
 
     ``segment`` names each twin's forward segment (an id < ``n_segments``), ``t`` is its
     forward time. The
@@ -230,7 +280,7 @@ def _before_goal(
     first_reach = t.new_full((n_segments,), -1).scatter_reduce(
         0, segment, torch.where(reached, t, -1), "amax"
     )
-    return t >= first_reach[segment]
+    return first_reach[segment]
 
 
 def _set_done(out: TensorDictBase, prefix: tuple, terminated: torch.Tensor) -> None:

@@ -66,6 +66,10 @@ def upgrade_saved(saved: dict[str, Any]) -> dict[str, Any]:
     * Runs saved before backward trials stepped the drawn rows alone have no
       ``algo.ber.backward_rows``: ``all``, the trials they ran (the length of a trial, and so
       the exploration noise drawn, depends on the rows not drawn too).
+    * Runs saved before ``algo.ber.time_reversal`` and ``algo.ber.twin_goal`` have neither:
+      the twins kept the forward velocities and had their segment's start as goal.
+    * Gymnasium tasks saved before ``task.env.paired`` have none: a backward trial's reset
+      drew from the gym's own generator.
     * Runs saved before envs became plug-ins: :func:`_upgrade_task`.
     """
     ber = saved.get("algo", {}).get("ber", {})
@@ -79,6 +83,11 @@ def upgrade_saved(saved: dict[str, Any]) -> dict[str, Any]:
     ber.setdefault("distil_trials", False)
     ber.setdefault("twin_filter", None)
     ber.setdefault("backward_rows", "all")
+    ber.setdefault("time_reversal", False)
+    ber.setdefault("twin_goal", "start")
+    env = saved.get("task", {}).get("env", {})
+    if str(env.get("_target_", "")).endswith("GoalGymEnv"):
+        env.setdefault("paired", False)
     saved.setdefault("branch", None)
     saved.setdefault("branch_epoch", None)
     saved.setdefault("branch_seed", None)

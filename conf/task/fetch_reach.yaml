@@ -14,3 +14,6 @@ env:
   back_step: negate  # f: ã = −a, or a dotted path to f(transition) -> ã
   set_state: fetch  # a backward trial starts with the gripper at the goal (the mocap moved there)
   max_steps: 50  # the id's own time limit
+  # backward trials reset from a generator of their own: every learner's forward starts and
+  # goals are the same for a seed (saved configs without the key: the gym's own, as before)
+  paired: true

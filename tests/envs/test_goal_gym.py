@@ -214,3 +214,49 @@ def test_a_re_step_needs_a_state_setter():
     forward = valid_transitions(random_trials(env, seed=0))
     with pytest.raises(ValueError, match="^task.env.set_state: "):
         env.restep(forward)
+
+
+# -- time reversal (issue 36) -------------------------------------------------------------
+
+
+def _time_reversed_twins(kwargs, n=4, seed=0, time_reversal=True):
+    env = _make(kwargs, n=n, seed=seed)
+    trajectory = random_trials(env, seed)
+    return env, BackStep(env, time_reversal=time_reversal).back_step(trajectory)
+
+
+def test_point_maze_time_reversed_twins_re_stepped_by_the_env_agree_to_k_median_0_4():
+    maze = {**MAZE, "env_id": "PointMaze_Open-v3", "back_step": "ball", "max_steps": 100}
+    env, twins = _time_reversed_twins(maze)
+    k = twin_k(env, twins)["goal"]
+    assert k.numel() > 100 and k.nanmedian() <= 0.4
+
+
+def _velocity_along_motion(time_reversal):
+    """The share of FetchReach's twins whose gripper velocity (grip_velp, entries 5-7 of the
+    observation) at the state a twin acts in points along the twin's own motion, as a real
+    step's velocity points along the step (the velocity of s_{t+1}, −v_{t+1} when reversed)."""
+    _, twins = _time_reversed_twins(FETCH, time_reversal=time_reversal)
+    motion = twins["next", "achieved_goal"] - twins["achieved_goal"]
+    velocity = twins["state"][..., 5:8]
+    moved = motion.norm(dim=-1) > 1e-4
+    return ((velocity * motion).sum(-1) > 0)[moved].double().mean().item()
+
+
+def test_fetch_reach_time_reversed_twins_velocities_point_along_their_motion():
+    assert _velocity_along_motion(time_reversal=True) >= 0.95
+
+
+def test_fetch_reach_twins_without_time_reversal_move_against_their_velocity():
+    assert _velocity_along_motion(time_reversal=False) <= 0.05
+
+
+def test_an_unknown_gym_env_is_its_own_time_reversal_unless_given_one():
+    from ber_torchrl.envs.goal_gym_maps import identity, reversal_for, reverse_ball
+
+    assert reversal_for("CartPole-v1", None) is identity
+    assert (
+        reversal_for("CartPole-v1", "ber_torchrl.envs.goal_gym_maps.reverse_ball") is reverse_ball
+    )
+    with pytest.raises(ValueError, match="task.env.reverse"):
+        reversal_for("CartPole-v1", "no_such.reversal")

@@ -35,8 +35,9 @@ from ber_torchrl.run_directory import (
     RunLock,
     check_not_in_use,
     clear_run_files,
+    is_write_failure,
 )
-from ber_torchrl.saved_config import GROUPS
+from ber_torchrl.saved_config import GROUPS, load_saved
 
 
 def _run_dir(resume: str | None, default: str) -> str:
@@ -61,9 +62,13 @@ def _with_run_groups(argv: list[str]) -> list[str]:
     saved = next((p for r in reversed(runs) if (p := Path(r) / "config.yaml").is_file()), None)
     if saved is None:
         return argv
-    names = OmegaConf.load(saved)
+    try:
+        names = load_saved(saved)
+    except ConfigError:
+        return argv  # the command-line check names the damaged file
     given = {o.key_or_group for o in overrides}
-    return argv + [f"{g}={names[g].name}" for g in GROUPS if g not in given]
+    chosen = {g: OmegaConf.select(names, f"{g}.name", default=None) for g in GROUPS}
+    return argv + [f"{g}={name}" for g, name in chosen.items() if g not in given and name]
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="config")
@@ -76,6 +81,13 @@ def main(cfg: DictConfig) -> dict:
             lock.acquire()  # before anything is read or written
         except RunDirInUse as error:
             launch.fail(str(error), Exit.IN_USE)
+        except OSError as error:
+            if not is_write_failure(error):
+                raise
+            launch.fail(
+                f"could not write {lock.path}: {error.strerror}; nothing was written",
+                Exit.WRITE_FAILED,
+            )
         if lock.took_over:
             print(f"note: {run_dir} was locked by {lock.took_over}, no longer running; taken over")
         try:
@@ -85,6 +97,7 @@ def main(cfg: DictConfig) -> dict:
         _release_interrupt()
         if plan.plan == "finished":
             summary = json.loads((run_dir / SUMMARY_NAME).read_text())
+            _ignore_stops(hydra_config.mode == RunMode.MULTIRUN)
             print(f"{run_dir}: finished already, nothing to do ({launch.describe(plan.config)})")
             return summary
         return _train(plan, sweep=hydra_config.mode == RunMode.MULTIRUN)
@@ -128,10 +141,10 @@ def _train(plan: launch.Launch, sweep: bool) -> dict:
         launch.fail(str(error), Exit.BRANCH_FAILED)
     except Exception as error:  # a bug: its traceback, then what is on disk
         traceback.print_exc()
-        notes = " ".join(getattr(error, "__notes__", []))
+        notes = "".join(f"; {note}" for note in getattr(error, "__notes__", []))
         launch.fail(
             f"unexpected {type(error).__name__} in the run (a bug: please report it with the "
-            f"traceback above); {notes}",
+            f"traceback above){notes}",
             Exit.BUG,
         )
     if "stopped_at_epoch" in result:
@@ -139,24 +152,43 @@ def _train(plan: launch.Launch, sweep: bool) -> dict:
             launch.stop_line(result["stopped_at_epoch"], run_dir, result["replaying"]), flush=True
         )
         sys.exit(128 + result["signal"])
+    _ignore_stops(sweep)  # before the line: a stop after it finds the run whole
     print(launch.end_line(result, run_dir), flush=True)
     return result
 
 
-_held_interrupts: list[int] = []
+#: The stop signals (SIGINT, SIGTERM) that came during start-up, in order.
+_stops: list[int] = []
 
 
-def _hold_interrupt(number: int, frame: object) -> None:
-    _held_interrupts.append(number)
+def _hold_stop(number: int, frame: object) -> None:
+    _stops.append(number)
+
+
+def _raise_stop(number: int, frame: object) -> None:
+    _stops.append(number)
+    raise KeyboardInterrupt
 
 
 def _release_interrupt() -> None:
-    """Ctrl-C acts again, and one that came while it was held is raised now. Held while Hydra
-    and OmegaConf build the config, whose code can turn a KeyboardInterrupt into an error of
-    its own (an ``UnboundLocalError`` in a ``finally``, exit code 1)."""
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    if _held_interrupts:
+    """Ctrl-C (and SIGTERM, where it was held) acts again, and one that came while it was held
+    is raised now. Held while Hydra and OmegaConf build the config, whose code can turn a
+    KeyboardInterrupt into an error of its own (an ``UnboundLocalError`` in a ``finally``,
+    exit code 1)."""
+    signal.signal(signal.SIGINT, _raise_stop)
+    if signal.getsignal(signal.SIGTERM) is _hold_stop:
+        signal.signal(signal.SIGTERM, _raise_stop)
+    if _stops:
         raise KeyboardInterrupt
+
+
+def _ignore_stops(sweep: bool) -> None:
+    """Once a run has said ``done:`` (or finished already) its files are whole: a stop that
+    comes as the process ends changes nothing, so it exits 0, not as a stopped run. A sweep's
+    stops are its launcher's."""
+    if not sweep:
+        for number in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(number, signal.SIG_IGN)
 
 
 def _remove_if_made_and_empty() -> bool:
@@ -179,8 +211,9 @@ def _remove_if_made_and_empty() -> bool:
 if __name__ == "__main__":
     from ber_torchrl.command_line import check_command_line
 
-    if not {"-m", "--multirun"} & set(sys.argv):  # a sweep's Ctrl-C must reach its launcher
-        signal.signal(signal.SIGINT, _hold_interrupt)
+    if not {"-m", "--multirun"} & set(sys.argv):  # a sweep's stops must reach its launcher
+        signal.signal(signal.SIGINT, _hold_stop)
+        signal.signal(signal.SIGTERM, _hold_stop)
     try:
         sys.argv = _with_run_groups(sys.argv)
         try:
@@ -193,4 +226,4 @@ if __name__ == "__main__":
             print("stopped during start-up; nothing was written", file=sys.stderr)
         else:
             print(f"stopped; {launch.NewRunDir.path} keeps what was written", file=sys.stderr)
-        sys.exit(130)
+        sys.exit(128 + (_stops[-1] if _stops else signal.SIGINT))

@@ -97,10 +97,21 @@ def _check_job(config_name: str, overrides: list[str], number: int, multirun: bo
     with read_write(cfg), open_dict(cfg):
         cfg.hydra.job.num = number
         if multirun:
-            run_dir = Path(str(cfg.hydra.sweep.dir)) / str(cfg.hydra.sweep.subdir)
+            if not str(cfg.hydra.sweep.dir).strip():
+                raise ConfigError("hydra.sweep.dir: an empty path; give a directory")
+            _check_timeout(cfg)
+            run_dir = str(Path(str(cfg.hydra.sweep.dir)) / str(cfg.hydra.sweep.subdir))
         else:
-            run_dir = Path(str(cfg.hydra.run.dir))
+            run_dir = str(cfg.hydra.run.dir)
     check_env(prepare(task_config(cfg), overrides, run_dir).config)
+
+
+def _check_timeout(cfg: DictConfig) -> None:
+    """A submitit launcher's ``timeout_min`` leaves its jobs time to run: at 0 Slurm or the
+    local launcher kills each at once, and submitit answers with a traceback."""
+    timeout = OmegaConf.select(cfg, "hydra.launcher.timeout_min", default=None)
+    if timeout is not None and timeout <= 0:
+        raise ConfigError(f"hydra.launcher.timeout_min: must be > 0, got {timeout}")
 
 
 def _with_config_dir(overrides: list[str], config_dir: str) -> list[str]:

@@ -3,9 +3,9 @@ exit code), told apart from a bug, whose traceback matters instead."""
 
 from __future__ import annotations
 
-import errno
-
 import torch
+
+from ber_torchrl.run_directory import is_write_failure
 
 
 class NumericsError(RuntimeError):
@@ -24,23 +24,6 @@ class OutOfMemory(RuntimeError):
 class BranchFailed(RuntimeError):
     """A branch whose replay of its parent differs from the parent, or whose settings the
     parent's state does not fit; the message says where."""
-
-
-#: OSError numbers of a write that the disk or the user refused, not a bug.
-_WRITE_ERRNOS = {
-    errno.ENOSPC,
-    errno.EDQUOT,
-    errno.EFBIG,
-    errno.EROFS,
-    errno.EACCES,
-    errno.EPERM,
-    errno.EIO,
-}
-
-
-def is_write_failure(error: BaseException) -> bool:
-    """A write the disk or the user refused (:data:`_WRITE_ERRNOS`)."""
-    return isinstance(error, OSError) and error.errno in _WRITE_ERRNOS
 
 
 def is_out_of_memory(error: BaseException) -> bool:

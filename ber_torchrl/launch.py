@@ -32,13 +32,17 @@ from ber_torchrl.run_directory import (
     CHECKPOINT_NAME,
     CONFIG_NAME,
     LOCK_NAME,
+    MARKER_NAME,
+    METRICS_NAME,
     RUN_FILES,
     SUMMARY_NAME,
     RunDirInUse,
     check_not_in_use,
+    has_marker,
 )
 from ber_torchrl.saved_config import (
     RESUMABLE_KEYS,
+    is_legacy_run,
     override_keys,
     read_saved,
     saved_and_given,
@@ -142,11 +146,48 @@ def _check_writable(run_dir: Path) -> None:
         raise LaunchError(f"hydra.run.dir: {run_dir} cannot be made ({why})")
 
 
-def prepare(cfg: DictConfig, overrides: Sequence[str], run_dir: Path) -> Launch:
+def _check_launch_keys(config: Config, run_dir: str) -> None:
+    """The keys that say how to launch (``resume``, ``overwrite``, ``branch``, the run
+    directory) name a path where they take one, and do not contradict each other."""
+    paths = {"resume": config.resume, "branch": config.branch, "hydra.run.dir": run_dir}
+    for key, path in paths.items():
+        if path is not None and not str(path).strip():
+            raise LaunchError(f"{key}: an empty path; give a directory")
+    if config.resume is not None and config.overwrite:
+        raise LaunchError(
+            f"overwrite: contradicts resume={config.resume} (a resume continues the run, "
+            "overwrite=true starts it afresh); give one of them"
+        )
+    if config.resume not in (None, "auto") and config.branch is not None:
+        raise LaunchError(
+            f"branch: contradicts resume={config.resume} (a resumed run is what its own "
+            f"{CONFIG_NAME} says, a branch or not); give one of them"
+        )
+
+
+def _check_threads(config: Config) -> None:
+    """No more torch threads than CPUs this process may run on: more only wait for each
+    other (``threads=1000`` on 2 CPUs ran 70× slower)."""
+    cpus = len(os.sched_getaffinity(0))
+    if config.threads > cpus:
+        raise LaunchError(
+            f"threads: {config.threads} is more than the {cpus} CPUs this process may use "
+            f"(os.sched_getaffinity); give threads={cpus} or fewer (a resume may change it)"
+        )
+
+
+def holds_run(run_dir: Path) -> bool:
+    """``run_dir`` is a run's: it has the run's marker, or it was saved before runs wrote
+    one and its ``config.yaml`` is a whole run's config (``saved_config.is_legacy_run``)."""
+    return has_marker(run_dir) or is_legacy_run(run_dir)
+
+
+def prepare(cfg: DictConfig, overrides: Sequence[str], run_dir: Path | str) -> Launch:
     """Check ``cfg`` (the composed config, without ``hydra``) and plan the run in
     ``run_dir``; raise :class:`ConfigError` naming the key or the directory."""
-    run_dir = Path(run_dir)
     config = validate(cfg)
+    _check_launch_keys(config, str(run_dir))
+    run_dir = Path(run_dir)
     _check_path(run_dir)
     try:
         check_not_in_use(run_dir)
@@ -155,10 +196,16 @@ def prepare(cfg: DictConfig, overrides: Sequence[str], run_dir: Path) -> Launch:
     resume = config.resume
     if resume not in (None, "auto") and not (run_dir / CHECKPOINT_NAME).is_file():
         raise LaunchError(f"resume: {resume} holds no checkpoint.pt to resume from")
-    started = any(p.exists() for n in RUN_FILES for p in [run_dir / n])
-    if not started:
+    found = [n for n in RUN_FILES if (run_dir / n).exists()]
+    if not found:
         _check_writable(run_dir)
-        return Launch(_new_run(config, cfg, overrides, run_dir), run_dir, "fresh")
+        return _planned(_new_run(config, cfg, overrides, run_dir), run_dir, "fresh")
+    if not holds_run(run_dir):
+        raise LaunchError(
+            f"{run_dir} holds {', '.join(found)} but no {MARKER_NAME}: not a run's files, so "
+            "neither resume nor overwrite=true touches them; give another hydra.run.dir or "
+            "move them away"
+        )
     if resume is None:
         if not config.overwrite:
             kind = "finished" if (run_dir / SUMMARY_NAME).is_file() else "stopped"
@@ -166,13 +213,23 @@ def prepare(cfg: DictConfig, overrides: Sequence[str], run_dir: Path) -> Launch:
                 f"{run_dir} already holds a {kind} run; pass resume=auto to continue it or "
                 "overwrite=true to start afresh"
             )
-        return Launch(_new_run(config, cfg, overrides, run_dir), run_dir, "restart")
+        return _planned(_new_run(config, cfg, overrides, run_dir), run_dir, "restart")
     if not (run_dir / CHECKPOINT_NAME).is_file():  # killed before its first checkpoint
-        return Launch(_new_run(config, cfg, overrides, run_dir), run_dir, "restart")
-    if (run_dir / CONFIG_NAME).is_file():
-        config = resumed_config(run_dir, cfg, overrides)
+        return _planned(_new_run(config, cfg, overrides, run_dir), run_dir, "restart")
+    if not (run_dir / METRICS_NAME).is_file():
+        raise LaunchError(
+            f"{run_dir / METRICS_NAME}: missing; the run cannot be resumed without its rows"
+        )
+    config = resumed_config(run_dir, cfg, overrides)
     finished = _finished_epochs(run_dir)
-    plan = "finished" if finished is not None and finished >= config.epochs else "resume"
+    if finished is not None and finished >= config.epochs:
+        return Launch(config, run_dir, "finished")
+    return _planned(config, run_dir, "resume")
+
+
+def _planned(config: Config, run_dir: Path, plan: str) -> Launch:
+    """A run that will train: its final config checked against this machine."""
+    _check_threads(config)
     return Launch(config, run_dir, plan)
 
 

@@ -1,15 +1,20 @@
 """A run directory: the files a run writes there, by name, and the one process that owns it.
 
-Everything else in the directory is the user's: ``overwrite=true`` removes only the files
-named here (:func:`clear_run_files`), and a write goes to a temporary file that is renamed
-over the old one or removed (:func:`write_atomically`), so a failed write leaves the previous
-file whole. A run holds :class:`RunLock` for its lifetime, so two processes never write into
-one directory. Nothing here imports torch: the launcher uses it before torch loads.
+A run writes its marker, ``run.json``, before any other file (:func:`write_marker`): a folder
+without it holds no run of a version that writes one, and its files are the user's, however
+they are named. In a run's directory, everything else is the user's: ``overwrite=true``
+removes only the files named here (:func:`clear_run_files`), and a write goes to a temporary
+file that is renamed over the old one or removed (:func:`write_atomically`), so a failed write
+leaves the previous file whole. A run holds :class:`RunLock` for its lifetime, so two
+processes never write into one directory. Nothing here imports torch: the launcher uses it
+before torch loads.
 """
 
 from __future__ import annotations
 
+import errno
 import fcntl
+import json
 import os
 import re
 import socket
@@ -24,11 +29,14 @@ SUMMARY_NAME = "summary.json"
 CHECKPOINT_NAME = "checkpoint.pt"
 SNAPSHOT_DIR = "snapshots"
 LOCK_NAME = "run.lock"
+MARKER_NAME = "run.json"
+#: What the marker holds: which program made the run, so that a user's own run.json is not it.
+MARKER = {"made_by": "ber_torchrl train.py"}
 #: The files whose presence says a run has started in a directory.
-RUN_FILES = (CONFIG_NAME, METRICS_NAME, SUMMARY_NAME, CHECKPOINT_NAME)
+RUN_FILES = (MARKER_NAME, CONFIG_NAME, METRICS_NAME, SUMMARY_NAME, CHECKPOINT_NAME)
 #: Every name a run writes at the top of its directory: its files, their temporary files
 #: (:func:`write_atomically`), the recording and its resumed pieces (``run.resume<epoch>.rrd``).
-_OWN_FILE = re.compile(r"(config|metrics|summary|checkpoint)\.tmp|run\.rrd|run\.resume\d+\.rrd")
+_OWN_FILE = re.compile(r"(run|config|metrics|summary|checkpoint)\.tmp|run\.rrd|run\.resume\d+\.rrd")
 #: A snapshot (:func:`snapshot_name`; the epoch its group) and its temporary file.
 _OWN_SNAPSHOT = re.compile(r"epoch(\d{5,})\.(pt|tmp)")
 
@@ -75,23 +83,74 @@ def clear_run_files(run_dir: Path) -> tuple[list[str], list[str]]:
     return removed, kept
 
 
+def write_marker(run_dir: Path) -> Path:
+    """Mark ``run_dir`` as a run's (:data:`MARKER`), before the run writes anything else."""
+    return write_text_atomically(Path(run_dir) / MARKER_NAME, json.dumps(MARKER) + "\n")
+
+
+def has_marker(run_dir: Path) -> bool:
+    """``run_dir`` holds this project's marker (not merely a file of its name)."""
+    try:
+        return json.loads((Path(run_dir) / MARKER_NAME).read_text()) == MARKER
+    except (OSError, ValueError):
+        return False
+
+
+#: OSError numbers of a write that the disk or the user refused, not a bug.
+_WRITE_ERRNOS = {
+    errno.ENOSPC,
+    errno.EDQUOT,
+    errno.EFBIG,
+    errno.EROFS,
+    errno.EACCES,
+    errno.EPERM,
+    errno.EIO,
+}
+
+
+def is_write_failure(error: BaseException) -> bool:
+    """A write the disk or the user refused (:data:`_WRITE_ERRNOS`)."""
+    return isinstance(error, OSError) and error.errno in _WRITE_ERRNOS
+
+
+class _KeepsWriteError:
+    """A file whose writes keep the OSError they raise: a writer such as torch's zip writer
+    reports a failed write as a RuntimeError of its own, which would hide a full disk."""
+
+    def __init__(self, file: BinaryIO) -> None:
+        self.file, self.error = file, None
+
+    def write(self, data: bytes) -> int:
+        try:
+            return self.file.write(data)
+        except OSError as error:
+            self.error = error
+            raise
+
+    def __getattr__(self, name: str):
+        return getattr(self.file, name)
+
+
 def write_atomically(path: Path, write: Callable[[BinaryIO], None]) -> Path:
     """Write ``path`` through ``<name>.tmp``: fsync, then rename over the old file. A write
-    that fails (disk full, quota, permissions) removes its temporary file and leaves the old
-    file as it was, then raises."""
+    that fails (disk full, quota, file-size limit, permissions) removes its temporary file
+    and leaves the old file as it was, then raises the disk's OSError, naming the file."""
     path = Path(path)
     tmp = path.with_suffix(".tmp")
+    f = None
     try:
-        with tmp.open("wb") as f:
+        with tmp.open("wb") as raw:
+            f = _KeepsWriteError(raw)
             write(f)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException as error:
         tmp.unlink(missing_ok=True)
+        error = f.error if f is not None and f.error is not None else error
         if isinstance(error, OSError) and error.errno and not error.filename:  # name the file
             raise OSError(error.errno, error.strerror, str(tmp)) from error
-        raise
+        raise error
     return path
 
 

@@ -13,14 +13,45 @@ from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
+from yaml import YAMLError
 
 from ber_torchrl.config import SNAKE_TASKS, TASK_SCHEMAS, AlgoConfig, Config, ConfigError, validate
+
+#: What every run's config.yaml has said, from the first version on: what it ran.
+_RUN_KEYS = ("algo", "task", "seed", "epochs")
+
+
+def load_saved(path: Path) -> DictConfig:
+    """A run's ``config.yaml`` as written, untyped; :class:`ConfigError` naming the file if
+    it is missing, unreadable, or not a run's config (hand-edited, emptied, cut short)."""
+    try:
+        raw = OmegaConf.load(path)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: missing; the run cannot be read without it") from None
+    except (OSError, YAMLError, OmegaConfBaseException, UnicodeDecodeError) as error:
+        reason = (str(error).strip().splitlines() or [type(error).__name__])[0]
+        raise ConfigError(f"{path}: unreadable ({reason})") from None
+    missing = [key for key in _RUN_KEYS if not isinstance(raw, DictConfig) or key not in raw]
+    if missing:
+        raise ConfigError(f"{path}: not a run's config (no {missing[0]}); it was edited or damaged")
+    return raw
+
+
+def is_legacy_run(run_dir: Path) -> bool:
+    """A run saved before runs wrote their marker (``run_directory.MARKER_NAME``): its first
+    file, ``config.yaml``, reads as a whole run's config."""
+    try:
+        typed_config(load_saved(Path(run_dir) / "config.yaml"), str(run_dir))
+    except ConfigError:
+        return False
+    return True
 
 
 def load_run_config(run_dir: str | Path, device: str | None = None) -> Config:
     """The typed config of a run, from its ``config.yaml``; with ``device``, on that device
     instead of the one it trained on (a resumable key: where a run computes, not what)."""
-    raw = OmegaConf.load(Path(run_dir) / "config.yaml")
+    raw = load_saved(Path(run_dir) / "config.yaml")
     if device is not None:
         raw.device = device
     return typed_config(raw, f"{run_dir}/config.yaml")
@@ -127,7 +158,7 @@ def read_saved(path: Path) -> DictConfig:
     """A saved ``config.yaml`` as it reads today (:func:`upgrade_saved`), not yet typed: what
     the overrides of a resume or a branch are compared with and applied to, so that an
     override of a renamed key is not undone by the upgrade."""
-    raw = OmegaConf.load(path)
+    raw = load_saved(path)
     raw.pop("defaults", None)
     return OmegaConf.create(upgrade_saved(OmegaConf.to_container(raw)))
 
@@ -135,10 +166,15 @@ def read_saved(path: Path) -> DictConfig:
 def typed_config(raw: DictConfig, origin: str) -> Config:
     """A saved config (which carries no types: the schemas are merged under it, the task's
     by its ``task.schema``, then :func:`validate` checks it); ``origin`` names it in errors."""
-    raw.pop("defaults", None)  # written by runs before the schema lost its defaults list
-    raw = OmegaConf.create(upgrade_saved(OmegaConf.to_container(raw)))
-    schema = OmegaConf.select(raw, "task.schema", default="task")
-    if schema not in TASK_SCHEMAS:
-        raise ConfigError(f"{origin}: task.schema {schema!r} is unknown")
-    typed = {"algo": OmegaConf.structured(AlgoConfig)}
-    return validate(OmegaConf.merge(OmegaConf.structured(Config), typed, raw))
+    try:
+        raw.pop("defaults", None)  # written by runs before the schema lost its defaults list
+        raw = OmegaConf.create(upgrade_saved(OmegaConf.to_container(raw)))
+        schema = OmegaConf.select(raw, "task.schema", default="task")
+        if schema not in TASK_SCHEMAS:
+            raise ConfigError(f"{origin}: task.schema {schema!r} is unknown")
+        typed = {"algo": OmegaConf.structured(AlgoConfig)}
+        merged = OmegaConf.merge(OmegaConf.structured(Config), typed, raw)
+    except (OmegaConfBaseException, AttributeError) as error:  # a hand-edited value or node
+        reason = (str(error).strip().splitlines() or [type(error).__name__])[0]
+        raise ConfigError(f"{origin}: not a run's config ({reason})") from None
+    return validate(merged)

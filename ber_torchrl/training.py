@@ -50,6 +50,7 @@ from ber_torchrl.run_directory import (
     CHECKPOINT_NAME,
     CONFIG_NAME,
     SUMMARY_NAME,
+    write_marker,
     write_text_atomically,
 )
 from ber_torchrl.runlog import RunLogger
@@ -167,9 +168,13 @@ def train(
         run.checkpoint_epoch = run.loop.epoch
         run.started -= run.loop.wall_s
     else:
-        run_dir.mkdir(parents=True, exist_ok=True)
-        run.loop.recording_id = f"{run_name}-{uuid.uuid4().hex[:8]}"
-        run.commit()
+        try:
+            run_dir.mkdir(parents=True, exist_ok=True)
+            write_marker(run_dir)  # first: the directory is a run's from now on
+            run.loop.recording_id = f"{run_name}-{uuid.uuid4().hex[:8]}"
+            run.commit()
+        except BaseException as error:
+            raise run.failed(error) from None
     loop = run.loop
     if starting is not None:
         starting(loop.epoch)

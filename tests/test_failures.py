@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from ber_torchrl.launch import Exit, override_argument
+from ber_torchrl.launch import Exit, holds_run, override_argument
 from ber_torchrl.run_directory import LOCK_NAME, RunLock
 from ber_torchrl.runlog.recording import recording_id
 from tests.cli import ROOT, RUN, files, metrics, train_cli
@@ -119,6 +119,118 @@ def test_a_run_directory_that_cannot_be_made_is_one_line(tmp_path, where):
     assert line.startswith(f"error: hydra.run.dir: {run_dir} cannot be made")
 
 
+# -- a directory is a run only with the run's own marker -------------------------------
+
+
+USERS_FILES = {"config.yaml": "mine: 1\n", "metrics.csv": "a,b\n1,2\n"}
+
+
+@pytest.mark.parametrize("how", [[], ["overwrite=true"], ["resume=auto"]], ids=str)
+def test_a_folder_of_the_users_own_files_is_no_run_and_nothing_of_it_is_deleted(tmp_path, how):
+    for name, text in USERS_FILES.items():
+        (tmp_path / name).write_text(text)
+    line = _one_line(train_cli(tmp_path, *RUN[:1], "epochs=2", *how), Exit.BAD_INPUT)
+    assert line == (
+        f"error: {tmp_path} holds config.yaml, metrics.csv but no run.json: not a run's files, "
+        "so neither resume nor overwrite=true touches them; give another hydra.run.dir or move "
+        "them away"
+    )
+    assert files(tmp_path) == {name: text.encode() for name, text in USERS_FILES.items()}
+
+
+def test_a_run_saved_before_the_marker_is_still_a_run(tmp_path, finished_run):
+    run_dir = _copy(finished_run, tmp_path)
+    (run_dir / "run.json").unlink()  # as every run saved before it
+    line = _one_line(train_cli(run_dir, "algo=ber", *RUN), Exit.BAD_INPUT)
+    assert line.startswith(f"error: {run_dir} already holds a finished run; pass resume=auto")
+
+
+def test_the_archived_runs_are_runs_without_a_marker():
+    studies = sorted({p.parents[1] for p in (ROOT / "docs/results").rglob("runs/*/config.yaml")})
+    for study in studies:
+        run_dir = next(p.parent for p in sorted(study.rglob("config.yaml")))
+        assert not (run_dir / "run.json").exists() and holds_run(run_dir), run_dir
+
+
+# -- the keys that say how to launch ---------------------------------------------------
+
+
+@pytest.mark.parametrize("key", ["resume", "branch", "hydra.run.dir"])
+def test_an_empty_path_is_refused_naming_its_key(key):
+    before = sorted(p.name for p in ROOT.iterdir())
+    line = _one_line(train_cli(None, *RUN[:1], "epochs=2", f"{key}="), Exit.BAD_INPUT)
+    assert line == f"error: {key}: an empty path; give a directory"
+    assert sorted(p.name for p in ROOT.iterdir()) == before
+
+
+@pytest.mark.parametrize(
+    "given, line",
+    [
+        (["resume={run}", "overwrite=true"], "error: overwrite: contradicts resume={run} "),
+        (["resume=auto", "overwrite=true"], "error: overwrite: contradicts resume=auto "),
+        (["resume={run}", "branch={run}", "branch_epoch=2"], "error: branch: contradicts resume"),
+    ],
+    ids=["resume and overwrite", "resume=auto and overwrite", "resume and branch"],
+)
+def test_contradictory_keys_are_refused_and_the_run_left_as_it_was(
+    tmp_path, finished_run, given, line
+):
+    run_dir = _copy(finished_run, tmp_path)
+    before = files(run_dir)
+    given = [g.format(run=run_dir) for g in given]
+    assert _one_line(train_cli(run_dir, *given), Exit.BAD_INPUT).startswith(
+        line.format(run=run_dir)
+    )
+    assert files(run_dir) == before
+
+
+def test_more_threads_than_cpus_is_refused_before_any_directory(tmp_path):
+    cpus = len(os.sched_getaffinity(0))
+    line = _one_line(train_cli(tmp_path / "run", *RUN[:1], f"threads={cpus + 1}"), Exit.BAD_INPUT)
+    assert line.startswith(f"error: threads: {cpus + 1} is more than the {cpus} CPUs")
+    assert not (tmp_path / "run").exists()
+
+
+def test_a_submitit_timeout_of_zero_minutes_is_refused_before_the_sweep(tmp_path):
+    sweep = tmp_path / "sweep"
+    command = [sys.executable, "train.py", "-m", "hydra/launcher=submitit_local", *RUN[:1]]
+    command += ["hydra.launcher.timeout_min=0", f"hydra.sweep.dir={sweep}"]
+    result = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    line = _one_line(result, Exit.BAD_INPUT)
+    assert line.endswith("hydra.launcher.timeout_min: must be > 0, got 0") and not sweep.exists()
+
+
+# -- a run's files missing or unreadable -----------------------------------------------
+
+
+def test_a_resume_without_metrics_csv_names_it(tmp_path, finished_run):
+    run_dir = _copy(finished_run, tmp_path)
+    (run_dir / "metrics.csv").unlink()
+    before = files(run_dir)
+    line = _one_line(train_cli(None, f"resume={run_dir}", "epochs=45"), Exit.BAD_INPUT)
+    assert (
+        line == f"error: {run_dir}/metrics.csv: missing; the run cannot be resumed without its rows"
+    )
+    assert files(run_dir) == before
+
+
+@pytest.mark.parametrize(
+    "text, says",
+    [
+        ("algo: [\n", "config.yaml: unreadable (while parsing"),
+        ("", "config.yaml: not a run's config"),
+    ],
+    ids=["broken", "empty"],
+)
+def test_a_resume_of_a_damaged_config_yaml_names_it(tmp_path, finished_run, text, says):
+    run_dir = _copy(finished_run, tmp_path)
+    (run_dir / "config.yaml").write_text(text)
+    before = files(run_dir)
+    line = _one_line(train_cli(None, f"resume={run_dir}", "epochs=45"), Exit.BAD_INPUT)
+    assert line.startswith(f"error: {run_dir}/{says}")
+    assert files(run_dir) == before
+
+
 # -- one owner per run directory -------------------------------------------------------
 
 
@@ -218,6 +330,33 @@ def test_a_write_that_fails_leaves_the_finished_run_as_it_was_and_says_so(tmp_pa
     assert files(run_dir) == before
 
 
+def test_a_resume_on_a_read_only_file_system_is_a_write_failure(tmp_path, finished_run):
+    run_dir = _copy(finished_run, tmp_path)
+    before = files(run_dir)
+    read_only = (
+        "import os; os.open = lambda p, *a, _open=os.open, **k: (_ for _ in ()).throw("
+        "OSError(30, 'Read-only file system', str(p))) if str(p).endswith('run.lock') "
+        "else _open(p, *a, **k)"
+    )
+    result = _train_with(read_only, run_dir, f"resume={run_dir}", "epochs=45")
+    assert _one_line(result, Exit.WRITE_FAILED) == (
+        f"error: could not write {run_dir}/run.lock: Read-only file system; nothing was written"
+    )
+    assert files(run_dir) == before
+
+
+def test_a_file_size_limit_while_a_checkpoint_is_written_is_a_write_failure(tmp_path):
+    def small_files():  # the first checkpoint (epoch 5) is cut short inside torch's writer
+        resource.setrlimit(resource.RLIMIT_FSIZE, (60_000, 60_000))
+
+    run_dir = tmp_path / "run"
+    result = train_cli(run_dir, *RUN[:1], "epochs=5", "rerun.enabled=false", preexec_fn=small_files)
+    assert _one_line(result, Exit.WRITE_FAILED) == (
+        f"error: could not write {run_dir}/checkpoint.tmp: File too large; its temporary file is "
+        "removed, no checkpoint yet"
+    )
+
+
 def test_overwrite_removes_only_the_runs_own_files_and_names_the_rest(tmp_path, finished_run):
     run_dir = _copy(finished_run, tmp_path)
     foreign = ["run_colleague.rrd", "draft.tmp", "snapshots/epoch_best_manual.pt", "notes.txt"]
@@ -280,7 +419,8 @@ def test_a_bug_in_a_resumed_run_keeps_the_rows_its_checkpoint_holds(tmp_path, fi
     assert not (run_dir / "summary.json").exists()
 
 
-def test_ctrl_c_during_start_up_leaves_no_directory_and_no_traceback(tmp_path):
+@pytest.mark.parametrize("number", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_stop_during_start_up_leaves_no_directory_and_no_traceback(tmp_path, number):
     # start-up made to last a minute, so that the signal lands in it every time
     run_dir = tmp_path / "run"
     slow = (
@@ -291,12 +431,28 @@ def test_ctrl_c_during_start_up_leaves_no_directory_and_no_traceback(tmp_path):
     while not run_dir.exists():  # Hydra made it
         assert process.poll() is None, "the run ended before it could be stopped"
         time.sleep(0.01)
-    process.send_signal(signal.SIGINT)
+    process.send_signal(number)
     _, err = process.communicate(timeout=120)
-    assert (
-        process.returncode == 130 and err.strip() == "stopped during start-up; nothing was written"
-    )
+    assert process.returncode == 128 + number
+    assert err.strip() == "stopped during start-up; nothing was written"
     assert not run_dir.exists()
+
+
+@pytest.mark.parametrize("number", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_stop_after_done_leaves_the_finished_run_and_exits_0(tmp_path, number):
+    # the lock's release, after the done: line, made to last 3 s
+    slow = (
+        "import ber_torchrl.run_directory as rd; release = rd.RunLock.release; "
+        "rd.RunLock.release = lambda self: (release(self), time.sleep(3))[0]"
+    )
+    run_dir = tmp_path / "run"
+    process = _train_with(slow, run_dir, *RUN[:1], "epochs=2", "eval_episodes=0", wait=False)
+    while not process.stdout.readline().startswith("done: "):
+        assert process.poll() is None, process.communicate()[1][-2000:]
+    process.send_signal(number)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 0 and err == ""
+    assert (run_dir / "summary.json").is_file()
 
 
 # -- what a run tells its user, and its recording ---------------------------------------

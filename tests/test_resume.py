@@ -16,6 +16,7 @@ from omegaconf import OmegaConf
 from ber_torchrl import checkpoint
 from ber_torchrl.build import env_from_config, learner_from_config, replay_from_config
 from ber_torchrl.checkpoint import CheckpointError, LoopState, read_checkpoint
+from ber_torchrl.run_directory import write_marker
 from ber_torchrl.training import NumericsError, train
 from tests.cli import ROOT, RUN, files, metrics, train_cli
 
@@ -128,6 +129,7 @@ def test_a_run_saved_under_an_older_key_name_resumes_given_the_new_name(tmp_path
 def test_resume_auto_over_a_run_without_checkpoint_says_it_starts_afresh(tmp_path):
     run_dir = tmp_path / "early"
     run_dir.mkdir()
+    write_marker(run_dir)  # a run's, killed before its first checkpoint
     (run_dir / "metrics.csv").write_text("epoch\n0\n")
     (run_dir / "run.rrd").write_bytes(b"old")
     result = train_cli(run_dir, *RUN[:1], "epochs=2", "eval_episodes=0", "resume=auto")
@@ -164,13 +166,12 @@ def test_mismatched_run_is_refused_and_left_untouched(tmp_path, finished_run, ov
     assert files(run_dir) == before
 
 
-def test_corrupted_checkpoint_is_refused_and_the_run_left_untouched(tmp_path):
-    run_dir = tmp_path / "corrupt"
-    run_dir.mkdir()
-    (run_dir / "checkpoint.pt").write_bytes(b"not a checkpoint")
-    (run_dir / "metrics.csv").write_text("epoch\n0\n")
+def test_a_truncated_checkpoint_is_refused_and_the_run_left_untouched(tmp_path, finished_run):
+    run_dir = _stopped_copy(tmp_path, finished_run)
+    checkpoint = run_dir / "checkpoint.pt"
+    checkpoint.write_bytes(checkpoint.read_bytes()[: checkpoint.stat().st_size // 2])
     before = files(run_dir)
-    result = train_cli(run_dir, *RUN, f"resume={run_dir}")
+    result = train_cli(None, f"resume={run_dir}")
     assert result.returncode == 2 and "unreadable checkpoint" in result.stderr
     assert "Traceback" not in result.stderr and files(run_dir) == before
 

@@ -1,10 +1,15 @@
 """A run directory: one owner at a time, and only the run's own files are the run's."""
 
+import errno
+import io
 import os
+import resource
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
+import torch
 
 from ber_torchrl.run_directory import (
     LOCK_NAME,
@@ -12,11 +17,15 @@ from ber_torchrl.run_directory import (
     RunLock,
     check_not_in_use,
     clear_run_files,
+    has_marker,
     run_files,
     write_atomically,
+    write_marker,
 )
 
 RUN_OWN = [
+    "run.json",
+    "run.tmp",
     "config.yaml",
     "metrics.csv",
     "summary.json",
@@ -91,3 +100,42 @@ def test_a_failed_write_keeps_the_old_file_and_removes_its_temporary(tmp_path):
     with pytest.raises(OSError, match="No space"):
         write_atomically(path, dies_half_way)
     assert path.read_bytes() == b"old" and not path.with_suffix(".tmp").exists()
+
+
+def test_a_users_own_run_json_is_not_the_runs_marker(tmp_path):
+    (tmp_path / "run.json").write_text('{"name": "my experiment"}')
+    assert not has_marker(tmp_path)
+    write_marker(tmp_path)
+    assert has_marker(tmp_path)
+
+
+def _file_size_limit(monkeypatch):
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (100_000, hard))
+    return lambda: resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+
+
+class _FullDisk(io.FileIO):
+    def write(self, data):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+
+def _full_disk(monkeypatch):
+    monkeypatch.setattr(Path, "open", lambda path, mode="r", *a, **k: _FullDisk(path, mode))
+    return monkeypatch.undo
+
+
+@pytest.mark.parametrize(
+    "disk, number", [(_file_size_limit, errno.EFBIG), (_full_disk, errno.ENOSPC)], ids=str
+)
+def test_a_torch_save_the_disk_cuts_short_raises_the_disks_error_naming_the_file(
+    tmp_path, monkeypatch, disk, number
+):
+    restore = disk(monkeypatch)
+    try:
+        with pytest.raises(OSError) as raised:  # torch's writer would say RuntimeError
+            write_atomically(tmp_path / "c.pt", lambda f: torch.save(torch.zeros(100_000), f))
+    finally:
+        restore()
+    assert raised.value.errno == number and raised.value.filename == str(tmp_path / "c.tmp")
+    assert not any(tmp_path.iterdir())

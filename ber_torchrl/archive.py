@@ -57,27 +57,25 @@ if __name__ == "__main__":
 import torch  # noqa: E402
 
 from ber_torchrl.checkpoint import POLICY_NAME  # noqa: E402
-from ber_torchrl.evaluation.controllers import load_controller  # noqa: E402
+from ber_torchrl.evaluation.controllers import TrainedController, load_controller  # noqa: E402
 from ber_torchrl.evaluation.runs import RunError, check_run_dir, finished_run_dirs  # noqa: E402
 
 COPIED = ("config.yaml", "metrics.csv", "summary.json")
 
 
-def archive_run(run_dir: Path, into: Path) -> bool:
-    """Archive one finished run into ``into``; False if it was already there."""
-    if (into / "summary.json").is_file():
-        return False
-    controller = load_controller(run_dir, snake_only=False)  # any task's run is archived
+def archive_run(controller: TrainedController, into: Path) -> None:
+    """Archive one finished run, its networks loaded (``controller``), into ``into``."""
+    run_dir = controller.path
     into.mkdir(parents=True, exist_ok=True)
     torch.save(controller.learner.policy.state_dict(), into / POLICY_NAME)
     for name in COPIED[::-1]:  # summary.json last: it marks the archive complete
         shutil.copyfile(run_dir / name, into / name)
-    return True
 
 
 def archive_runs(paths: list[Path], into: Path) -> list[Path]:
     """Archive the finished runs under ``paths``; the archive directories newly written.
-    Every run is checked before any is archived."""
+    Every run is checked, its networks read, before any is archived; a run already archived
+    (its ``summary.json`` there) is left as it is."""
     pairs = [
         (run_dir, into / (run_dir.relative_to(path) if run_dir != path else run_dir.name))
         for path in paths
@@ -88,7 +86,13 @@ def archive_runs(paths: list[Path], into: Path) -> list[Path]:
         for name in COPIED:
             if not (run_dir / name).is_file():
                 raise RunError(f"{run_dir}: no {name} (nothing to archive)")
-    return [target for run_dir, target in pairs if archive_run(run_dir, target)]
+    new = [
+        (run_dir, target) for run_dir, target in pairs if not (target / "summary.json").is_file()
+    ]
+    controllers = [load_controller(run_dir, snake_only=False) for run_dir, _ in new]  # any task
+    for controller, (_, target) in zip(controllers, new, strict=True):
+        archive_run(controller, target)
+    return [target for _, target in new]
 
 
 def main(argv: list[str] | None = None) -> int:

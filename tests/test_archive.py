@@ -11,7 +11,7 @@ from ber_torchrl.archive import archive_runs, main
 from ber_torchrl.evaluation.runs import check_run_dir, load_run, read_summary
 from ber_torchrl.evaluation.study import evaluate_runs
 from ber_torchrl.report.robotics import sb3
-from tests.test_evaluate import NEAR, copy_run, train_run
+from tests.test_evaluate import DAMAGED_FILES, NEAR, copy_run, train_run
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -84,6 +84,19 @@ def test_a_damaged_summary_archives_no_run(sweep, tmp_path, capsys):
         f"error: {damaged}/summary.json: env_steps is missing; "
         "the run's summary is damaged — rerun or remove it\n"
     )
+    assert not (tmp_path / "a").exists()
+
+
+@pytest.mark.parametrize("kind", DAMAGED_FILES)
+def test_a_damaged_run_file_archives_no_run(sweep, tmp_path, capsys, kind):
+    damage, says = DAMAGED_FILES[kind]
+    folder = tmp_path / "sweep"
+    copy_run(sweep / "fixed_target" / "ber", folder / "good")
+    damaged = copy_run(sweep / "fixed_target" / "ppo", folder / "zz_damaged")  # read last
+    damage(damaged)
+    assert main([str(folder), "--into", str(tmp_path / "a")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {damaged}/{says}") and err.count("\n") == 1
     assert not (tmp_path / "a").exists()
 
 

@@ -497,3 +497,36 @@ def test_help_is_for_users(tool):
     assert "finished" in text and "runs" in text  # what it reads
     assert all(name in text for name in writes)  # what it writes
     assert f"  python -m {' '.join(command)} " in text  # an example
+
+
+def _truncate(path):
+    path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+
+
+#: A run file damaged by hand or cut short, and the start of the line that names it.
+DAMAGED_FILES = {
+    "checkpoint cut short": (
+        lambda run: _truncate(run / "checkpoint.pt"),
+        "checkpoint.pt: unreadable (",
+    ),
+    "config.yaml broken": (
+        lambda run: (run / "config.yaml").write_text("algo: [\n"),
+        "config.yaml: unreadable (",
+    ),
+    "config.yaml empty": (
+        lambda run: (run / "config.yaml").write_text(""),
+        "config.yaml: not a run's config (no algo)",
+    ),
+}
+
+
+@pytest.mark.parametrize("kind", DAMAGED_FILES)
+def test_a_damaged_run_file_is_refused_in_one_line_before_any_table(runs, tmp_path, capsys, kind):
+    damage, says = DAMAGED_FILES[kind]
+    run = copy_run(runs["ber", 0], tmp_path / "damaged")
+    damage(run)
+    out = tmp_path / "out"
+    assert main([str(run), "--out", str(out), "--targets", "2"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {run}/{says}") and err.count("\n") == 1
+    assert not out.exists()

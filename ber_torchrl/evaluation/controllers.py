@@ -8,6 +8,7 @@ it: no seed and no epochs ("" in the tables, and in the statistics' pairing).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -20,7 +21,7 @@ from ber_torchrl.build import env_from_config, learner_from_config
 from ber_torchrl.checkpoint import CHECKPOINT_NAME, POLICY_NAME
 from ber_torchrl.config import Config
 from ber_torchrl.envs.snake_planner import LEVELS, GreedyPlanner, action_grid
-from ber_torchrl.evaluation.runs import check_run_dir, load_config
+from ber_torchrl.evaluation.runs import RunError, check_run_dir, load_config
 from ber_torchrl.learners import Learner
 
 #: The planner's name in the tables, as an algorithm and as a run.
@@ -127,8 +128,9 @@ def load_controller(
     if weights is not None:
         load_weights(controller, weights)
     elif (run_dir / POLICY_NAME).is_file():
-        state = torch.load(run_dir / POLICY_NAME, weights_only=True, map_location=config.device)
-        controller.learner.policy.load_state_dict(state)
+        path = run_dir / POLICY_NAME
+        state = _read(path, weights_only=True, map_location=config.device)
+        _fit(path, lambda: controller.learner.policy.load_state_dict(state))
     else:
         load_weights(controller, run_dir / CHECKPOINT_NAME)
     return controller
@@ -136,5 +138,22 @@ def load_controller(
 
 def load_weights(controller: TrainedController, path: Path) -> None:
     """Load the networks of a checkpoint or snapshot (its ``"loss"`` state) into ``controller``."""
-    state = torch.load(path, weights_only=False, map_location=controller.config.device)
-    controller.learner.loss.load_state_dict(state["loss"])
+    state = _read(path, weights_only=False, map_location=controller.config.device)
+    _fit(path, lambda: controller.learner.loss.load_state_dict(state["loss"]))
+
+
+def _read(path: Path, **options) -> object:
+    """``torch.load``; a one-line RunError for a file cut short or not torch's at all."""
+    try:
+        return torch.load(path, **options)
+    except Exception as error:  # torch's reader raises any kind for a damaged file
+        raise RunError(f"{path}: unreadable ({type(error).__name__}); it is damaged") from None
+
+
+def _fit(path: Path, load: Callable[[], object]) -> None:
+    """Load the read networks; a one-line RunError where they are not this run's."""
+    try:
+        load()
+    except (KeyError, TypeError, RuntimeError) as error:
+        reason = (str(error).strip().splitlines() or [type(error).__name__])[0][:200]
+        raise RunError(f"{path}: its networks do not fit the run ({reason})") from None

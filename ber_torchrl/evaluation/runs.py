@@ -17,7 +17,7 @@ from omegaconf import DictConfig, OmegaConf
 from ber_torchrl.checkpoint import CHECKPOINT_NAME, POLICY_NAME
 from ber_torchrl.config import SNAKE_TASKS, Config, ConfigError
 from ber_torchrl.episodes import SUCCESSES_COLUMN, parse_successes
-from ber_torchrl.saved_config import load_run_config
+from ber_torchrl.saved_config import load_run_config, load_saved
 
 
 class RunError(ValueError):
@@ -80,7 +80,7 @@ def load_run(path: Path) -> Run:
     for name in ("config.yaml", "metrics.csv", "summary.json"):
         if not (path / name).is_file():
             raise RunError(f"{path}: no {name} (not a finished run directory)")
-    config = OmegaConf.load(path / "config.yaml")
+    config = read_config(path)
     summary, rows = _read_outputs(path, config)
     try:
         rows = rows[: summary["epochs"]]  # later rows: a resume under way
@@ -141,7 +141,7 @@ def _read_outputs(run_dir: Path, config: DictConfig | None) -> tuple[dict, list[
     if not isinstance(summary, dict):
         raise damaged(f"holds {_described(summary)}, not an object of fields")
     if config is None:
-        config = OmegaConf.load(run_dir / "config.yaml")
+        config = read_config(run_dir)
     tested = (OmegaConf.select(config, "eval_episodes", default=0) or 0) > 0
     env_figures = {key: NUMBER for key in summary if key.startswith(EVAL_PREFIX)}
     for field, types in {**SUMMARY_FIELDS, **env_figures}.items():
@@ -170,6 +170,14 @@ def _read_outputs(run_dir: Path, config: DictConfig | None) -> tuple[dict, list[
     return summary, rows
 
 
+def read_config(run_dir: Path) -> DictConfig:
+    """A run's config.yaml, untyped; a one-line RunError naming it if it is damaged."""
+    try:
+        return load_saved(run_dir / "config.yaml")
+    except ConfigError as error:
+        raise RunError(str(error)) from None
+
+
 def _described(value) -> str:
     """A JSON value in a message: a scalar as written (cut short), else its kind."""
     if isinstance(value, list | dict):
@@ -188,7 +196,7 @@ def load_config(run_dir: Path, snake_only: bool = True) -> Config:
     """The typed Config of a run (see :func:`ber_torchrl.saved_config.load_run_config`) on
     the CPU, whatever device trained it, so that an evaluation gives the same figures on
     every machine; with ``snake_only``, of a snake run alone, as Table I's tools test."""
-    task_name = OmegaConf.select(OmegaConf.load(run_dir / "config.yaml"), "task.name")
+    task_name = OmegaConf.select(read_config(run_dir), "task.name")
     if snake_only and task_name not in SNAKE_TASKS:
         tasks = ", ".join(SNAKE_TASKS)
         raise RunError(f"{run_dir}: task {task_name!r} is not a snake task ({tasks})")

@@ -51,6 +51,7 @@ from ber_torchrl.run_directory import (
     CHECKPOINT_NAME,
     CONFIG_NAME,
     SUMMARY_NAME,
+    write_marker,
     write_text_atomically,
 )
 from ber_torchrl.runlog import RunLogger
@@ -182,9 +183,13 @@ def train(
         run.checkpoint_epoch = run.first_epoch = run.loop.epoch
         run.started -= run.loop.wall_s
     else:
-        run_dir.mkdir(parents=True, exist_ok=True)
-        run.loop.recording_id = f"{run_name}-{uuid.uuid4().hex[:8]}"
-        run.commit()
+        try:
+            run_dir.mkdir(parents=True, exist_ok=True)
+            write_marker(run_dir)  # first: the directory is a run's from now on
+            run.loop.recording_id = f"{run_name}-{uuid.uuid4().hex[:8]}"
+            run.commit()
+        except BaseException as error:
+            raise run.failed(error) from None
     loop = run.loop
     run_id = loop.recording_id or run_name
     if starting is not None:

@@ -26,8 +26,10 @@ wrappers works (SB3 reaches ``compute_reward`` with ``get_wrapper_attr``).
 ``render_mode``: ``None`` (default), ``"rgb_array"`` (``render()`` returns an RGB ``uint8``
 frame drawn with numpy: the bit flip's bits above its goal bits; the snake's body, target
 and start in a fixed frame around the start) or ``"human"`` (the same frame in a matplotlib
-window, redrawn at every reset and step). Any other mode, or ``"human"`` where no display is
-found, is refused when the env is made, not at its first frame.
+window, redrawn at every reset and step). Any other mode is refused when the env is made.
+``"human"`` where no window can appear (no display, a file-only matplotlib backend) warns
+once when the env is made and then shows nothing, so that headless checks (gymnasium's
+``check_env``, which makes the env in every declared mode) and runs still work.
 
 Reset rule: as under gymnasium's order enforcing, ``step`` before the first ``reset`` or
 after the episode ended (terminated or truncated) raises :class:`ResetNeeded`, also on the
@@ -79,8 +81,13 @@ class TorchRLGoalEnv(gymnasium.Env):
                 f"{self.env_id}: render_mode={render_mode!r} is not supported; "
                 f"use one of {[None, *RENDER_MODES]}"
             )
-        if render_mode == "human":
-            render.check_human_rendering(self.env_id)
+        # "human" without a window: a warning now, then no frames (what a headless check needs)
+        self._no_window = render.why_no_window() if render_mode == "human" else None
+        if self._no_window is not None:
+            gymnasium.logger.warn(
+                f"{self.env_id}: render_mode='human' shows no window here ({self._no_window}); "
+                "no frames will be shown: use render_mode='rgb_array' for frames"
+            )
         self.render_mode = render_mode
         self.torchrl_env = torchrl_env
         self._td: TensorDictBase | None = None  # the TorchRL env's current tensordict
@@ -150,7 +157,8 @@ class TorchRLGoalEnv(gymnasium.Env):
 
     def render(self) -> np.ndarray | None:
         """The current frame: returned (RGB ``uint8``) for ``"rgb_array"``, shown in a window
-        for ``"human"``; without a render mode, a warning and ``None``, as gymnasium's envs."""
+        for ``"human"`` (nothing where no window can appear: the env warned when made); without
+        a render mode, a warning and ``None``, as gymnasium's envs."""
         if self.render_mode is None:
             gymnasium.logger.warn(
                 f"{self.env_id}: render() without a render_mode; make the env with "
@@ -161,6 +169,8 @@ class TorchRLGoalEnv(gymnasium.Env):
             raise ResetNeeded(
                 f"{self.env_id}: render() before the first reset(); call reset() first"
             )
+        if self._no_window is not None:
+            return None
         image = self._draw(self._td)
         if self.render_mode == "rgb_array":
             return image

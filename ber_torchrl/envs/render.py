@@ -11,7 +11,6 @@ import os
 import sys
 
 import numpy as np
-from gymnasium.error import UnsupportedMode
 
 Colour = tuple[int, int, int]
 WHITE: Colour = (255, 255, 255)
@@ -90,20 +89,15 @@ def _matplotlib_backend() -> str:
     return matplotlib.get_backend().lower()  # resolves the automatic choice (Agg if no GUI)
 
 
-def check_human_rendering(env_id: str) -> None:
-    """Refuse ``render_mode="human"`` where no window could appear, at construction, so that a
-    headless run fails at once and clearly instead of at its first frame (or silently)."""
+def why_no_window() -> str | None:
+    """Why a ``render_mode="human"`` window could not appear here (no display, or a
+    matplotlib backend that draws to files only), in words; None where it can."""
     if not has_display():
-        raise UnsupportedMode(
-            f"{env_id}: render_mode='human' needs a display, but no display was found "
-            "(DISPLAY and WAYLAND_DISPLAY are unset); use render_mode='rgb_array'"
-        )
+        return "no display was found: DISPLAY and WAYLAND_DISPLAY are unset"
     backend = _matplotlib_backend()
     if backend in NON_INTERACTIVE_BACKENDS:
-        raise UnsupportedMode(
-            f"{env_id}: render_mode='human' needs an interactive matplotlib backend, but the "
-            f"backend is {backend!r} (see MPLBACKEND); use render_mode='rgb_array'"
-        )
+        return f"the matplotlib backend {backend!r} draws to files only (see MPLBACKEND)"
+    return None
 
 
 class Window:

@@ -308,20 +308,42 @@ def test_unknown_render_mode_is_refused(render_mode):
         gymnasium.make("SoftSnake-v0", render_mode=render_mode)
 
 
-@pytest.mark.parametrize("env_id", ["BitFlip-v0", "SoftSnake-v0"])
-def test_human_render_without_a_display_is_refused(monkeypatch, env_id):
+def _headless(monkeypatch):
     monkeypatch.setattr(sys, "platform", "linux")
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    with pytest.raises(gymnasium.error.UnsupportedMode, match="render_mode='human'.*no display"):
-        gymnasium.make(env_id, render_mode="human")  # at construction: no reset, no render
 
 
-def test_human_render_with_a_file_only_backend_is_refused(monkeypatch):
+@pytest.mark.parametrize("env_id", ["BitFlip-v0", "SoftSnake-v0"])
+def test_gymnasiums_checker_passes_headless_in_every_render_mode(monkeypatch, env_id):
+    _headless(monkeypatch)
+    kwargs = {"max_steps": 3} if env_id == "SoftSnake-v0" else {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the snake's unbounded positions, the headless window
+        gymnasium_check_env(gymnasium.make(env_id, **kwargs).unwrapped)  # makes "human" too
+
+
+@pytest.mark.parametrize("env_id", ["BitFlip-v0", "SoftSnake-v0"])
+def test_human_render_without_a_display_warns_when_made_and_shows_nothing(monkeypatch, env_id):
+    _headless(monkeypatch)
+    shown = []
+    monkeypatch.setattr(render.Window, "show", lambda self, image: shown.append(image))
+    with pytest.warns(UserWarning, match="render_mode='human' shows no window.*no display"):
+        env = gymnasium.make(env_id, render_mode="human")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # once, when made: not at each frame
+        env.reset(seed=0)
+        env.step(env.action_space.sample())
+        assert env.render() is None and shown == []
+
+
+def test_human_render_with_a_file_only_backend_warns_and_shows_nothing(monkeypatch):
     monkeypatch.setenv("DISPLAY", ":0")
     monkeypatch.setattr(render, "_matplotlib_backend", lambda: "agg")
-    with pytest.raises(gymnasium.error.UnsupportedMode, match="interactive matplotlib backend"):
-        BitFlipGymEnv(render_mode="human")
+    with pytest.warns(UserWarning, match="backend 'agg' draws to files only"):
+        env = BitFlipGymEnv(render_mode="human")
+    env.reset(seed=0)
+    assert env.render() is None and env._window is None
 
 
 def test_human_render_shows_each_frame_in_a_window(monkeypatch):

@@ -45,9 +45,10 @@ from ber_torchrl.transforms import BackStep
 from ber_torchrl.transforms.twin_filter import GOAL_SPACE, twin_k
 from ber_torchrl.trials import run_trial, valid_transitions
 
-#: The verdict's bounds on the goal space's median K: at most ``EXACT`` is f undoing every
-#: step (float rounding aside); below ``NEAR``, a twin lands within a quarter of its step.
-EXACT = 1e-6
+#: The verdict's bounds on the goal space's K: every K below ``EXACT`` (0.000 as the table
+#: prints it) is f undoing every step, float rounding aside, which a short step of a float32
+#: state magnifies to K ~ 1e-5; a median below ``NEAR``, a twin within a quarter of its step.
+EXACT = 5e-4
 NEAR = 0.25
 #: The keys of this command beside the config's, with their defaults.
 OWN_KEYS = {"episodes": 16}
@@ -98,12 +99,12 @@ TABLE_HEAD = (
 
 def verdict(k: torch.Tensor) -> str:
     """How far from the reversible case, in one line, from the goal space's K: ``reversible``
-    (every K ≤ :data:`EXACT`), ``nearly`` (median below :data:`NEAR`), ``partly`` (median
+    (every K below :data:`EXACT`), ``nearly`` (median below :data:`NEAR`), ``partly`` (median
     below 1: Eq. 2 holds for most twins) or ``not reversible`` (median 1 or more)."""
     f = figures(k)
     if "median" not in f:
         return "no verdict: no twin moved in goal space, so none has a K"
-    if f["max"] <= EXACT:
+    if f["max"] < EXACT:
         return "reversible: f undoes every step (K = 0 on every twin); R_b holds real transitions"
     median = f["median"]
     if median < NEAR:

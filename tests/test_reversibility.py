@@ -35,6 +35,13 @@ def test_the_bit_flip_is_reversible_k_is_zero_on_every_twin():
     assert verdict(k["goal"]).startswith("reversible:")
 
 
+def test_k_of_float_rounding_alone_is_reversible():
+    # f = -a on a float32 point mass without walls: the twins' K as measured (max 4.5e-6)
+    k = torch.tensor([0.0, 0.0, 3.2e-7, 4.5e-6, float("nan")], dtype=torch.float64)
+    assert verdict(k).startswith("reversible:")
+    assert verdict(torch.full((4,), 0.01, dtype=torch.float64)).startswith("nearly reversible")
+
+
 def test_a_wrong_back_step_map_gives_k_above_zero():
     env = NextBitFlip(n_bits=6, batch_size=32, seed=0)
     _, twins = _twins(env)

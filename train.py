@@ -19,6 +19,7 @@ import traceback
 from pathlib import Path
 
 import hydra
+from hydra._internal.utils import get_args_parser
 from hydra.core.hydra_config import HydraConfig
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.errors import HydraException
@@ -50,20 +51,29 @@ OmegaConf.register_new_resolver("run_dir", _run_dir)
 
 def _with_run_groups(argv: list[str]) -> list[str]:
     """``resume=<dir>`` (or ``branch=<dir>``) alone composes that run's own algo and task
-    groups (from its config.yaml), so that overrides of their keys given with it compose."""
+    groups (from its config.yaml), so that overrides of their keys given with it compose; its
+    task from the ``--config-dir`` it was made with, unless the command line names a folder."""
+    args, _ = get_args_parser().parse_known_args(argv[1:])
     try:
-        overrides = OverridesParser.create().parse_overrides(
-            [a for a in argv[1:] if not a.startswith("-")]
-        )
+        overrides = OverridesParser.create().parse_overrides(args.overrides)
     except HydraException:
         return argv  # the command-line check names the bad override
-    runs = [str(o.value()) for o in overrides if o.key_or_group in ("resume", "branch")]
-    saved = next((p for r in reversed(runs) if (p := Path(r) / "config.yaml").is_file()), None)
-    if saved is None:
+    runs = [(o.key_or_group, Path(str(o.value()))) for o in overrides]
+    runs = [(key, run) for key, run in runs if key in ("resume", "branch")]
+    found = next(((k, r) for k, r in reversed(runs) if (r / "config.yaml").is_file()), None)
+    if found is None:
         return argv
-    names = OmegaConf.load(saved)
+    key, run = found
+    names = OmegaConf.load(run / "config.yaml")
     given = {o.key_or_group for o in overrides}
-    return argv + [f"{g}={names[g].name}" for g in GROUPS if g not in given]
+    groups = [f"{g}={names[g].name}" for g in GROUPS if g not in given]
+    end = len(argv) - argv[::-1].index(args.overrides[-1])  # after the overrides, not a flag's
+    argv = [*argv[:end], *groups, *argv[end:]]
+    if args.config_dir is not None or "hydra.searchpath" in given:
+        return argv
+    from ber_torchrl.command_line import CONF_DIR
+
+    return argv + launch.saved_config_dir(key, run, names, CONF_DIR)
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="config")
@@ -79,7 +89,8 @@ def main(cfg: DictConfig) -> dict:
         if lock.took_over:
             print(f"note: {run_dir} was locked by {lock.took_over}, no longer running; taken over")
         try:
-            plan = launch.prepare(cfg, hydra_config.overrides.task, run_dir)
+            config_dir = launch.task_config_dir(hydra_config)
+            plan = launch.prepare(cfg, hydra_config.overrides.task, run_dir, config_dir)
         except ConfigError as error:
             launch.fail(str(error), getattr(error, "exit_code", Exit.BAD_INPUT))
         _release_interrupt()
@@ -182,8 +193,8 @@ if __name__ == "__main__":
     if not {"-m", "--multirun"} & set(sys.argv):  # a sweep's Ctrl-C must reach its launcher
         signal.signal(signal.SIGINT, _hold_interrupt)
     try:
-        sys.argv = _with_run_groups(sys.argv)
         try:
+            sys.argv = _with_run_groups(sys.argv)
             check_command_line(sys.argv[1:])
         except ConfigError as error:
             launch.fail(str(error), getattr(error, "exit_code", Exit.BAD_INPUT))

@@ -106,7 +106,7 @@ def branched_config(cfg: DictConfig, overrides: Sequence[str], run_dir: Path) ->
             saved.schedule_epochs = span
         saved.branch, saved.branch_epoch = str(parent), epoch
         saved.branch_seed = cfg.branch_seed
-        saved.resume, saved.overwrite = cfg.resume, False
+        saved.resume, saved.overwrite, saved.config_dir = cfg.resume, False, cfg.config_dir
     config = typed_config(saved, f"{parent}/{CONFIG_NAME} with the overrides")
     if config.epochs <= epoch:
         raise BranchError(

@@ -29,7 +29,7 @@ from omegaconf.errors import (
 )
 
 from ber_torchrl.config import Config, ConfigError
-from ber_torchrl.launch import prepare, task_config
+from ber_torchrl.launch import prepare, task_config, task_config_dir
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 #: Hydra flags that answer without running a job (help, the composed config, completion).
@@ -69,7 +69,7 @@ def check_command_line(argv: Sequence[str], config_name: str = "config") -> None
     except HydraException as error:  # a sweep the basic sweeper cannot expand
         raise ConfigError(_first_line(error)) from None
     if args.config_dir is not None:
-        job_overrides = [_with_config_dir(o, args.config_dir) for o in job_overrides]
+        job_overrides = [with_config_dir(o, args.config_dir) for o in job_overrides]
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         for number, overrides in enumerate(job_overrides):
             try:
@@ -100,10 +100,10 @@ def _check_job(config_name: str, overrides: list[str], number: int, multirun: bo
             run_dir = Path(str(cfg.hydra.sweep.dir)) / str(cfg.hydra.sweep.subdir)
         else:
             run_dir = Path(str(cfg.hydra.run.dir))
-    check_env(prepare(task_config(cfg), overrides, run_dir).config)
+    check_env(prepare(task_config(cfg), overrides, run_dir, task_config_dir(cfg.hydra)).config)
 
 
-def _with_config_dir(overrides: list[str], config_dir: str) -> list[str]:
+def with_config_dir(overrides: list[str], config_dir: str) -> list[str]:
     """``--config-dir DIR`` (a user's own ``task/*.yaml``) as the compose API takes it: first
     in ``hydra.searchpath``, before the entries the command line gives there."""
     path = Path(config_dir).absolute()

@@ -101,7 +101,7 @@ def resumed_config(run_dir: Path, cfg: DictConfig, overrides: Sequence[str]) -> 
             )
         OmegaConf.update(saved, path, new, force_add=True)
     with open_dict(saved):
-        saved.resume, saved.overwrite = cfg.resume, False
+        saved.resume, saved.overwrite, saved.config_dir = cfg.resume, False, cfg.config_dir
     return typed_config(saved, f"{run_dir}/{CONFIG_NAME}")
 
 
@@ -142,10 +142,19 @@ def _check_writable(run_dir: Path) -> None:
         raise LaunchError(f"hydra.run.dir: {run_dir} cannot be made ({why})")
 
 
-def prepare(cfg: DictConfig, overrides: Sequence[str], run_dir: Path) -> Launch:
+def prepare(
+    cfg: DictConfig, overrides: Sequence[str], run_dir: Path, config_dir: str | None = None
+) -> Launch:
     """Check ``cfg`` (the composed config, without ``hydra``) and plan the run in
-    ``run_dir``; raise :class:`ConfigError` naming the key or the directory."""
+    ``run_dir``; raise :class:`ConfigError` naming the key or the directory. ``config_dir``
+    (:func:`task_config_dir`) becomes the run's ``config_dir``."""
     run_dir = Path(run_dir)
+    if "config_dir" in override_keys(overrides):
+        raise LaunchError(
+            "config_dir: set from where the task's yaml was found; give --config-dir DIR instead"
+        )
+    with read_write(cfg), open_dict(cfg):
+        cfg.config_dir = config_dir
     config = validate(cfg)
     _check_path(run_dir)
     try:
@@ -191,6 +200,38 @@ class NewRunDir(Callback):
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
         run_dir = Path(str(OmegaConf.select(config, "hydra.run.dir")))
         NewRunDir.path = None if run_dir.exists() else run_dir
+
+
+def task_config_dir(hydra: DictConfig) -> str | None:
+    """The folder of the user's own (``--config-dir``, or an entry of ``hydra.searchpath``)
+    whose ``task/`` held the run's task, the first on Hydra's search path that does; None for
+    a task of ``conf/``. Saved in the run, so that a resume or a branch finds it again."""
+    task = OmegaConf.select(hydra, "runtime.choices.task")
+    for source in hydra.runtime.config_sources:
+        if source.schema == "file" and (Path(source.path) / "task" / f"{task}.yaml").is_file():
+            return None if source.provider == "main" else str(Path(source.path).absolute())
+    return None
+
+
+def saved_config_dir(key: str, run_dir: Path, saved: DictConfig, conf_dir: Path) -> list[str]:
+    """``--config-dir <dir>`` for ``key=<run_dir>`` (a resume or a branch) whose task came
+    from a folder of the user's own (``config_dir`` in its ``config.yaml``), or nothing for a
+    task of ``conf_dir``; a :class:`LaunchError` naming the folder it needs where it has none."""
+    config_dir, task = saved.get("config_dir"), OmegaConf.select(saved, "task.name")
+    if config_dir is None:
+        if (conf_dir / "task" / f"{task}.yaml").is_file():
+            return []
+        raise LaunchError(
+            f"{key}: the task {task!r} of {run_dir} is not in conf/task/ and the run does not "
+            f"say where it was (made before runs saved it); give --config-dir DIR of the folder "
+            f"holding task/{task}.yaml"
+        )
+    if not (Path(config_dir) / "task" / f"{task}.yaml").is_file():
+        raise LaunchError(
+            f"{key}: the task {task!r} of {run_dir} came from --config-dir {config_dir}, which "
+            f"holds no task/{task}.yaml now; give --config-dir DIR of a folder that does"
+        )
+    return ["--config-dir", config_dir]
 
 
 def task_config(config: DictConfig) -> DictConfig:

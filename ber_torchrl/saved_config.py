@@ -38,8 +38,9 @@ RESUMABLE_KEYS = (
     "snapshot_epochs",
     "rerun",
 )
-#: How the command line asks for the run (continue it, start over), not part of it.
-LAUNCH_KEYS = ("resume", "overwrite")
+#: How the command line asks for the run (continue it, start over, where its task's yaml
+#: lies), not part of it.
+LAUNCH_KEYS = ("resume", "overwrite", "config_dir")
 
 
 def run_identity(config: Config) -> dict[str, Any]:

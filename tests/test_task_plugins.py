@@ -59,6 +59,26 @@ def test_a_task_yaml_of_ones_own_needs_no_defaults_list(tmp_path):
     assert (type(config.task).__name__, config.task.schema) == ("TaskConfig", "task")
 
 
+@pytest.mark.parametrize("task, found", [("mine", True), ("bitflip", False)])
+def test_a_run_keeps_the_config_dir_its_task_came_from(tmp_path, task, found):
+    from hydra import compose, initialize_config_dir
+
+    from ber_torchrl.command_line import with_config_dir
+    from ber_torchrl.launch import task_config_dir
+
+    (tmp_path / "task").mkdir()
+    (tmp_path / "task" / "mine.yaml").write_text("name: mine\naction_space: discrete\n")
+    overrides = with_config_dir([f"task={task}"], str(tmp_path))
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose("config", overrides=overrides, return_hydra_config=True)
+    assert task_config_dir(cfg.hydra) == (str(tmp_path) if found else None)
+
+
+def test_config_dir_is_not_a_key_to_give(tmp_path):
+    with pytest.raises(ConfigError, match=r"^config_dir: set from where .*--config-dir DIR"):
+        check_command_line(["config_dir=elsewhere", f"hydra.run.dir={tmp_path}/run"])
+
+
 def test_a_misspelt_key_of_a_task_yaml_of_ones_own_is_named(tmp_path):
     (tmp_path / "task").mkdir()
     (tmp_path / "task" / "mine.yaml").write_text("name: mine\naction_space: discrete\nnum_env: 4\n")

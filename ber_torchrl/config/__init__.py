@@ -102,6 +102,9 @@ class Config:
     snapshot_epochs: list[int] = field(default_factory=lambda: [0, 100, 500, 1000])
     resume: str | None = None  # a run directory to continue, or "auto" (see README)
     overwrite: bool = False  # allow starting afresh in a directory holding a run
+    # the folder of the user's own (--config-dir) whose task/ held the task's yaml, which a
+    # resume or a branch composes again: set by train.py, never given (launch.prepare)
+    config_dir: str | None = None
     branch: str | None = None  # a run directory whose first branch_epoch epochs this replays
     branch_epoch: int | None = None  # ... and from which it runs with its own overrides
     branch_seed: int | None = None  # a placebo branch: other draws from branch_epoch on

@@ -13,34 +13,48 @@ the env vouches for its re-step (``restep_spaces``). A twin that does not move t
 re-step's own error: 0 where the env sets its whole state, a floor under the twins' K where it
 cannot (Fetch's arm).
 
-    python -m ber_torchrl.reversibility task=<task> [episodes=16] [seed=0] [threads=1]
-        [task.<key>=…] [algo.ber.cut_at_goal=false]
+    python -m ber_torchrl.reversibility [--config-dir DIR] task=<task> [episodes=16] [seed=0]
+        [threads=1] [device=cpu] [task.<key>=…] [algo.ber.cut_at_goal=false]
+    python -m ber_torchrl.reversibility policy=<run dir> [episodes=16] [seed=0] [threads=1]
+        [algo.ber.cut_at_goal=false]
 
-The task is composed from ``conf/`` as ``train.py`` composes it (with ``algo=ber``); the
+The task is composed from ``conf/`` as ``train.py`` composes it (with ``algo=ber``), and from
+``--config-dir``'s ``task/`` first where given, as ``train.py --config-dir`` does; the
 trials are ``episodes`` forward trials side by side (``trials.run_trial``: fresh starts and
 goals, the env's ``max_steps``), under uniform random actions drawn from ``seed``, the env
-seeded with ``seed`` too. Bad input (a key, a task, an env without f or without a re-step)
-stops it with one line naming the key, exit code 2, before any trial.
+seeded with ``seed`` too. ``policy=<run dir>`` measures K on the twins of a finished run's
+own greedy episodes instead: its task and settings are the run's ``config.yaml``, its policy
+the run's final networks, as ``evaluate`` loads them (on the CPU). Bad input (a key, a task,
+an env without f or without a re-step, a key this command does not read) stops it with one
+line naming the key, exit code 2, before any trial.
 """
 
 from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 import torch
 from hydra import initialize_config_dir
 from hydra.core.override_parser.overrides_parser import OverridesParser
+from omegaconf import OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import RandomPolicy
 
 from ber_torchrl.build import check_env_class, env_from_config
-from ber_torchrl.command_line import CONF_DIR, compose_config, jobs
+from ber_torchrl.command_line import CONF_DIR, compose_config, jobs, with_config_dir
 from ber_torchrl.config import AlgoConfig, Config, ConfigError, register_configs, validate
 from ber_torchrl.envs.protocols import Restep, env_factory
 from ber_torchrl.envs.reversible import missing_methods
+from ber_torchrl.evaluation.controllers import load_controller
+from ber_torchrl.evaluation.protocol import greedy_trial
+from ber_torchrl.evaluation.runs import RunError, check_run_dir
 from ber_torchrl.launch import fail
+from ber_torchrl.saved_config import load_run_config
 from ber_torchrl.transforms import BackStep
 from ber_torchrl.transforms.twin_filter import GOAL_SPACE, twin_k
 from ber_torchrl.trials import run_trial, valid_transitions
@@ -51,7 +65,14 @@ from ber_torchrl.trials import run_trial, valid_transitions
 EXACT = 5e-4
 NEAR = 0.25
 #: The keys of this command beside the config's, with their defaults.
-OWN_KEYS = {"episodes": 16}
+OWN_KEYS = {"episodes": 16, "policy": None}
+#: The config's keys (or groups of keys) that the measurement reads; a run's other keys
+#: (``resume``, ``epochs``, the learner's) are refused, not ignored.
+USED_KEYS = ("task", "seed", "threads", "device", "algo.ber.cut_at_goal", "hydra.searchpath")
+#: Those that ``policy=<run dir>`` leaves to the command line: the run sets the task, and
+#: evaluation runs on the CPU.
+POLICY_KEYS = ("seed", "threads", "algo.ber.cut_at_goal")
+CONFIG_DIR_FLAGS = ("--config-dir", "-cd")
 
 
 # -- the twins' trials ---------------------------------------------------------------
@@ -133,15 +154,29 @@ def _lacks(env: object) -> str | None:
     return None
 
 
-def config_from_command_line(overrides: Sequence[str]) -> Config:
+def _key(override: str) -> str:
+    return OverridesParser.create().parse_override(override).key_or_group
+
+
+def refuse_unused(overrides: Sequence[str], used: Sequence[str], why: str) -> None:
+    """``ConfigError`` naming the first override whose key is not one of ``used`` (or below
+    one): a key the command would otherwise ignore, silently."""
+    for override in overrides:
+        key = _key(override)
+        if not any(key == u or key.startswith(f"{u}.") for u in used):
+            own = ", ".join([*used, *OWN_KEYS]).replace("policy", "policy=<run dir>")
+            raise ConfigError(f"{key}: not read by this command{why}; it takes {own}")
+
+
+def config_from_command_line(overrides: Sequence[str], config_dir: str | None = None) -> Config:
     """The typed config that ``overrides`` compose from ``conf/`` (``algo=ber`` unless given),
-    checked as ``train.py`` checks a run's, f and the re-step too; ``ConfigError`` in one line
-    naming the key."""
-    given = {o.partition("=")[0].lstrip("+~") for o in overrides}
-    overrides = [*([] if "algo" in given else ["algo=ber"]), *overrides]
+    ``config_dir``'s ``task/`` first where given, checked as ``train.py`` checks a run's, f
+    and the re-step too; ``ConfigError`` in one line naming the key."""
+    composed = with_config_dir(list(overrides), config_dir) if config_dir else list(overrides)
     register_configs()
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        config = validate(compose_config("config", overrides))
+        config = validate(compose_config("config", ["algo=ber", *composed]))
+    refuse_unused(overrides, USED_KEYS, " (it measures K and trains nothing)")
     # train.py's checks of the env class for a replay without f: f's line is this tool's
     check_env_class(config.task, AlgoConfig(name="ddpg"))
     target = config.task.env_arguments()["_target_"]
@@ -152,38 +187,78 @@ def config_from_command_line(overrides: Sequence[str]) -> Config:
     return config
 
 
-def own_keys(argv: Sequence[str]) -> tuple[dict[str, int], list[str]]:
+def policy_config(run_dir: Path, overrides: Sequence[str]) -> Config:
+    """The config of the finished run in ``run_dir`` on the CPU, as evaluation loads it, with
+    the command line's :data:`POLICY_KEYS`; ``ConfigError`` in one line naming the key or
+    the run's file."""
+    refuse_unused(overrides, POLICY_KEYS, " with policy=<run dir>, whose config.yaml sets it")
+    try:
+        check_run_dir(run_dir)
+    except RunError as error:
+        raise ConfigError(f"policy: {error}") from None
+    typed = OmegaConf.structured(load_run_config(run_dir, device="cpu"))
+    for override in overrides:
+        parsed = OverridesParser.create().parse_override(override)
+        try:
+            OmegaConf.update(typed, parsed.key_or_group, parsed.value())
+        except OmegaConfBaseException as error:
+            raise ConfigError(f"{parsed.key_or_group}: {str(error).splitlines()[0]}") from None
+    return validate(typed)
+
+
+def config_dir_option(argv: Sequence[str]) -> tuple[str | None, list[str]]:
+    """``--config-dir DIR`` (``--config-dir=DIR``, ``-cd DIR``), as ``train.py`` takes it, and
+    the other words; any other option is refused."""
+    config_dir, rest, words = None, [], iter(argv)
+    for word in words:
+        flag, equals, value = word.partition("=")
+        if flag in CONFIG_DIR_FLAGS:
+            config_dir = value if equals else next(words, "")
+            if not config_dir:
+                raise ConfigError(f"{flag}: needs a directory, as in {flag} my_env/conf")
+        elif word.startswith("-"):
+            raise ConfigError(f"{flag}: not an option of this command (it takes --config-dir)")
+        else:
+            rest.append(word)
+    return config_dir, rest
+
+
+def own_keys(argv: Sequence[str]) -> tuple[dict[str, int | Path | None], list[str]]:
     """This command's keys (:data:`OWN_KEYS`) and the config's overrides, apart."""
     jobs(argv, multirun=False)  # every override parses, or one line naming it
     own, rest = dict(OWN_KEYS), []
     for override in argv:
         parsed = OverridesParser.create().parse_override(override)
-        key = parsed.key_or_group
+        key, value, given = parsed.key_or_group, parsed.value(), override.partition("=")[2]
         if key not in OWN_KEYS:
             rest.append(override)
-            continue
-        value = parsed.value()
-        if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-            raise ConfigError(f"{key}: must be an integer >= 1, got {override.partition('=')[2]}")
-        own[key] = value
+        elif key == "policy":
+            if not isinstance(value, str) or not value:
+                raise ConfigError(f"policy: must be a run directory, got {given!r}")
+            own[key] = Path(value)
+        elif not isinstance(value, int) or isinstance(value, bool) or value < 1:
+            raise ConfigError(f"{key}: must be an integer >= 1, got {given}")
+        else:
+            own[key] = value
     return own, rest
 
 
 def report(
     task: str,
-    episodes: int,
+    episodes: str,
     max_steps: int,
     seed: int,
     k: dict[str, torch.Tensor],
     own_error: dict[str, torch.Tensor],
 ) -> str:
-    """What the command prints: the budget, K's table by space (the twins', then the forward
-    transitions' own: the re-step's error), the verdict and the re-step's error."""
+    """What the command prints: the budget (``episodes``: how many, and whose), K's table by
+    space (the twins', then the forward transitions' own: the re-step's error), the verdict
+    and the re-step's error."""
     own = figures(own_error[GOAL_SPACE])
     return "\n".join(
         [
-            f"K of Eq. 2 on task={task}: the twins of {episodes} random-action episodes of up "
-            f"to {max_steps} steps (seed {seed}), re-stepped by the env",
+            f"K of Eq. 2 on task={task}: the twins of {episodes} episodes of up to {max_steps} "
+            f"steps (seed {seed}), re-stepped by the env",
             "",
             *TABLE_HEAD,
             *(row(f"{space}, twins", values) for space, values in k.items()),
@@ -201,11 +276,21 @@ def main(argv: Sequence[str] | None = None) -> None:
     if {"-h", "--help"} & set(argv):
         print(__doc__)
         return
+    policy: TensorDictModuleBase | None = None
     try:
-        own, overrides = own_keys(argv)
-        config = config_from_command_line(overrides)
+        config_dir, words = config_dir_option(argv)
+        own, overrides = own_keys(words)
+        episodes, run_dir = own["episodes"], own["policy"]
+        if run_dir is None:
+            config = config_from_command_line(overrides, config_dir)
+        elif config_dir is not None:
+            raise ConfigError(
+                "--config-dir: not read with policy=<run dir>, whose config.yaml holds its task"
+            )
+        else:
+            config = policy_config(run_dir, overrides)
+            policy = load_controller(run_dir, snake_only=False).learner.policy
         torch.set_num_threads(config.threads)
-        episodes = own["episodes"]
         env = env_from_config(config.task, episodes, config.seed, config.device, evaluation=True)
         lacks = _lacks(env)  # an env that a factory function builds is checked once built
         if lacks:
@@ -213,14 +298,17 @@ def main(argv: Sequence[str] | None = None) -> None:
             raise ConfigError(f"task.env._target_: {target} has no {lacks}")
     except ConfigError as error:
         fail(str(error))
-    trajectory = random_trials(env, config.seed)
+    if policy is None:
+        trajectory, acting = random_trials(env, config.seed), f"{episodes} random-action"
+    else:
+        trajectory, acting = greedy_trial(env, policy), f"{episodes} greedy ({run_dir}'s policy)"
     twins = BackStep(env, cut_at_goal=config.algo.ber.cut_at_goal).back_step(trajectory)
     try:
         k = twin_k(env, twins)
     except ValueError as error:  # a re-step the env's arguments do not allow
         fail(str(error))
     own_error = twin_k(env, valid_transitions(trajectory))
-    print(report(config.task.name, episodes, env.max_steps, config.seed, k, own_error))
+    print(report(config.task.name, acting, env.max_steps, config.seed, k, own_error))
 
 
 if __name__ == "__main__":

@@ -154,24 +154,21 @@ def _lacks(env: object) -> str | None:
     return None
 
 
-def _key(override: str) -> str:
-    return OverridesParser.create().parse_override(override).key_or_group
-
-
 def refuse_unused(overrides: Sequence[str], used: Sequence[str], why: str) -> None:
     """``ConfigError`` naming the first override whose key is not one of ``used`` (or below
     one): a key the command would otherwise ignore, silently."""
     for override in overrides:
-        key = _key(override)
+        key = OverridesParser.create().parse_override(override).key_or_group
         if not any(key == u or key.startswith(f"{u}.") for u in used):
             own = ", ".join([*used, *OWN_KEYS]).replace("policy", "policy=<run dir>")
             raise ConfigError(f"{key}: not read by this command{why}; it takes {own}")
 
 
 def config_from_command_line(overrides: Sequence[str], config_dir: str | None = None) -> Config:
-    """The typed config that ``overrides`` compose from ``conf/`` (``algo=ber`` unless given),
-    ``config_dir``'s ``task/`` first where given, checked as ``train.py`` checks a run's, f
-    and the re-step too; ``ConfigError`` in one line naming the key."""
+    """The typed config that ``overrides`` compose from ``conf/`` with ``algo=ber`` (whose
+    ``algo.ber.cut_at_goal`` applies), ``config_dir``'s ``task/`` first where given, checked
+    as ``train.py`` checks a run's, f and the re-step too, and for keys this command does not
+    read; ``ConfigError`` in one line naming the key."""
     composed = with_config_dir(list(overrides), config_dir) if config_dir else list(overrides)
     register_configs()
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):

@@ -30,7 +30,7 @@ from omegaconf.errors import (
 
 from ber_torchrl.config import Config, ConfigError
 from ber_torchrl.config.loggers import check_logger_packages
-from ber_torchrl.launch import prepare, task_config
+from ber_torchrl.launch import prepare, task_config, task_config_dir
 from ber_torchrl.origin import pin_dispatch
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
@@ -71,7 +71,7 @@ def check_command_line(argv: Sequence[str], config_name: str = "config") -> None
     except HydraException as error:  # a sweep the basic sweeper cannot expand
         raise ConfigError(_first_line(error)) from None
     if args.config_dir is not None:
-        job_overrides = [_with_config_dir(o, args.config_dir) for o in job_overrides]
+        job_overrides = [with_config_dir(o, args.config_dir) for o in job_overrides]
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         for number, overrides in enumerate(job_overrides):
             try:
@@ -105,7 +105,7 @@ def _check_job(config_name: str, overrides: list[str], number: int, multirun: bo
             run_dir = str(Path(str(cfg.hydra.sweep.dir)) / str(cfg.hydra.sweep.subdir))
         else:
             run_dir = str(cfg.hydra.run.dir)
-    config = prepare(task_config(cfg), overrides, run_dir).config
+    config = prepare(task_config(cfg), overrides, run_dir, task_config_dir(cfg.hydra)).config
     check_logger_packages(config.logger)
     pin_dispatch(config.reproducible)  # before check_env loads torch
     check_env(config)
@@ -119,7 +119,7 @@ def _check_timeout(cfg: DictConfig) -> None:
         raise ConfigError(f"hydra.launcher.timeout_min: must be > 0, got {timeout}")
 
 
-def _with_config_dir(overrides: list[str], config_dir: str) -> list[str]:
+def with_config_dir(overrides: list[str], config_dir: str) -> list[str]:
     """``--config-dir DIR`` (a user's own ``task/*.yaml``) as the compose API takes it: first
     in ``hydra.searchpath``, before the entries the command line gives there."""
     path = Path(config_dir).absolute()

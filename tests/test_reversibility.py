@@ -35,6 +35,13 @@ def test_the_bit_flip_is_reversible_k_is_zero_on_every_twin():
     assert verdict(k["goal"]).startswith("reversible:")
 
 
+def test_k_of_float_rounding_alone_is_reversible():
+    # f = -a on a float32 point mass without walls: the twins' K as measured (max 4.5e-6)
+    k = torch.tensor([0.0, 0.0, 3.2e-7, 4.5e-6, float("nan")], dtype=torch.float64)
+    assert verdict(k).startswith("reversible:")
+    assert verdict(torch.full((4,), 0.01, dtype=torch.float64)).startswith("nearly reversible")
+
+
 def test_a_wrong_back_step_map_gives_k_above_zero():
     env = NextBitFlip(n_bits=6, batch_size=32, seed=0)
     _, twins = _twins(env)
@@ -117,8 +124,32 @@ def test_the_command_prints_k_and_the_verdict(capsys):
             ],
             "task.env._target_: tests.fakes.PointEnv has no restep",
         ),
+        (["resume=outputs/a_run"], "resume: not read by this command (it measures K and"),
+        (["algo.lr=0.1"], "algo.lr: not read by this command"),
+        (["--cfg", "job"], "--cfg: not an option of this command (it takes --config-dir)"),
+        (["--config-dir"], "--config-dir: needs a directory"),
+        (["--config-dir", "no/such/dir"], "--config-dir: "),
+        (["policy="], "policy: must be a run directory, got ''"),
+        (["policy=no/such/run"], "policy: no/such/run: not a directory"),
+        (["policy=tests", "task.n_bits=4"], "task.n_bits: not read by this command with policy"),
+        (["policy=tests", "--config-dir", "conf"], "--config-dir: not read with policy=<run dir>"),
     ],
-    ids=["unknown task", "episodes", "unknown key", "no f", "no restep"],
+    ids=[
+        "unknown task",
+        "episodes",
+        "unknown key",
+        "no f",
+        "no restep",
+        "a run's key",
+        "a learner's key",
+        "another option",
+        "config dir without a folder",
+        "config dir not a folder",
+        "empty policy",
+        "policy not a folder",
+        "a task key with policy",
+        "config dir with policy",
+    ],
 )
 def test_bad_input_is_one_line_and_exit_code_2(capsys, argv, key):
     with pytest.raises(SystemExit) as stop:

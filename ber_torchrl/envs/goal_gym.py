@@ -25,6 +25,7 @@ from tensordict.nn import TensorDictModule
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase, GymWrapper
 
+from ber_torchrl.envs.mujoco_joints import patch_joint_helpers
 from ber_torchrl.envs.partial_steps import keep_unstepped, stepped_rows
 from ber_torchrl.envs.protocols import ResetRestep
 from ber_torchrl.envs.reversible import ReversibleEnv
@@ -91,6 +92,7 @@ def make_goal_env(env_id: str, register: str | None = None, **kwargs: Any) -> gy
         close = difflib.get_close_matches(env_id, list(gymnasium.registry), n=1)
         hint = f" (did you mean {close[0]}?)" if close else ""
         raise ValueError(f"task.env.env_id: {env_id!r} is not a registered gymnasium id{hint}")
+    patch_joint_helpers()  # Fetch on MuJoCo >= 3.12
     env = gymnasium.make(env_id, **kwargs)
     space = env.observation_space
     keys = set(space.spaces) if isinstance(space, gymnasium.spaces.Dict) else set()

@@ -282,6 +282,9 @@ class _Run:
         self.save_checkpoint()
 
     def save_checkpoint(self) -> None:
+        """Write the checkpoint, after closing the recording's segment up to it."""
+        if self.logger is not None:
+            self.logger.end_segment()
         loop = self.loop
         save_checkpoint(self.run_dir, self.config, loop, self.learner, self.replay, self.env)
         self.checkpoint_epoch, self.checkpointed = loop.epoch, time.monotonic()

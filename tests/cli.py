@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -22,6 +23,19 @@ def train_cli(run_dir, *overrides, wait=True, **popen):
             command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **popen
         )
     return subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=300, **popen)
+
+
+def killed_after(run_dir, rows, *overrides):
+    """``train_cli(run_dir, *overrides)`` killed with SIGKILL once metrics.csv holds more than
+    ``rows`` lines (the header and ``rows`` epochs); the process, ended."""
+    process = train_cli(run_dir, *overrides, wait=False)
+    path = Path(run_dir) / "metrics.csv"
+    while not (path.is_file() and len(path.read_text().splitlines()) > rows):
+        assert process.poll() is None, "the run ended before it could be killed"
+        time.sleep(0.05)
+    process.kill()
+    process.wait()
+    return process
 
 
 def metrics(run_dir):

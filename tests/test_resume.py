@@ -17,7 +17,7 @@ from ber_torchrl import checkpoint
 from ber_torchrl.build import env_from_config, learner_from_config, replay_from_config
 from ber_torchrl.checkpoint import CheckpointError, LoopState, read_checkpoint
 from ber_torchrl.training import NumericsError, train
-from tests.cli import ROOT, RUN, files, metrics, train_cli
+from tests.cli import ROOT, RUN, files, killed_after, metrics, train_cli
 
 
 @pytest.fixture(scope="module")
@@ -37,13 +37,7 @@ def test_killed_run_resumed_from_its_directory_alone_ends_as_the_uninterrupted_r
         reference = tmp_path / "reference"
         assert train_cli(reference, f"algo={algo}", *RUN).returncode == 0
     run_dir = tmp_path / "killed"
-    process = train_cli(run_dir, f"algo={algo}", *RUN, wait=False)
-    rows = run_dir / "metrics.csv"
-    while not (rows.is_file() and len(rows.read_text().splitlines()) > 22):
-        assert process.poll() is None, "the run ended before it could be killed"
-        time.sleep(0.05)
-    process.kill()
-    process.wait()
+    process = killed_after(run_dir, 22, f"algo={algo}", *RUN)
     assert not (run_dir / "summary.json").exists()
     result = train_cli(run_dir, f"resume={run_dir}")
     assert result.returncode == 0, result.stderr[-2000:]

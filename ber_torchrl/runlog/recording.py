@@ -1,4 +1,5 @@
-"""Read a saved Rerun recording back (what tests and reports need of ``run.rrd``)."""
+"""Read a saved Rerun recording back (what tests and reports need of ``run.rrd`` and its
+segments)."""
 
 from __future__ import annotations
 
@@ -16,3 +17,16 @@ def recorded_entities(path: str | Path) -> set[str]:
 def recording_id(path: str | Path) -> str:
     """The recording id of the first recording in an ``.rrd`` file."""
     return rr.chunk.RrdReader(str(path)).recordings()[0].recording_id
+
+
+def recorded_epochs(path: str | Path, entity: str) -> list[int]:
+    """The ``epoch`` times of ``entity``'s rows (e.g. ``/train/success``) in an ``.rrd`` file,
+    in order."""
+    store = rr.chunk.RrdReader(str(path)).store()
+    epochs = [
+        epoch
+        for chunk in store.stream().to_chunks()
+        if chunk.entity_path == entity
+        for epoch in chunk.to_record_batch().column("epoch").to_pylist()
+    ]
+    return sorted(epochs)

@@ -3,12 +3,19 @@
 A value that does not exist for an epoch (a loss during warm-up, the backward success of an
 epoch without a backward trial) is an empty cell in the CSV and no point in the recording.
 
-Rows are flushed as each epoch ends, so a run that dies keeps every finished epoch. A resumed
-run (``start_epoch > 0``) first drops the rows after its checkpoint, which it will run again,
-and records into ``run.resume<epoch>.rrd`` beside ``run.rrd`` under the run's recording id,
-so that the viewer shows the pieces as one run (``rerun run*.rrd``). Each run has its own id,
-so that several runs opened together stay apart. :meth:`RunLogger.discard` takes a resumed
-run's additions back (a resume that failed before its first checkpoint).
+Rows are flushed as each epoch ends, so a run that dies keeps every finished epoch. The
+recording is written in segments, one per checkpoint: :meth:`RunLogger.end_segment` closes
+the current file (a Rerun file is readable only once closed, with its footer) before each
+checkpoint is written, and the next thing logged opens the next file. So a run killed in any
+way (SIGKILL, a power cut) leaves every segment up to its last checkpoint whole, and only the
+one after it unfinished. ``run.rrd`` holds the epochs from 0, ``run.resume<epoch>.rrd`` those
+from the checkpoint at ``epoch`` on (the last one, after the final checkpoint, the summary).
+All have the run's recording id, so that the viewer shows them as one run
+(``rerun <run>/run*.rrd``); each run has its own id, so that several runs opened together
+stay apart. A resumed run (``start_epoch > 0``) first drops the rows after its checkpoint,
+which it will run again, and records them again into the segment that starts there, over
+the unfinished one. :meth:`RunLogger.discard` takes a resumed run's additions back (a resume
+that failed before its first checkpoint).
 """
 
 from __future__ import annotations
@@ -17,6 +24,7 @@ import csv
 import io
 import math
 import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -54,17 +62,31 @@ class RunLogger:
         self._before_columns: bytes | None = None  # metrics.csv then, if columns were added
         if start_epoch > 0:
             self._keep_rows_before(start_epoch)
-        self.recording: rr.RecordingStream | None = None
-        self.recording_path: Path | None = None
-        if rerun_enabled:
-            name = "run.rrd" if start_epoch == 0 else f"run.resume{start_epoch}.rrd"
+        self.recording_id = recording_id or run_name
+        self.rerun_enabled = rerun_enabled
+        self.recording: rr.RecordingStream | None = None  # the open segment
+        self.recording_path: Path | None = None  # its file
+        self.next_epoch = start_epoch  # the first epoch not logged yet
+        self.progress = Progress(epochs, start_epoch, run_name, show_progress, progress_seconds)
+
+    def _segment(self, epoch: int) -> rr.RecordingStream | None:
+        """The open segment of the recording, opened at ``epoch`` if none is; None without
+        Rerun."""
+        if self.recording is None and self.rerun_enabled:
+            name = "run.rrd" if epoch == 0 else f"run.resume{epoch}.rrd"
             self.recording_path = self.run_dir / name
-            self.recording = rr.RecordingStream(
-                APPLICATION_ID, recording_id=recording_id or run_name
-            )
+            self.recording = rr.RecordingStream(APPLICATION_ID, recording_id=self.recording_id)
             self.recording.send_recording_name(self.run_dir.name)
             self.recording.save(str(self.recording_path))
-        self.progress = Progress(epochs, start_epoch, run_name, show_progress, progress_seconds)
+        return self.recording
+
+    def end_segment(self) -> None:
+        """Close the recording's open segment (before a checkpoint is written), so that its
+        file is whole; the next thing logged opens the next one."""
+        if self.recording is not None:
+            self.recording.flush()
+            self.recording.disconnect()
+            self.recording = None
 
     def _keep_rows_before(self, epoch: int) -> None:
         """Rewrite metrics.csv (atomically) with the rows of epochs before ``epoch``."""
@@ -115,46 +137,52 @@ class RunLogger:
             self._csv_file.flush()
         except OSError as error:  # a full disk: name the file
             raise OSError(error.errno, error.strerror, str(self.metrics_path)) from error
-        if self.recording is not None:
-            self.recording.set_time("epoch", sequence=int(row["epoch"]))
+        epoch = int(row["epoch"])
+        recording = self._segment(epoch)
+        if recording is not None:
+            recording.set_time("epoch", sequence=epoch)
             for key, value in row.items():
                 if key != "epoch" and key not in missing and not isinstance(value, str):
-                    self.recording.log(f"train/{key}", rr.Scalars(float(value)))
+                    recording.log(f"train/{key}", rr.Scalars(float(value)))
+        self.next_epoch = epoch + 1
         self.progress.update(row.get("success_mean50", row["success"]))
 
     def log_tensor(self, epoch: int, path: str, value: np.ndarray) -> None:
         """Log an array (e.g. an episode's states, time × features) at ``epoch``."""
-        if self.recording is not None:
-            self.recording.set_time("epoch", sequence=epoch)
-            self.recording.log(path, rr.Tensor(value))
+        self._log_at(epoch, path, rr.Tensor, value)
 
     def log_lines(self, epoch: int, path: str, strips: list[np.ndarray]) -> None:
         """Log 2-D polylines (paths, body shapes) at ``epoch``."""
-        if self.recording is not None:
-            self.recording.set_time("epoch", sequence=epoch)
-            self.recording.log(path, rr.LineStrips2D(strips))
+        self._log_at(epoch, path, rr.LineStrips2D, strips)
 
     def log_points(self, epoch: int, path: str, points: np.ndarray) -> None:
         """Log 2-D points (targets) at ``epoch``."""
-        if self.recording is not None:
-            self.recording.set_time("epoch", sequence=epoch)
-            self.recording.log(path, rr.Points2D(points))
+        self._log_at(epoch, path, rr.Points2D, points)
+
+    def _log_at(self, epoch: int, path: str, archetype: Callable[[Any], Any], data: Any) -> None:
+        recording = self._segment(epoch)
+        if recording is not None:
+            recording.set_time("epoch", sequence=epoch)
+            recording.log(path, archetype(data))
 
     def close(self, summary: dict[str, Any] | None = None) -> None:
-        """Finish the recording (with the summary's figures, if given) and the bar."""
+        """Finish the recording (with the summary's figures, if given, in a segment of their
+        own after the final checkpoint) and the bar."""
         self.progress.close()
         if self._csv_file is not None:
             self._csv_file.close()
-        if self.recording is not None:
-            for key, value in (summary or {}).items():
-                if isinstance(value, int | float):
-                    self.recording.log(f"summary/{key}", rr.Scalars(float(value)), static=True)
-            self.recording.flush()
-            self.recording.disconnect()
+        figures = {k: v for k, v in (summary or {}).items() if isinstance(v, int | float)}
+        recording = self._segment(self.next_epoch) if figures else self.recording
+        if recording is not None:
+            for key, value in figures.items():
+                recording.log(f"summary/{key}", rr.Scalars(float(value)), static=True)
+        self.end_segment()
 
     def discard(self) -> None:
-        """Take back what this resumed run added: its rows of ``metrics.csv`` and its piece of
-        the recording; used when the resume fails before its first checkpoint."""
+        """Take back what this resumed run added: its rows of ``metrics.csv`` and its segment
+        of the recording (which replaced the one after the checkpoint: a killed run's epochs
+        past it, or a finished run's summary); used when the resume fails before its first
+        checkpoint."""
         self.close()
         if self._before_columns is not None:
             before = self._before_columns

@@ -1,5 +1,7 @@
-"""The joint helpers put in place of gymnasium-robotics' own (``envs.mujoco_joints``): Fetch
-is made on the installed MuJoCo, and each helper reads and writes its joint's own slice."""
+"""The installed MuJoCo (CI runs these on the oldest and the newest the robotics extra allows):
+the project's robotics tasks are built and stepped, and the joint helpers put in place of
+gymnasium-robotics' own (``envs.mujoco_joints``) make Fetch and read and write each joint's
+own slice."""
 
 import pytest
 
@@ -8,7 +10,9 @@ pytest.importorskip(
 )
 
 import numpy as np  # noqa: E402
+import torch  # noqa: E402
 
+from ber_torchrl.build import env_from_config  # noqa: E402
 from ber_torchrl.envs.goal_gym import make_goal_env  # noqa: E402
 from ber_torchrl.envs.mujoco_joints import (  # noqa: E402
     get_joint_qpos,
@@ -56,3 +60,12 @@ def test_the_getters_read_back_what_the_setters_wrote(push, name, nq, nv):
     set_joint_qvel(model, data, name, np.full(nv, -0.5))
     assert np.array_equal(get_joint_qpos(model, data, name), np.full(nq, 0.25))
     assert np.array_equal(get_joint_qvel(model, data, name), np.full(nv, -0.5))
+
+
+@pytest.mark.parametrize("task", ["fetch_reach", "point_maze", "point_maze_open"])
+def test_each_robotics_task_is_built_and_stepped_on_the_installed_mujoco(config_factory, task):
+    env = env_from_config(config_factory("algo=ber", f"task={task}").task, 2, seed=0)
+    td = env.reset()
+    td["action"] = env.action_spec.rand()
+    out = env.step(td)["next"]
+    assert not torch.equal(out[env.state_key], td[env.state_key])

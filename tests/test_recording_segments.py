@@ -1,7 +1,9 @@
 """The recording in segments, one per checkpoint (``runlog.run_logger``): a run killed with
-SIGKILL leaves every segment up to its last checkpoint readable by ``rerun rrd verify``, and
-its resume records the rest, each epoch once, under the same recording id."""
+SIGKILL leaves every segment up to its last checkpoint readable by ``rerun rrd verify``, its
+resume records the rest, each epoch once, under the same recording id, and a resume that
+fails before its first checkpoint puts back the segment it wrote over."""
 
+import resource
 import shutil
 import subprocess
 import sys
@@ -10,7 +12,7 @@ import pytest
 import torch
 
 from ber_torchrl.runlog.recording import recorded_epochs, recording_id
-from tests.cli import RUN, killed_after, train_cli
+from tests.cli import RUN, files, killed_after, train_cli
 
 
 def _verifies(path) -> bool:
@@ -59,3 +61,17 @@ def test_the_resume_of_a_killed_run_records_each_epoch_once_in_verifiable_segmen
     epochs = [epoch for path in segments for epoch in recorded_epochs(path, "/train/success")]
     assert epochs == list(range(40))
     assert {recording_id(path) for path in segments} == {recording_id(run_dir / "run.rrd")}
+
+
+def test_an_extension_that_fails_before_its_checkpoint_leaves_the_recording_as_it_was(tmp_path):
+    run_dir = tmp_path / "run"
+    assert train_cli(run_dir, "algo=ber", *RUN).returncode == 0
+    before = files(run_dir)
+    limit = (run_dir / "checkpoint.pt").stat().st_size // 2  # a checkpoint cannot be written
+
+    def small_files():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    result = train_cli(None, f"resume={run_dir}", "epochs=45", preexec_fn=small_files)
+    assert result.returncode == 5, result.stderr[-2000:]
+    assert files(run_dir) == before

@@ -66,6 +66,7 @@ class RunLogger:
         self.rerun_enabled = rerun_enabled
         self.recording: rr.RecordingStream | None = None  # the open segment
         self.recording_path: Path | None = None  # its file
+        self._replaced: bytes | None = None  # the file the first segment was written over
         self.next_epoch = start_epoch  # the first epoch not logged yet
         self.progress = Progress(epochs, start_epoch, run_name, show_progress, progress_seconds)
 
@@ -74,7 +75,10 @@ class RunLogger:
         Rerun."""
         if self.recording is None and self.rerun_enabled:
             name = "run.rrd" if epoch == 0 else f"run.resume{epoch}.rrd"
+            first = self.recording_path is None
             self.recording_path = self.run_dir / name
+            if first and self.recording_path.is_file():  # for discard()
+                self._replaced = self.recording_path.read_bytes()
             self.recording = rr.RecordingStream(APPLICATION_ID, recording_id=self.recording_id)
             self.recording.send_recording_name(self.run_dir.name)
             self.recording.save(str(self.recording_path))
@@ -180,8 +184,8 @@ class RunLogger:
 
     def discard(self) -> None:
         """Take back what this resumed run added: its rows of ``metrics.csv`` and its segment
-        of the recording (which replaced the one after the checkpoint: a killed run's epochs
-        past it, or a finished run's summary); used when the resume fails before its first
+        of the recording (the segment it wrote over, a finished run's summary or a killed
+        run's unfinished one, put back); used when the resume fails before its first
         checkpoint."""
         self.close()
         if self._before_columns is not None:
@@ -189,5 +193,8 @@ class RunLogger:
             write_atomically(self.metrics_path, lambda f: f.write(before))
         elif self._metrics_size and self.metrics_path.is_file():
             os.truncate(self.metrics_path, self._metrics_size)
-        if self.recording_path is not None and self.recording_path.name != "run.rrd":
+        if self._replaced is not None:
+            replaced = self._replaced
+            write_atomically(self.recording_path, lambda f: f.write(replaced))
+        elif self.recording_path is not None:
             self.recording_path.unlink(missing_ok=True)

@@ -91,7 +91,8 @@ for part in ${PARTS:-fetch_reach snake point_maze fetch_reach_ddpg}; do
   for seed in ${SEEDS:-${SEEDS_OF[$part]}}; do
     for arm in ${ARMS:-${ARMS_OF[$part]}}; do
       echo "$task $arm $seed ${ARM[$arm]:-} ${BUDGET[$part]} ${OVERRIDES:-}"
-    done | xargs -P "$JOBS" -L 1 bash -c 'run_arm "$@"' _ || status=1
+    done | sed 's/[[:space:]]*$//' | xargs -P "$JOBS" -L 1 bash -c 'run_arm "$@"' _ || status=1
+    # (xargs -L joins a line that ends in a blank to the next: hence the sed)
   done
 done
 if [ "$status" = 0 ]; then end=finished; else end="finished, with failed runs (above)"; fi

@@ -122,7 +122,8 @@ def _preregistered(repo: Path, runs: Path) -> str:
         "PARTS": "snake",
         "SEEDS": "100",
         "ARMS": "ddpg ber",
-        "OVERRIDES": f"{TINY.replace('task.target=[0,0.1] ', '')} epochs=2 task.num_envs=2",
+        # a trailing blank, as an empty OVERRIDES leaves: each arm is still a run of its own
+        "OVERRIDES": f"{TINY.replace('task.target=[0,0.1] ', '')} epochs=2 task.num_envs=2 ",
         "ARCHIVE": "docs/results/preregistered/runs",
     }
     result = subprocess.run(

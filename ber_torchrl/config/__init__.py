@@ -101,7 +101,7 @@ class Config:
     device: str = "cpu"
     threads: int = 1  # torch threads; small networks run fastest single-threaded
     # pin torch's and MKL's CPU dispatch (origin.PINNED_DISPATCH), so that the run's numbers
-    # are the same on every x86-64 CPU, not only on CPUs of this one's instruction set; slower
+    # are the same on every x86-64 CPU, not only on CPUs of this one's instruction set
     reproducible: bool = False
     checkpoint_every: int = 100  # epochs between checkpoints (also written at the end) ...
     checkpoint_minutes: float = 5.0  # ... and minutes between them, whichever comes first

@@ -1,8 +1,12 @@
 """What the docs commit runs as written on any machine: no absolute path of the machine that
-made them."""
+made them, and the errors they show are the program's."""
 
 import re
+import shlex
 import subprocess
+import sys
+
+import pytest
 
 from tests.cli import ROOT
 
@@ -27,3 +31,29 @@ def test_the_docs_and_the_readme_name_no_absolute_machine_path():
 def test_the_absolute_path_check_finds_one():
     assert ABSOLUTE.search("| /work/runs/paper/random_target/ber/seed0 |")
     assert not ABSOLUTE.search("bash sweeps/paper_budget.sh runs/paper_budget")
+
+
+def _shown_errors() -> list[tuple[str, str]]:
+    """The README's ``$ python train.py …`` lines each followed by its ``error: …`` line."""
+    lines = (ROOT / "README.md").read_text().splitlines()
+    return [
+        (command[len("$ python train.py ") :], answer)
+        for command, answer in zip(lines, lines[1:], strict=False)
+        if command.startswith("$ python train.py ") and answer.startswith("error: ")
+    ]
+
+
+@pytest.mark.parametrize(("arguments", "shown"), _shown_errors())
+def test_every_error_the_readme_shows_is_the_programs(arguments, shown):
+    result = subprocess.run(
+        [sys.executable, "train.py", *shlex.split(arguments)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 2 and result.stderr.splitlines() == [shown]
+
+
+def test_the_readme_shows_its_errors():
+    assert len(_shown_errors()) >= 6

@@ -9,6 +9,7 @@
 #
 #   bash sweeps/preregistered.sh [RUNS_DIR] [JOBS]                 # every part, in the plan's order
 #   PARTS=snake SEEDS="100 101" ARMS="ddpg ber" bash sweeps/preregistered.sh
+# Then: python -m ber_torchrl.report preregistered docs/results/preregistered/runs --out docs/results/preregistered
 # OVERRIDES: more train.py overrides for every run (a smoke test's tiny budget; not the study's).
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -1,5 +1,5 @@
-"""python -m ber_torchrl.report bitflip|snake|collapse|robotics <run dirs> [--out DIR]: figures
-and tables;
+"""python -m ber_torchrl.report bitflip|snake|collapse|robotics|preregistered <run dirs>
+[--out DIR]: figures and tables;
 python -m ber_torchrl.report table1 <per_target.csv> [--out DIR]: Table I again, untested.
 
 The figures themselves are made in ``report/bitflip.py`` and ``report/snake.py``, Table I in
@@ -109,6 +109,22 @@ test success).""",
         "python -m ber_torchrl.report robotics docs/results/robotics/runs "
         "--out docs/results/robotics",
     ),
+    "preregistered": (
+        "the pre-registered study: its endpoints and its six paired tests (PLAN.md)",
+        """\
+The pre-registered study (docs/results/preregistered/PLAN.md,
+sweeps/preregistered.sh) from its finished runs, ours and SB3's, each run's arm
+the name of its directory's parent (runs/<task>/<arm>/seed<N>).
+
+Writes into --out: preregistered_tests.md and .csv (per hypothesis H1-H6: the
+pairs by seed, each arm's IQM of the endpoint with its bootstrap interval, the
+probability of improvement with its interval, Wilcoxon's exact signed-rank test,
+Holm's adjusted p and the verdict by the plan's rule) and preregistered_arms.md
+and .csv (per task and arm: env steps to 50 % and 90 %, the collapses, the
+final test success and the hours the runs took).""",
+        "python -m ber_torchrl.report preregistered docs/results/preregistered/runs "
+        "--out docs/results/preregistered",
+    ),
 }
 #: What each study reads (the positional arguments).
 INPUTS = {"table1": "per_target.csv files, or folders holding one"}
@@ -145,6 +161,7 @@ def main(argv: list[str] | None = None) -> int:
     from ber_torchrl.evaluation.study import rebuild_tables
     from ber_torchrl.report.bitflip import report_bitflip
     from ber_torchrl.report.collapse import report_collapse
+    from ber_torchrl.report.preregistered import report_preregistered
     from ber_torchrl.report.robotics import report_robotics
     from ber_torchrl.report.snake import report_snake
 
@@ -154,6 +171,7 @@ def main(argv: list[str] | None = None) -> int:
         "table1": rebuild_tables,
         "collapse": report_collapse,
         "robotics": report_robotics,
+        "preregistered": report_preregistered,
     }
     report = report[args.study]
     try:

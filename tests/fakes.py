@@ -148,7 +148,8 @@ def padded(row: TensorDictBase, length: int) -> TensorDictBase:
 @contextmanager
 def drawn_figures() -> Iterator[dict[str, dict]]:
     """What each figure saved inside the block draws, by file name: ``lines`` (label →
-    y-data of each labelled line) and ``images`` (the arrays of its images)."""
+    y-data of each labelled line), ``images`` (the arrays of its images) and ``xlims`` (each
+    axes' x-range)."""
     drawn: dict[str, dict] = {}
     save = Figure.savefig
 
@@ -160,7 +161,8 @@ def drawn_figures() -> Iterator[dict[str, dict]]:
                 if not line.get_label().startswith("_"):
                     lines.setdefault(line.get_label(), []).append(np.asarray(line.get_ydata()))
             images += [np.asarray(image.get_array()) for image in ax.get_images()]
-        drawn[Path(path).name] = {"lines": lines, "images": images}
+        xlims = [ax.get_xlim() for ax in fig.axes]
+        drawn[Path(path).name] = {"lines": lines, "images": images, "xlims": xlims}
         return save(fig, path, *args, **kwargs)
 
     with pytest.MonkeyPatch.context() as patch:

@@ -11,6 +11,7 @@ from ber_torchrl.evaluation.runs import RunError
 from ber_torchrl.report.__main__ import main
 from ber_torchrl.report.robotics import (
     Learning,
+    _plot,
     on_grid,
     reached,
     report_robotics,
@@ -49,6 +50,17 @@ def test_the_success_on_the_step_grid_is_that_of_the_last_episode_ended_by_then(
     assert on_grid(learning, np.array([5, 10, 25, 35, 40])) == pytest.approx(
         [0, 1, 0.5, 2 / 3, 0.75]
     )
+
+
+def test_the_curves_run_to_the_end_of_the_longest_run(tmp_path):
+    groups = {
+        ("fetch_reach", "her"): [_learning([1] * 60, np.arange(1, 61) * 10)],
+        ("fetch_reach", "ber"): [_learning([0] * 60, np.arange(1, 61) * 100, learner="ber")],
+    }
+    with drawn_figures() as drawn:
+        _plot(groups, tmp_path)
+    (xlim,) = drawn["robotics_fetch_reach.png"]["xlims"]
+    assert xlim[1] >= 6000
 
 
 def _sb3_run(path, seed, successes):

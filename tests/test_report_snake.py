@@ -10,6 +10,7 @@ import torch
 from ber_torchrl.evaluation.controllers import load_controller, load_weights
 from ber_torchrl.learners.actor_critic import q_critics
 from ber_torchrl.report.__main__ import main
+from ber_torchrl.report.figures import mean_band
 from ber_torchrl.report.snake import (
     candidate_actions,
     com_paths,
@@ -62,6 +63,13 @@ def test_each_figure_draws_what_its_caption_says(report):
     paths = drawn["fig9_fixed_target.png"]["lines"]
     assert sorted(paths) == ["ber (seed 0)", "ddpg (seed 0)", "ppo (seed 0)"]
     assert all(len(ys) == 9 for ys in paths.values())
+
+
+def test_the_band_of_a_success_rate_stays_within_0_and_1():
+    # three seeds at 1, 1 and 0: mean ± SD would reach 1.24
+    curves = np.array([[1.0, 1.0], [1.0, 0.0], [0.0, 1.0]])
+    mean, low, high = mean_band(curves)
+    assert (low >= 0).all() and (high <= 1).all() and (low <= mean).all() and (mean <= high).all()
 
 
 def test_recording_holds_the_figures_as_images(report):

@@ -34,21 +34,18 @@ from ber_torchrl.evaluation.seed_statistics import (  # noqa: E402
 )
 from ber_torchrl.evaluation.tables import write_csv, write_markdown  # noqa: E402
 from ber_torchrl.report.aggregates import BOOTSTRAP, improvement_rows, plot_profiles  # noqa: E402
+from ber_torchrl.report.figures import BAND, STYLES, draw_curve, draw_level  # noqa: E402
 from ber_torchrl.report.runs import moving_average  # noqa: E402
 
 SB3 = "sb3_her"
-#: The learners in table order, and their colours.
-COLORS = {
-    "ddpg": "tab:orange",
-    "her": "tab:green",
-    "ber": "tab:blue",
-    "ber_her": "tab:purple",
-    SB3: "tab:gray",
-}
+#: The learners in table order (others after them).
+LEARNERS = ("ddpg", "her", "ber", "ber_her", SB3)
 #: Each arm and the base it is compared with: a BER against the learner it extends, our HER
 #: against SB3's.
 BASES = {"ber": "ddpg", "ber_her": "her", "ber_her_handoff": "her", "her": SB3}
 GRID = 100  # points of each curve
+#: The profiles' colours: the curves'.
+PROFILE_COLORS = {learner: color for learner, (color, _) in STYLES.items()}
 
 
 @dataclass
@@ -190,23 +187,30 @@ PREAMBLE = (
 )
 
 
+def learner_grid(runs: list[Learning]) -> np.ndarray:
+    """The env steps a learner's curve is drawn at: 0 to the end of its longest run."""
+    return np.linspace(0, max(run.steps[-1] for run in runs), GRID)
+
+
 def _plot(groups: dict[tuple[str, str], list[Learning]], out: Path) -> list[Path]:
-    """Per task, the moving success against env steps: mean over seeds and its 95 % band."""
+    """Per task, the moving success against env steps: each learner to the end of its longest
+    run (a shorter run's last value carried on past its end), mean over seeds and its band."""
     written = []
     for task in sorted({task for task, _ in groups}):
-        fig, ax = plt.subplots(figsize=(6, 4))
-        mine = {learner: runs for (t, learner), runs in groups.items() if t == task}
-        end = min(run.steps[-1] for runs in mine.values() for run in runs)
-        grid = np.linspace(0, end, GRID)
-        for learner, runs in mine.items():
+        fig, ax = plt.subplots(figsize=(8, 4.5))
+        for (t, learner), runs in groups.items():
+            if t != task:
+                continue
+            grid = learner_grid(runs)
             curves = np.stack([on_grid(run, grid) for run in runs])
-            band = [stratified_bootstrap([column], np.mean, n_boot=1000) for column in curves.T]
-            color = COLORS.get(learner)
-            ax.plot(grid, curves.mean(0), color=color, label=f"{learner} ({len(runs)} seeds)")
-            ax.fill_between(grid, *np.array(band).T, color=color, alpha=0.2, linewidth=0)
-        ax.set(xlabel="env steps", ylabel="training success (last 50 episodes)", title=task)
+            draw_curve(ax, grid, curves, learner, f"{learner} ({len(runs)} seeds)")
+        draw_level(ax)
+        ax.set(xlabel="env steps (backward trials included)", title=f"{task}\n{BAND}")
+        ax.set(ylabel="training success (last 50 episodes)")
+        ax.title.set_fontsize(9)
+        ax.set_xlim(0, None)
         ax.set_ylim(-0.02, 1.02)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
         fig.tight_layout()
         path = out / f"robotics_{task}.png"
         fig.savefig(path, dpi=120)
@@ -234,7 +238,9 @@ def write_aggregates(groups: dict[tuple[str, str], list[Learning]], out: Path) -
     steps = {key: -np.array([reached(run)[1] for run in runs]) for key, runs in groups.items()}
     thresholds = np.linspace(0.0, 1.0, 101)
     written = [
-        plot_profiles(tests, COLORS, out / "robotics_profiles.png", "test success", thresholds)
+        plot_profiles(
+            tests, PROFILE_COLORS, out / "robotics_profiles.png", "test success", thresholds
+        )
     ]
     rows = improvement_rows({"test success": tests, "env steps to 90 %": steps}, BASES)
     if rows:
@@ -246,8 +252,8 @@ def write_aggregates(groups: dict[tuple[str, str], list[Learning]], out: Path) -
 
 
 def _table_order(learning: Learning) -> tuple:
-    """By task, then learner as in :data:`COLORS` (others after them), then seed."""
-    order = list(COLORS)
+    """By task, then learner as in :data:`LEARNERS` (others after them), then seed."""
+    order = list(LEARNERS)
     rank = order.index(learning.learner) if learning.learner in order else len(order)
     return learning.task, rank, learning.learner, learning.seed
 

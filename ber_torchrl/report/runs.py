@@ -180,14 +180,17 @@ def lowest_after_success(run: Run) -> float | None:
     return None if not len(reached) else float(curve[reached[0] :].min())
 
 
-def seed_curve(runs: list[Run], column: str, window: int) -> tuple[np.ndarray, np.ndarray]:
-    """Mean and sample SD (ddof = 1; 0 for one run) over seeds of the moving-averaged column
-    (truncated to the shortest); the success column's moving average is each run's
-    :func:`success_curve`."""
+def seed_curves(runs: list[Run], column: str, window: int) -> np.ndarray:
+    """The moving-averaged column of each run [seeds, epochs] (truncated to the shortest);
+    the success column's moving average is each run's :func:`success_curve`."""
     length = min(len(run.metrics[column]) for run in runs)
     if column == "success":
-        curves = np.stack([success_curve(run)[:length] for run in runs])
-    else:
-        curves = np.stack([moving_average(run.metrics[column][:length], window) for run in runs])
-    spread = curves.std(0, ddof=1) if len(runs) > 1 else np.zeros(length)
+        return np.stack([success_curve(run)[:length] for run in runs])
+    return np.stack([moving_average(run.metrics[column][:length], window) for run in runs])
+
+
+def seed_curve(runs: list[Run], column: str, window: int) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and sample SD (ddof = 1; 0 for one run) over seeds of :func:`seed_curves`."""
+    curves = seed_curves(runs, column, window)
+    spread = curves.std(0, ddof=1) if len(runs) > 1 else np.zeros(curves.shape[1])
     return curves.mean(0), spread

@@ -2,8 +2,8 @@
 
 - ``fig6_fixed_target.png`` / ``fig8_random_target.png``: return, success rate, average
   distance and average deflection against episodes (the paper's 50-episode moving average,
-  56 episodes for runs recorded before per-episode successes; mean ± sample SD over seeds),
-  one line per algorithm;
+  56 episodes for runs recorded before per-episode successes; mean over seeds and the 95 %
+  bootstrap interval of that mean), one line per algorithm, against episodes on a log axis;
 - ``fig7_<task>_seed<s>.png``: the maximum Q-value over COM positions around the target at
   each snapshot (labelled by the episodes before it) and at the end, BER against DDPG with
   the same seed, and in numbers
@@ -48,11 +48,12 @@ from ber_torchrl.evaluation.protocol import controller_trial  # noqa: E402
 from ber_torchrl.evaluation.runs import Run, find_runs, note  # noqa: E402
 from ber_torchrl.evaluation.tables import write_csv  # noqa: E402
 from ber_torchrl.learners.actor_critic import q_critics  # noqa: E402
+from ber_torchrl.report.figures import BAND, draw_curve, draw_level, line_style  # noqa: E402
 from ber_torchrl.report.runs import (  # noqa: E402
     episodes_per_epoch,
     group_runs,
     run_window,
-    seed_curve,
+    seed_curves,
     window_episodes,
 )
 from ber_torchrl.report.training_table import write_training_tables  # noqa: E402
@@ -89,23 +90,38 @@ def _windows(groups: dict[tuple, list[Run]], task: str) -> str:
     return "/".join(map(str, sorted(sizes))) + " episodes"
 
 
+def _last_episode(task: str, groups: dict[tuple, list[Run]]) -> int:
+    """The last episode of the task's longest run."""
+    return max(
+        paper_episode(len(run.metrics["epoch"]), episodes_per_epoch(run))
+        for (t, _), runs in groups.items()
+        if t == task
+        for run in runs
+    )
+
+
 def plot_curves(task: str, groups: dict[tuple, list[Run]], out: Path) -> Path:
-    fig, axes = plt.subplots(1, len(CURVES), figsize=(4 * len(CURVES), 3.4))
+    """Figs. 6 and 8: each panel against episodes on a log axis, to the longest run's end;
+    each algorithm's mean over the episodes all its seeds ran, and its band."""
+    fig, axes = plt.subplots(1, len(CURVES), figsize=(4 * len(CURVES), 3.6))
     for (run_task, algo), runs in groups.items():
         if run_task != task:
             continue
-        for ax, (column, title) in zip(axes, CURVES, strict=True):
-            mean, sd = seed_curve(runs, column, run_window(runs[0]))
-            episodes = paper_episode(np.arange(len(mean)) + 1, episodes_per_epoch(runs[0]))
-            ax.plot(episodes, mean, label=f"{algo} ({len(runs)} seeds)")
-            ax.fill_between(episodes, mean - sd, mean + sd, alpha=0.25)
-            ax.set_title(title)
-            ax.set_xlabel("episode")
+        for ax, (column, _) in zip(axes, CURVES, strict=True):
+            curves = seed_curves(runs, column, run_window(runs[0]))
+            episodes = paper_episode(np.arange(curves.shape[1]) + 1, episodes_per_epoch(runs[0]))
+            draw_curve(ax, episodes, curves, algo, f"{algo} ({len(runs)} seeds)")
+    for ax, (_, title) in zip(axes, CURVES, strict=True):
+        ax.set(title=title, xlabel="episode (log scale)", xscale="log")
+        ax.margins(x=0)
+        ax.set_xlim(right=_last_episode(task, groups))
+    draw_level(axes[1])
+    axes[1].set_ylim(-0.02, 1.02)
     axes[0].legend(fontsize=8)
     number = FIGURE_OF_TASK[task]
     fig.suptitle(
         f"Fig. {number}, {task}: moving average over {_windows(groups, task)}, "
-        "mean ± sample SD over seeds"
+        f"mean over seeds; dotted: 90 % success\n{BAND}"
     )
     return _save(fig, out / f"fig{number}_{task}.png")
 
@@ -295,10 +311,10 @@ def plot_paths(task: str, groups, out: Path) -> Path:
         period = controller.env.params.period
         for col, path in enumerate(com_paths(controller, targets)):
             time = np.arange(len(path)) * period
-            label = f"{algo} (seed {run.config.seed})"
-            axes[0, col].plot(path[:, 0], path[:, 1], label=label)
-            axes[1, col].plot(time, path[:, 0], label=label)
-            axes[2, col].plot(time, path[:, 1], label=label)
+            label, style = f"{algo} (seed {run.config.seed})", line_style(algo)
+            axes[0, col].plot(path[:, 0], path[:, 1], label=label, **style)
+            axes[1, col].plot(time, path[:, 0], label=label, **style)
+            axes[2, col].plot(time, path[:, 1], label=label, **style)
     for col, (x, y) in enumerate(PATH_TARGETS):
         axes[0, col].plot(0.0, 0.0, "ko", markersize=4)
         axes[0, col].plot(x, y, "r*", markersize=10)

@@ -10,19 +10,19 @@ import numpy as np
 from ber_torchrl.episodes import SUCCESS_LEVEL
 from ber_torchrl.evaluation.seed_statistics import BOOT_SEED
 
-#: Each learner's (colour, line style): no two share a colour, and neighbours in a legend
-#: differ in line style too, for readers who cannot tell the colours apart.
+#: Each learner's (colour, line style): no two share either, so that readers who cannot
+#: tell the colours apart can tell the lines apart.
 STYLES = {
     "ddpg": ("tab:orange", "-"),
     "her": ("tab:green", "--"),
     "ber": ("tab:blue", "-."),
     "ber_her": ("tab:purple", ":"),
-    "sb3_her": ("tab:gray", "-"),
-    "ber_her_handoff": ("tab:brown", "--"),
-    "ppo": ("tab:red", "-."),
-    "ber_td3": ("tab:pink", ":"),
-    "ber_distil": ("tab:olive", "-"),
-    "ber_handoff": ("tab:cyan", "--"),
+    "sb3_her": ("tab:gray", (0, (5, 1))),
+    "ber_her_handoff": ("tab:brown", (0, (3, 1, 1, 1, 1, 1))),
+    "ppo": ("tab:red", (0, (1, 1))),
+    "ber_td3": ("tab:pink", (0, (8, 2, 1, 2))),
+    "ber_distil": ("tab:olive", (0, (5, 3))),
+    "ber_handoff": ("tab:cyan", (0, (2, 3))),
 }
 #: The resamples of a curve's band.
 BAND_RESAMPLES = 1000

@@ -63,6 +63,8 @@ RESUMABLE_KEYS = (
     "device",
     "threads",
     "eval_episodes",
+    "eval_every",
+    "reproducible",
     "checkpoint_every",
     "checkpoint_minutes",
     "progress_seconds",
@@ -119,6 +121,7 @@ def upgrade_saved(saved: dict[str, Any]) -> dict[str, Any]:
     ber.setdefault("backward_rows", "all")
     ber.setdefault("time_reversal", False)
     ber.setdefault("twin_goal", "start")
+    ber.setdefault("future_share", 0.5)  # read by twin_goal=mix alone
     env = saved.get("task", {}).get("env", {})
     if str(env.get("_target_", "")).endswith("GoalGymEnv"):
         env.setdefault("paired", False)

@@ -27,7 +27,7 @@ from tensordict import TensorDictBase
 from torchrl.envs import EnvBase
 
 from ber_torchrl.branch import first_difference, lineage
-from ber_torchrl.build import build_parts, env_from_config, loggers_from_config
+from ber_torchrl.build import build_parts, loggers_from_config
 from ber_torchrl.checkpoint import (
     CheckpointError,
     LoopState,
@@ -40,9 +40,9 @@ from ber_torchrl.checkpoint import (
     save_snapshot,
 )
 from ber_torchrl.config import Config
-from ber_torchrl.envs.protocols import BodyView, Curriculum
+from ber_torchrl.envs.protocols import Curriculum
 from ber_torchrl.episodes import SUCCESSES_COLUMN, extend_window, paper_episode, parse_successes
-from ber_torchrl.evaluation.protocol import greedy_figures
+from ber_torchrl.evaluation.protocol import greedy_test, test_env
 from ber_torchrl.failures import BranchFailed, NumericsError, is_bug, run_failure
 from ber_torchrl.learners import Learner
 from ber_torchrl.origin import ORIGIN_NAME, recorded
@@ -55,6 +55,7 @@ from ber_torchrl.run_directory import (
     write_text_atomically,
 )
 from ber_torchrl.runlog import RunLogger
+from ber_torchrl.runlog.episode import log_episode
 from ber_torchrl.trials import MASK_KEY, epoch_trials
 
 
@@ -62,29 +63,6 @@ def seed_everything(seed: int) -> None:
     """Seed torch's global generator (exploration, minibatch sampling) and NumPy's."""
     torch.manual_seed(seed)
     np.random.seed(seed)
-
-
-#: The test env's seed, apart from training's: the same starts and goals at every test.
-_TEST_SEED = 1_000_003
-
-
-def test_env(config: Config, episodes: int) -> EnvBase:
-    return env_from_config(
-        config.task, episodes, seed=config.seed + _TEST_SEED, device=config.device, evaluation=True
-    )
-
-
-def greedy_test(
-    config: Config, learner: Learner, episodes: int, env: EnvBase | None = None
-) -> dict[str, float]:
-    """Greedy test trials on fresh starts and goals (a seed stream apart from training);
-    ``env``: a :func:`test_env` to reuse, its seed set again so that it draws the same ones."""
-    if env is None:
-        env = test_env(config, episodes)
-    else:
-        env.set_seed(config.seed + _TEST_SEED)
-    stats = greedy_figures(env, learner.policy)
-    return {f"eval_{key}": value.float().mean().item() for key, value in stats.items()}
 
 
 def _check_finite(epoch: int, trajectory: TensorDictBase, env) -> None:
@@ -415,20 +393,3 @@ class _Run:
 def _episodes(epoch: int | None, num_envs: int) -> int | None:
     """The forward episodes run by the end of epoch ``epoch`` (counted from 0)."""
     return None if epoch is None else paper_episode(epoch + 1, num_envs)
-
-
-def log_episode(logger: RunLogger, epoch: int, trajectory: TensorDictBase, env) -> None:
-    """The first env's episode: its states as a (time × state) tensor and its goal; for an
-    env with a body (``BodyView``: the snake), the COM path, the target and the body shape
-    at each step."""
-    row = trajectory[(0,) * (trajectory.ndim - 1)]
-    row = row[row[MASK_KEY]]
-    states = torch.cat([row[env.state_key][:1], row["next", env.state_key]])
-    logger.log_tensor(epoch, "episode/states", states.cpu().numpy())
-    logger.log_tensor(epoch, "episode/goal", row[env.goal_key][:1].cpu().numpy())
-    if isinstance(env, BodyView):
-        bodies = env.body_polyline(row["next"])
-        path = torch.cat([row[env.achieved_goal_key][:1], row["next", env.achieved_goal_key]])
-        logger.log_lines(epoch, "episode/com_path", [path.cpu().numpy()])
-        logger.log_points(epoch, "episode/target", row[env.goal_key][:1].cpu().numpy())
-        logger.log_lines(epoch, "episode/body", list(bodies.cpu().numpy()))

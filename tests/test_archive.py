@@ -41,7 +41,7 @@ def _per_target(directory):
 def test_an_archive_keeps_the_sweeps_layout_and_no_checkpoint(archive):
     for algo in ("ber", "ppo"):
         files = sorted(p.name for p in (archive / "fixed_target" / algo).iterdir())
-        assert files == ["config.yaml", "metrics.csv", "policy.pt", "summary.json"]
+        assert files == ["config.yaml", "metrics.csv", "origin.json", "policy.pt", "summary.json"]
 
 
 def test_an_archived_run_gives_the_runs_own_test_figures(sweep, archive, tmp_path):

@@ -116,7 +116,7 @@ def test_a_resume_whose_config_dir_is_gone_names_it(trained, tmp_path):
 def test_the_pages_reversibility_command_measures_k_with_its_config_dir(user_folder):
     result = _run_as_written(_command("reversibility"), user_folder)
     assert result.returncode == 0, result.stderr[-2000:]
-    (said,) = re.findall(r"`(verdict: .*?)`", PAGE.read_text())
+    (said,) = re.findall(r"`(verdict, twins: .*?)`", PAGE.read_text())
     assert said in result.stdout
 
 

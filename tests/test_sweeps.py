@@ -94,7 +94,7 @@ def test_a_rerun_without_the_run_directories_skips_the_archived_runs(repo, tmp_p
 
 def test_a_launcher_runs_the_study_as_one_multirun_and_archives_it(repo, tmp_path):
     _study(repo, tmp_path / "runs", launcher="submitit_local")
-    assert len(_committed(repo)) == 8
+    assert len(_committed(repo)) == 10  # 2 runs × 5 files
     assert sorted(p.name for p in (tmp_path / "runs" / "fixed_target" / "ddpg").iterdir()) == [
         "seed0",
         "seed1",

@@ -2,7 +2,7 @@
 
 Greedy (deterministic) episodes from the paper's start, batched, one per env: to targets
 drawn once from the whole half ring, the same for every controller (``evaluate``,
-:func:`evaluate_controller`), or to goals the env draws itself (``training.greedy_test``
+:func:`evaluate_controller`), or to goals the env draws itself (:func:`greedy_test`
 at the end of a run). Either way the per-episode figures are ``trials.trial_stats``'s.
 """
 
@@ -25,6 +25,7 @@ from ber_torchrl.trials import run_trial, trial_stats
 
 if TYPE_CHECKING:
     from ber_torchrl.evaluation.controllers import Controller
+    from ber_torchrl.learners import Learner
 
 
 def draw_test_targets(count: int, seed: int) -> torch.Tensor:
@@ -88,3 +89,27 @@ def evaluate_controller(controller: Controller, targets: torch.Tensor) -> Result
     stats = trial_stats(trajectory, env)
     figures = {key: value.float().cpu().numpy() for key, value in stats.items()}
     return Result(controller, figures, seconds)
+
+
+#: The test env's seed, apart from training's: the same starts and goals at every test.
+_TEST_SEED = 1_000_003
+
+
+def test_env(config: Config, episodes: int) -> EnvBase:
+    """A run's test env: ``episodes`` rows on the test's own seed stream."""
+    return env_from_config(
+        config.task, episodes, seed=config.seed + _TEST_SEED, device=config.device, evaluation=True
+    )
+
+
+def greedy_test(
+    config: Config, learner: Learner, episodes: int, env: EnvBase | None = None
+) -> dict[str, float]:
+    """Greedy test trials on fresh starts and goals (a seed stream apart from training);
+    ``env``: a :func:`test_env` to reuse, its seed set again so that it draws the same ones."""
+    if env is None:
+        env = test_env(config, episodes)
+    else:
+        env.set_seed(config.seed + _TEST_SEED)
+    stats = greedy_figures(env, learner.policy)
+    return {f"eval_{key}": value.float().mean().item() for key, value in stats.items()}

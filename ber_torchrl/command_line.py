@@ -6,7 +6,8 @@ code 1. :func:`check_command_line` composes every job first, with Hydra's own pa
 expansion and compose API, and turns the first failure into one line naming the key (and, for
 a sweep, the job): ``error: epochs: must be an integer, got 1.5``, exit code 2, before any
 directory exists. Nothing here imports torch until the task's env class is checked
-(:func:`check_env`), once every key is.
+(:func:`check_env`), once every key is; then the replay's size against the memory available
+(``memory_check``, exit code 6).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from omegaconf.errors import (
 from ber_torchrl.config import Config, ConfigError
 from ber_torchrl.config.loggers import check_logger_packages
 from ber_torchrl.launch import prepare, task_config, task_config_dir
+from ber_torchrl.memory_check import check_memory
 from ber_torchrl.origin import pin_dispatch
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
@@ -109,6 +111,7 @@ def _check_job(config_name: str, overrides: list[str], number: int, multirun: bo
     check_logger_packages(config.logger)
     pin_dispatch(config.reproducible)  # before check_env loads torch
     check_env(config)
+    check_memory(config)
 
 
 def _check_timeout(cfg: DictConfig) -> None:

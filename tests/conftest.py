@@ -57,7 +57,8 @@ def _starts_a_process(function, seen: set) -> bool:
 
 def pytest_collection_modifyitems(items):
     """Mark ``slow`` every test whose function or fixtures reach a training or a subprocess
-    (``train``, ``tests/cli.py``'s runners, ``subprocess``): ``-m "not slow"`` leaves them out."""
+    (``train``, ``tests/cli.py``'s runners, ``subprocess``): ``-m "not slow"`` leaves them out.
+    The few other tests over 10 s (``--durations``) carry ``@pytest.mark.slow`` themselves."""
     for item in items:
         fixtures = getattr(item, "_fixtureinfo", None)
         defs = fixtures.name2fixturedefs.values() if fixtures else ()

@@ -100,6 +100,7 @@ def test_a_damaged_run_file_archives_no_run(sweep, tmp_path, capsys, kind):
     assert not (tmp_path / "a").exists()
 
 
+@pytest.mark.slow  # 21 s on 2 loaded cores: out of the fast lane
 def test_every_archived_run_in_the_repository_passes_the_checks():
     """Archived by older versions too: each loads for evaluate and for report. The collapse
     study's branches (its screens too) keep no networks, only what its tables read: they load

@@ -182,6 +182,7 @@ def test_the_interval_holds_the_estimate(aggregate):
     assert low <= estimate <= high and low < high
 
 
+@pytest.mark.slow  # 16 s on 2 loaded cores: out of the fast lane
 @pytest.mark.parametrize("aggregate", AGGREGATES.values(), ids=AGGREGATES)
 def test_the_interval_shrinks_with_more_runs(aggregate):
     rng = np.random.default_rng(2)

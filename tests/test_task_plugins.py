@@ -154,6 +154,7 @@ def test_an_env_that_sets_no_rng_is_refused_once_built_naming_it(config_factory)
 # -- runs saved before envs were plug-ins ---------------------------------------------------
 
 
+@pytest.mark.slow  # 55 s on 2 loaded cores: out of the fast lane
 def test_every_archived_runs_config_loads_naming_its_env():
     """The snake's runs, saved before envs were plug-ins, and the gymnasium tasks' after."""
     assert len(ARCHIVED) > 20

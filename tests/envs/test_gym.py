@@ -153,6 +153,7 @@ def _snake(**kwargs):
 SNAKE_ACTIONS = np.array([[0.5, -0.3, 1.0], [-0.8, 0.2, -1.0], [1.0, 1.0, 0.0]], np.float32)
 
 
+@pytest.mark.slow  # 85 s on 2 loaded cores: out of the fast lane
 def test_snake_gymnasium_env_checker_passes():
     with pytest.warns(UserWarning, match="infinity"):  # unbounded positions, as in the TorchRL spec
         gymnasium_check_env(_snake().unwrapped, skip_render_check=True)

@@ -249,6 +249,7 @@ def test_unstable_step_size_is_refused_when_the_env_is_built():
         SoftSnakeEnv(dt=0.1)
 
 
+@pytest.mark.slow  # 31 s on 2 loaded cores: out of the fast lane
 def test_float64_on_request():
     env = SoftSnakeEnv(batch_size=2, dtype=torch.float64)
     check_env_specs(env)

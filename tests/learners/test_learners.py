@@ -98,6 +98,7 @@ def test_ppos_warm_up_trials_join_its_first_batch_and_later_trials_replace_it():
     assert len(replay.forward_replay) == lengths[3]
 
 
+@pytest.mark.slow  # 12 s on 2 loaded cores: out of the fast lane
 def test_compiled_loss_takes_the_same_step_as_eager():
     # Three steps each: the later losses and the parameters (networks and targets) show
     # that the compiled loss's gradients move the networks as the eager loss's do.

@@ -374,8 +374,11 @@ def test_overwrite_removes_only_the_runs_own_files_and_names_the_rest(tmp_path, 
 # -- failures inside a run -------------------------------------------------------------
 
 
-def test_a_buffer_too_big_for_memory_is_one_line(tmp_path):
-    result = train_cli(tmp_path / "run", *RUN[:1], "epochs=2", f"algo.buffer_size={10**14}")
+def test_a_buffer_too_big_for_memory_past_the_launch_check_is_one_line(tmp_path):
+    """The allocation's own failure, for a run the estimate (memory_check) lets through."""
+    unchecked = "import ber_torchrl.command_line as c; c.check_memory = lambda config: None"
+    args = (*RUN[:1], "epochs=2", f"algo.buffer_size={10**14}")
+    result = _train_with(unchecked, tmp_path / "run", *args)
     line = _one_line(result, Exit.OUT_OF_MEMORY)
     assert line.startswith(f"error: out of memory at epoch 0 (algo.buffer_size={10**14},")
 

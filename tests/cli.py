@@ -38,6 +38,13 @@ def killed_after(run_dir, rows, *overrides):
     return process
 
 
+def finished_run(run_dir, *overrides):
+    """``run_dir`` after a run of ``overrides`` there (no recording) that finished."""
+    result = train_cli(run_dir, *overrides, "rerun.enabled=false")
+    assert result.returncode == 0, result.stderr[-2000:]
+    return run_dir
+
+
 def metrics(run_dir):
     """metrics.csv without the wall clock, the one column that may differ."""
     with (Path(run_dir) / "metrics.csv").open() as f:

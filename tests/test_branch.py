@@ -8,17 +8,14 @@ from omegaconf import OmegaConf
 
 from ber_torchrl.branch import first_difference
 from ber_torchrl.saved_config import upgrade_saved
-from tests.cli import metrics, train_cli
+from tests.cli import finished_run, metrics, train_cli
 
 PARENT = ["algo=ber", "task.n_bits=3", "epochs=8", "eval_episodes=0", "threads=1"]
 
 
 @pytest.fixture(scope="module")
 def parent(tmp_path_factory):
-    run_dir = tmp_path_factory.mktemp("parent")
-    result = train_cli(run_dir, *PARENT, "rerun.enabled=false")
-    assert result.returncode == 0, result.stderr[-2000:]
-    return run_dir
+    return finished_run(tmp_path_factory.mktemp("parent"), *PARENT)
 
 
 def branch(parent, run_dir, epoch, *overrides):

@@ -8,17 +8,14 @@ import pytest
 import torch
 
 from ber_torchrl.origin import ORIGIN_NAME, PINNED_DISPATCH, here, recorded, replay_obstacle
-from tests.cli import metrics, train_cli
+from tests.cli import finished_run, metrics, train_cli
 
 PARENT = ["algo=ber", "task.n_bits=3", "epochs=6", "eval_episodes=0", "threads=1"]
 
 
 @pytest.fixture(scope="module")
 def parent(tmp_path_factory):
-    run_dir = tmp_path_factory.mktemp("parent")
-    result = train_cli(run_dir, *PARENT, "rerun.enabled=false")
-    assert result.returncode == 0, result.stderr[-2000:]
-    return run_dir
+    return finished_run(tmp_path_factory.mktemp("parent"), *PARENT)
 
 
 def _made_elsewhere(parent, tmp_path, **record):

@@ -7,8 +7,6 @@ arms such as ``ber_her_rf`` share their ``algo.name``. Env steps hold every back
 
 from __future__ import annotations
 
-import csv
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,6 +21,7 @@ from ber_torchrl.evaluation.seed_statistics import (
     stratified_bootstrap,
 )
 from ber_torchrl.evaluation.tables import write_csv, write_markdown
+from ber_torchrl.report import robotics
 from ber_torchrl.report.runs import moving_average
 
 #: PLAN.md's confirmatory family: (name, task, X, Y, endpoint).
@@ -108,18 +107,17 @@ def ours(path: Path) -> Endpoints:
 
 def sb3(path: Path) -> Endpoints:
     """A run of ``benchmarks/sb3_goal_her.py``: no periodic test, so no AUC."""
-    summary = json.loads((path / "summary.json").read_text())
-    with open(path / "episodes.csv", newline="") as file:
-        rows = list(csv.DictReader(file))
+    run = robotics.sb3(path)
+    no_test = (np.array([]), np.array([]))
     return _endpoints(
-        summary["task"],
+        run.task,
         path.parent.name,
-        int(summary["seed"]),
-        np.array([float(r["success"]) for r in rows]),
-        np.array([int(r["env_steps"]) for r in rows]),
-        (np.array([]), np.array([])),
-        float(summary["eval_success"]),
-        float(summary["wall_s"]),
+        run.seed,
+        run.successes,
+        run.steps,
+        no_test,
+        run.test_success,
+        run.wall_s,
     )
 
 

@@ -99,8 +99,8 @@ NUMBER, INTEGER, INTEGER_OR_NULL = (float, int), (int,), (int, type(None))
 _EXPECTED = {NUMBER: "a number", INTEGER: "an integer", INTEGER_OR_NULL: "an integer or null"}
 #: The fields of summary.json as ``training.train`` writes them, and their types; a
 #: ``*_to_90`` is null when the run never reached 90 %. The ``eval_`` fields are the greedy
-#: test's (``training.greedy_test``), written when config.yaml's ``eval_episodes`` > 0; an env
-#: adds its own figures beside them (the snake's ``eval_distance``...), numbers too.
+#: test's (``evaluation.protocol.greedy_test``), written when config.yaml's ``eval_episodes``
+#: > 0; an env adds its own figures beside them (the snake's ``eval_distance``...), numbers too.
 SUMMARY_FIELDS: dict[str, tuple[type, ...]] = {
     "epochs": INTEGER,
     "env_steps": INTEGER,

@@ -12,12 +12,11 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from ber_torchrl.validation.cpu_dispatch import train
+
 RUNS = {
     "bitflip_dqn": ["algo=dqn", "task=bitflip", "task.n_bits=8", "epochs=150"],
     "snake_ddpg": [
@@ -31,10 +30,8 @@ RUNS = {
 
 
 def wall(run: list[str], run_dir: Path, pinned: bool) -> float:
-    extra = ["reproducible=true"] if pinned else []
-    command = [sys.executable, "train.py", *run, *extra, "rerun.enabled=false", "threads=1"]
-    command += ["eval_episodes=0", f"hydra.run.dir={run_dir}"]
-    subprocess.run(command, cwd=ROOT, check=True, capture_output=True)
+    extra = ["eval_episodes=0", *(["reproducible=true"] if pinned else [])]
+    train(run, run_dir, {}, extra)
     return json.loads((run_dir / "summary.json").read_text())["wall_s"]
 
 

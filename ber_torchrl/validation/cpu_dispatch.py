@@ -20,12 +20,13 @@ with ``reproducible=true``, which sets the variables that pin them (:mod:`ber_to
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+from ber_torchrl.branch import completed_epochs, first_difference
 
 ROOT = Path(__file__).resolve().parents[2]
 #: The ways another CPU would dispatch, as the variables that imitate them here.
@@ -47,23 +48,6 @@ RUNS = {
     ],
     "snake_sac": ["algo=sac", "task=random_target", "task.max_steps=4", "epochs=6"],
 }
-_UNCOMPARED = ("wall_s",)
-
-
-def _metrics(run_dir: Path) -> list[dict[str, str]]:
-    with (run_dir / "metrics.csv").open(newline="") as f:
-        return [{k: v for k, v in r.items() if k not in _UNCOMPARED} for r in csv.DictReader(f)]
-
-
-def first_difference(a: list[dict[str, str]], b: list[dict[str, str]]) -> str | None:
-    """``epoch i, column c`` where two metrics tables first differ; None where equal."""
-    for epoch, (x, y) in enumerate(zip(a, b, strict=True)):
-        for column in x:
-            if x[column] != y.get(column):
-                return f"epoch {epoch}, {column}"
-    return None
-
-
 def train(run: list[str], run_dir: Path, env: dict[str, str], extra: list[str]) -> None:
     command = [sys.executable, "train.py", *run, *extra, "rerun.enabled=false", "threads=1"]
     command.append(f"hydra.run.dir={run_dir}")
@@ -84,13 +68,15 @@ def main() -> None:
     print(f"cpu_dispatch: {args.mode} runs into {out}", flush=True)
     print(f"| run | {' | '.join(DISPATCH)} |\n|---|{'---|' * len(DISPATCH)}", flush=True)
     for name, run in RUNS.items():
-        train(run, out / name / "host", {}, extra)
-        host = _metrics(out / name / "host")
+        host = out / name / "host"
+        train(run, host, {}, extra)
         cells = []
         for dispatch, env in DISPATCH.items():
             train(run, out / name / dispatch, env, extra)
-            difference = first_difference(host, _metrics(out / name / dispatch))
-            cells.append("same" if difference is None else f"differs at {difference}")
+            # the branch's own check of a replay: the wall clock aside, NaN equal to NaN
+            difference = first_difference(host, out / name / dispatch, completed_epochs(host))
+            where = None if difference is None else difference.split(":")[0]
+            cells.append("same" if where is None else f"differs at {where}")
         print(f"| {name} | {' | '.join(cells)} |", flush=True)
 
 

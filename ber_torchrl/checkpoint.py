@@ -32,7 +32,7 @@ from ber_torchrl.run_directory import (
     snapshot_name,
     write_atomically,
 )
-from ber_torchrl.saved_config import run_identity, upgrade_saved
+from ber_torchrl.saved_config import run_identity, saved_identity
 
 #: A finished run's greedy policy alone (``python -m ber_torchrl.archive``): small enough for git.
 POLICY_NAME = "policy.pt"
@@ -144,7 +144,7 @@ def read_checkpoint(run_dir: Path, config: Config) -> dict[str, Any]:
     _check_parts(path, state)
     identity = run_identity(config)
     try:
-        saved = upgrade_saved(state["identity"])
+        saved = saved_identity(state["identity"])
         if set(saved) != set(identity):
             raise KeyError("identity")
     except (KeyError, TypeError, AttributeError):

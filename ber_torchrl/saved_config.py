@@ -85,6 +85,14 @@ def run_identity(config: Config) -> dict[str, Any]:
     return {key: value for key, value in asdict(config).items() if key not in left_out}
 
 
+def saved_identity(saved: dict[str, Any]) -> dict[str, Any]:
+    """A checkpoint's identity as :func:`run_identity` reads today: upgraded, and less the
+    keys that became resumable after it was written (``eval_every`` and ``reproducible``
+    were part of a run's identity when they were added)."""
+    left_out = (*RESUMABLE_KEYS, *LAUNCH_KEYS)
+    return {key: value for key, value in upgrade_saved(saved).items() if key not in left_out}
+
+
 def upgrade_saved(saved: dict[str, Any]) -> dict[str, Any]:
     """A saved run's settings (``config.yaml``'s, or a checkpoint's identity) as they read
     today, in place.

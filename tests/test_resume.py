@@ -109,6 +109,17 @@ def test_a_run_saved_with_the_paper_schedule_name_resumes(tmp_path, finished_run
     assert metrics(run_dir)[:40] == metrics(finished_run) and len(metrics(run_dir)) == 45
 
 
+def test_a_checkpoint_saved_before_a_key_became_resumable_resumes(tmp_path, finished_run):
+    """``eval_every`` and ``reproducible`` were part of a checkpoint's identity when added."""
+    run_dir = _stopped_copy(tmp_path, finished_run)
+    state = torch.load(run_dir / "checkpoint.pt", weights_only=False)
+    state["identity"].update(eval_every=0, reproducible=False)
+    torch.save(state, run_dir / "checkpoint.pt")
+    result = train_cli(run_dir, f"resume={run_dir}")
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert metrics(run_dir) == metrics(finished_run)
+
+
 def test_a_run_saved_under_an_older_key_name_resumes_given_the_new_name(tmp_path, finished_run):
     """``algo.ber.backward_draws`` was saved as ``backward_replay``: the override is compared
     with the upgraded config, not refused as a change."""

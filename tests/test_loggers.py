@@ -89,8 +89,9 @@ def test_wandb_with_no_account_logs_offline_and_a_resume_continues_the_same_run(
     run_dir = tmp_path / "run"
     _run(config_factory, run_dir, "epochs=4", "logger=wandb")
     _run(config_factory, run_dir, "epochs=6", "logger=wandb", resume=True)
-    pieces = sorted((run_dir / "loggers" / "wandb").glob("offline-run-*"))
-    run_ids = {piece.name.split("-", 3)[3] for piece in pieces}
+    # one offline folder per session; W&B suffixes a folder's name when two share a second
+    pieces = sorted((run_dir / "loggers" / "wandb").glob("offline-run-*/run-*.wandb"))
+    run_ids = {piece.stem.removeprefix("run-") for piece in pieces}
     assert len(pieces) == 2 and len(run_ids) == 1
     assert run_ids.pop().startswith("bitflip-dqn-seed0-")  # the run's recording id
 

@@ -51,7 +51,7 @@ from ber_torchrl.saved_config import (
 
 
 class Exit(IntEnum):
-    """train.py's exit codes (the README's table lists each); a stop by signal N is 128 + N."""
+    """train.py's exit codes (docs/cli.md's table lists each); a stop by signal N is 128 + N."""
 
     DONE = 0  # finished, or finished already
     BAD_INPUT = 2  # a value, a key or a directory refused before any work

@@ -22,7 +22,7 @@ hydra:
       soft snake robot. Writes config.yaml, metrics.csv, summary.json, checkpoint.pt and
       run.rrd into outputs/<task>/<algo>/seed<seed>_<time>/ (or hydra.run.dir=DIR).
 
-      Main keys (all of them: the dataclasses in ber_torchrl/config/; README "Configs"):
+      Main keys (all of them: the dataclasses in ber_torchrl/config/; docs/cli.md):
         algo=dqn|ddpg|td3|sac|ppo|her|ber|ber_her|ber_distil|ber_handoff|ber_her_handoff
                                                      the learner and its replay (conf/algo/)
         task=bitflip|fixed_target|random_target      the bit flip, or the snake robot
@@ -31,10 +31,10 @@ hydra:
         seed=0   epochs=2000   task.n_bits=8   algo.base=auto|dqn|ddpg|td3|sac
         task.num_envs=1   task.robot.wiring=per_actuator|per_section   (the snake)
         checkpoint_every=100   checkpoint_minutes=5   progress_seconds=60
-        logger=csv|tensorboard|wandb|[tensorboard,wandb]   TorchRL's loggers (README "Loggers")
+        logger=csv|tensorboard|wandb|[tensorboard,wandb]   TorchRL's loggers (docs/runs.md "Loggers")
         resume=<run dir>|auto   overwrite=true       continue a run, or start afresh over one
         branch=<run dir> branch_epoch=N              replay a run to epoch N, then go on with
-                                                     the other overrides (README "Counterfactual branches")
+                                                     the other overrides (docs/runs.md "Counterfactual branches")
 
       Examples:
         python train.py algo=ber task=bitflip task.n_bits=12 seed=1
@@ -42,7 +42,7 @@ hydra:
 
       Ctrl-C (or SIGTERM) stops at the end of the epoch with a checkpoint (exit 130/143).
       A bad value, key or directory stops before any work with one line naming it (exit 2);
-      a directory another run is using, with its PID (exit 4). All exit codes: the README.
+      a directory another run is using, with its PID (exit 4). All exit codes: docs/cli.md.
       Hydra's own options: python train.py --hydra-help; the composed config: --cfg job.
   run:
     # resume=<run dir> continues in that directory; otherwise a new one per run

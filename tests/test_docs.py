@@ -34,17 +34,22 @@ def test_the_absolute_path_check_finds_one():
 
 
 def _shown_errors() -> list[tuple[str, str]]:
-    """The README's ``$ python train.py …`` lines each followed by its ``error: …`` line."""
-    lines = (ROOT / "README.md").read_text().splitlines()
-    return [
-        (command[len("$ python train.py ") :], answer)
-        for command, answer in zip(lines, lines[1:], strict=False)
-        if command.startswith("$ python train.py ") and answer.startswith("error: ")
-    ]
+    """The ``$ python train.py …`` lines of the README and docs/ each followed by its
+    ``error: …`` line."""
+    pages = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+    shown = []
+    for page in pages:
+        lines = page.read_text().splitlines()
+        shown += [
+            (command[len("$ python train.py ") :], answer)
+            for command, answer in zip(lines, lines[1:], strict=False)
+            if command.startswith("$ python train.py ") and answer.startswith("error: ")
+        ]
+    return shown
 
 
 @pytest.mark.parametrize(("arguments", "shown"), _shown_errors())
-def test_every_error_the_readme_shows_is_the_programs(arguments, shown):
+def test_every_error_the_docs_show_is_the_programs(arguments, shown):
     result = subprocess.run(
         [sys.executable, "train.py", *shlex.split(arguments)],
         cwd=ROOT,
@@ -55,5 +60,16 @@ def test_every_error_the_readme_shows_is_the_programs(arguments, shown):
     assert result.returncode == 2 and result.stderr.splitlines() == [shown]
 
 
-def test_the_readme_shows_its_errors():
+def test_the_docs_show_their_errors():
     assert len(_shown_errors()) >= 6
+
+
+def test_every_relative_link_of_the_docs_is_a_file_of_the_repository():
+    pages = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+    broken = [
+        f"{page.relative_to(ROOT)}: {link}"
+        for page in pages
+        for link in re.findall(r"\]\(([^)#\s]+)\)", page.read_text())
+        if not link.startswith(("http://", "https://")) and not (page.parent / link).exists()
+    ]
+    assert broken == []

@@ -427,8 +427,7 @@ def test_a_stop_during_start_up_leaves_no_directory_and_no_traceback(tmp_path, n
     # start-up made to last a minute, so that the signal lands in it every time
     run_dir = tmp_path / "run"
     slow = (
-        "make = t.build_parts; "
-        "t.build_parts = lambda *a, **k: (time.sleep(60), make(*a, **k))[1]"
+        "make = t.build_parts; t.build_parts = lambda *a, **k: (time.sleep(60), make(*a, **k))[1]"
     )
     process = _train_with(slow, run_dir, *RUN[:1], wait=False)
     while not run_dir.exists():  # Hydra made it
@@ -496,8 +495,8 @@ def test_each_run_has_its_own_recording_id_and_a_resumed_run_keeps_it(tmp_path, 
     assert recording_id(run_dir / "run.resume40.rrd") == recording_id(run_dir / "run.rrd")
 
 
-def test_the_readme_lists_every_exit_code():
-    readme = (ROOT / "README.md").read_text()
-    table = re.findall(r"^\| `(\d+)` \|", readme, flags=re.MULTILINE)
+def test_the_cli_page_lists_every_exit_code():
+    page = (ROOT / "docs" / "cli.md").read_text()
+    table = re.findall(r"^\| `(\d+)` \|", page, flags=re.MULTILINE)
     codes = {str(int(code)) for code in Exit} | {"1", "130", "143"}  # 1: Python's own
     assert set(table) == codes

@@ -1,16 +1,18 @@
-"""The README's "BER with your own off-policy learner" example runs as printed, and the
-package exports what it imports."""
+"""The concepts page's "BER with your own off-policy learner" example runs as printed, the
+README is a door (short, its links live), and the package exports what it imports."""
 
 import re
 import subprocess
 import sys
 from pathlib import Path
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+CONCEPTS = ROOT / "docs" / "concepts.md"
 
 
 def test_the_ber_example_trains_its_own_loss_on_minibatches_from_both_replays():
-    text = README.read_text()
+    text = CONCEPTS.read_text()
     section = text[text.index("## Using BER with your own off-policy learner") :]
     code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
     assert "range(1, 1001)" in code
@@ -31,3 +33,7 @@ def test_the_package_exports_load_on_first_use_without_torch_at_import():
     )
     result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
     assert result.stdout.split() == ["False", "True"], result.stderr[-1000:]
+
+
+def test_the_readme_is_at_most_150_lines():
+    assert len(README.read_text().splitlines()) <= 150

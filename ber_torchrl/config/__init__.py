@@ -108,7 +108,7 @@ class Config:
     progress_seconds: float = 60.0  # seconds between progress lines when not at a terminal
     # networks saved before these epochs into snapshots/ (the Q-maps of the paper's Fig. 7)
     snapshot_epochs: list[int] = field(default_factory=lambda: [0, 100, 500, 1000])
-    resume: str | None = None  # a run directory to continue, or "auto" (see README)
+    resume: str | None = None  # a run directory to continue, or "auto" (docs/runs.md)
     overwrite: bool = False  # allow starting afresh in a directory holding a run
     # the folder of the user's own (--config-dir) whose task/ held the task's yaml, which a
     # resume or a branch composes again: set by train.py, never given (launch.prepare)

@@ -158,6 +158,13 @@ def test_a_row_ending_mid_episode_ends_its_reversed_episode_there():
     assert out["step_count"].flatten().tolist() == [0, 1]
 
 
+def test_a_row_padded_before_its_done_ends_its_reversed_episode_at_its_last_step():
+    # as TorchRL's split_trajs pads a trajectory that the batch's end cut
+    cut = bitflip_episode("000", "111", [0, 1, 2])[:2]  # 000 -> 100 -> 110, not done
+    out = BackStep(BitFlipEnv(3)).back_step(padded(cut, 4))
+    torch.testing.assert_close(out["state"], torch.stack([bits("110"), bits("100")]))
+
+
 def test_is_init_starts_a_new_episode_without_a_done():
     a, b = bitflip_episode("000", "111", [0, 1]), bitflip_episode("111", "000", [0, 1])
     a["next", "done"][-1] = False  # a reset the done flag does not show

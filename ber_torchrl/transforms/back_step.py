@@ -41,7 +41,7 @@ def _segments(
     starts[:, 1:] |= done[:, :-1] | ~valid[:, :-1]
     ends = done | ~valid
     ends[:, -1] = True
-    ends[:, :-1] |= starts[:, 1:]
+    ends[:, :-1] |= starts[:, 1:] | ~valid[:, 1:]  # before a start or a padded step
     start = torch.where(starts, t, 0).cummax(-1).values
     last = torch.where(ends, t, horizon - 1).flip(-1).cummin(-1).values.flip(-1)
     return start, last

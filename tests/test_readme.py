@@ -1,6 +1,8 @@
-"""The README's "BER with your own off-policy learner" example runs as printed, and the
-package exports what it imports."""
+"""The README's "BER with your own off-policy learner" example runs as printed, its "How BER
+works" shows the reference back-step as the code has it, and the package exports what it
+imports."""
 
+import inspect
 import re
 import subprocess
 import sys
@@ -31,3 +33,12 @@ def test_the_package_exports_load_on_first_use_without_torch_at_import():
     )
     result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
     assert result.stdout.split() == ["False", "True"], result.stderr[-1000:]
+
+
+def test_how_ber_works_shows_the_reference_back_step_as_the_code_has_it():
+    from ber_torchrl.transforms.back_step import reference_back_step
+
+    text = README.read_text()
+    section = text[text.index("## How BER works") : text.index("## Using BER with your own")]
+    shown = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    assert shown == inspect.getsource(reference_back_step)

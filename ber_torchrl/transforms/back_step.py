@@ -1,4 +1,4 @@
-"""Back-stepping (paper Sec. II-B, Algorithm 1 lines 13-14) as a replay-buffer write-time transform.
+"""Back-stepping (paper Sec. II-B, Algorithm 1 lines 14-15) as a replay-buffer write-time transform.
 
 Each real transition (s_t, a_t, r_t, s_{t+1}) of a trajectory with start s_0 becomes its
 back-stepped twin (s_{t+1} ⊙ s_0, ã_t, r_{b,t}, s_t ⊙ s_0) with ã_t = f(s_t, a_t, s_{t+1})
@@ -6,16 +6,53 @@ and r_{b,t} = r(s_{t+1}, ã_t, s_t, s_0): the reversed trajectory runs from the 
 back to s_0, which it reaches by construction (that is why s_0 is its goal). Like every
 episode of the MDP, it ends where it first reaches its goal's neighbourhood; the twins
 after that would start inside the goal and teach an R_g whatever the action.
+``reference_back_step`` writes this for one episode as a loop over t; :class:`BackStep` does
+it for a batch of rows at once (tests/test_back_step_reference.py: the two agree).
 """
 
 from __future__ import annotations
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from tensordict.utils import NestedKey, unravel_key
 from torchrl.envs.transforms import Transform
 
 from ber_torchrl.envs.reversible import ReversibleEnv, check_reversible
+
+
+def reference_back_step(
+    env: ReversibleEnv, episode: TensorDictBase, time_reversal: bool = False
+) -> TensorDict:
+    """The twins of one episode, Algorithm 1's lines 14-15 as a loop over t: what
+    :class:`BackStep` computes for a batch at once, with the paper's goal (``twin_goal=start``)
+    and cut (``cut_at_goal``). ``episode`` is ``[T]`` in TorchRL layout (s_t at the root, a_t,
+    s_{t+1} under ``"next"``); the twins come in reversed time, keyed as BackStep writes them.
+    """
+    key, next_key = env.state_key, ("next", env.state_key)
+    s = [*episode[key].unbind(0), episode[next_key][-1]]  # s_0 … s_T
+    T, g = len(s) - 1, env.achieved_goal(s[0])  # g: the twins' goal is the start s_0
+    seen = env.time_reversed if time_reversal else lambda state: state
+    a_tilde = []  # ã_t = f(s_t, a_t, s_{t+1}), f reading the states as the twin sees them
+    for t in range(T):
+        transition = episode[t].clone().set(key, seen(s[t])).set(next_key, seen(s[t + 1]))
+        a_tilde.append(env.back_step_action(transition))
+    twins = []
+    for t in reversed(range(T)):  # the reversed episode s_T → … → s_0, which starts at s_T
+        s_t, s_t1 = (seen(env.with_episode_start(x, s[T])) for x in (s[t], s[t + 1]))
+        reached = env.goal_reached(env.achieved_goal(s_t), g)
+        twin = TensorDict({key: s_t1, "action": a_tilde[t], env.goal_key: g})
+        twin["next"] = {key: s_t, "reward": env.compute_reward(s_t1, a_tilde[t], s_t, g)}
+        twin["next", "terminated"] = reached
+        if env.history_length:  # ⊙'s history, reversed: ã_{t+1}, ã_{t+2}, … at s_{t+1}
+            L = env.history_length
+            h = [env.history_entry(a_tilde[j]) for j in range(t, min(t + L + 1, T))]
+            h += [torch.zeros_like(h[0])] * (L + 1 - len(h))  # none before s_T, its start
+            twin[env.history_key] = torch.cat(h[1:], -1)
+            twin["next", env.history_key] = torch.cat(h[:-1], -1)
+        twins.append(twin)
+        if reached:  # like every episode, the reversed one ends at its goal
+            break
+    return torch.stack(twins)
 
 
 def _flag(td: TensorDictBase, key: NestedKey, default: bool) -> torch.Tensor:

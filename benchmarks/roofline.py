@@ -9,7 +9,7 @@ DDPG, TD3 and SAC on the soft snake (fixed target); and BER's R_f + R_b draw und
 (``algo=ber``'s replay at epoch 1, P_{t,b} ≈ 0.5). Rows, in ms per gradient update:
 
 * ours: ``learner.update(replay.sample())``, the library's learner (``learner_from_config``) on
-  a minibatch of its replay (``replay_from_config``), as ``training.run_epoch`` does it;
+  a minibatch of its replay (``replay_from_config``), as ``algorithm.run_epoch`` does it;
 * SB3: ``model.train(gradient_steps=1, batch_size=B)`` of ``DQN``/``DDPG``/``TD3``/``SAC``
   on the same env through gymnasium (DQN: plus the Polyak step that SB3 takes in
   ``_on_step``, as ours takes one per update); n/a for BER, which SB3 does not have;

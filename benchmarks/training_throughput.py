@@ -48,12 +48,12 @@ import torch
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 import ber_torchrl.envs.gym  # noqa: F401  (registers BitFlip-v0, SoftSnake-v0)
-from ber_torchrl import trials
+from ber_torchrl import algorithm
+from ber_torchrl.algorithm import run_epoch
 from ber_torchrl.build import learner_from_config, replay_from_config
 from ber_torchrl.config import AlgoConfig
 from ber_torchrl.envs import BitFlipEnv
 from ber_torchrl.envs.snake import SoftSnakeEnv
-from ber_torchrl.training import run_epoch
 from ber_torchrl.trials import run_trial
 
 N_BITS = 8
@@ -93,7 +93,7 @@ def markdown_table(header: list[str], rows: list[list[object]]) -> str:
     return "\n".join(lines)
 
 
-# -- this project's loop (training.run_epoch, timed in place) -------------------------------
+# -- this project's loop (algorithm.run_epoch, timed in place) -------------------------------
 
 
 class Phases:
@@ -129,7 +129,7 @@ def algo_config(base: str) -> AlgoConfig:
 
 
 def run_ours(env, base: str, episodes: int, seed: int) -> dict[str, float]:
-    """``episodes`` epochs of Algorithm 1 with uniform replay: ``training.run_epoch``, the
+    """``episodes`` epochs of Algorithm 1 with uniform replay: ``algorithm.run_epoch``, the
     loop's own epoch, with its trials, replay and learner calls timed in place."""
     torch.manual_seed(seed)
     env.set_seed(seed)
@@ -141,7 +141,7 @@ def run_ours(env, base: str, episodes: int, seed: int) -> dict[str, float]:
     replay.sample = phases.timed("replay sample", replay.sample)
     learner.update = phases.timed("learner.update", learner.update)
     start = time.perf_counter()
-    with mock.patch.object(trials, "run_trial", phases.timed("trial (run_trial)", run_trial)):
+    with mock.patch.object(algorithm, "run_trial", phases.timed("trial (run_trial)", run_trial)):
         for epoch in range(episodes):
             _, figures, _ = run_epoch(
                 epoch,

@@ -5,11 +5,8 @@ from __future__ import annotations
 
 import torch
 
+from ber_torchrl.algorithm import NumericsError  # Algorithm 1's own: a NaN or inf
 from ber_torchrl.run_directory import is_write_failure
-
-
-class NumericsError(RuntimeError):
-    """A NaN or inf in the run; the message names the epoch and the quantity."""
 
 
 class WriteFailed(RuntimeError):

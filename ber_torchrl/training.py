@@ -1,11 +1,11 @@
-"""The training loop of Algorithm 1, for any off-policy learner and replay scheme.
+"""A run of Algorithm 1: its epochs (``algorithm.run_epoch``), for any learner and replay
+scheme, and what a run needs around them.
 
-One epoch = one forward trial per env of the batch (then a backward trial after those the
-replay asks for: BER's P_b draws; ``trials.epoch_trials``), then N optimisation steps on
-minibatches from the replay. The loop speaks only the replay protocol (``replay.base``).
 The paper's epoch is one episode: ``episodes`` counts them, B = ``task.num_envs`` per epoch
-here. Every ``checkpoint_every`` epochs, and when asked to stop (SIGINT, SIGTERM), the run
-is checkpointed at an epoch boundary; ``resume`` continues it from there.
+here. Around the epochs this module keeps the run: the metrics of each, the 50-episode
+window, periodic tests, the hand-over of a branch, and a checkpoint every
+``checkpoint_every`` epochs and when asked to stop (SIGINT, SIGTERM), at an epoch boundary;
+``resume`` continues from there. A failure is told apart from a bug (``failures``).
 """
 
 from __future__ import annotations
@@ -16,16 +16,15 @@ import time
 import uuid
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from functools import partial
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 from omegaconf import OmegaConf
-from tensordict import TensorDictBase
 from torchrl.envs import EnvBase
 
+from ber_torchrl.algorithm import run_epoch
 from ber_torchrl.branch import first_difference, lineage
 from ber_torchrl.build import build_parts, loggers_from_config
 from ber_torchrl.checkpoint import (
@@ -40,13 +39,10 @@ from ber_torchrl.checkpoint import (
     save_snapshot,
 )
 from ber_torchrl.config import Config
-from ber_torchrl.envs.protocols import Curriculum
 from ber_torchrl.episodes import SUCCESSES_COLUMN, extend_window, paper_episode, parse_successes
 from ber_torchrl.evaluation.protocol import greedy_test, test_env
-from ber_torchrl.failures import BranchFailed, NumericsError, is_bug, run_failure
-from ber_torchrl.learners import Learner
+from ber_torchrl.failures import BranchFailed, is_bug, run_failure
 from ber_torchrl.origin import ORIGIN_NAME, recorded
-from ber_torchrl.replay.base import Replay
 from ber_torchrl.run_directory import (
     CHECKPOINT_NAME,
     CONFIG_NAME,
@@ -56,59 +52,12 @@ from ber_torchrl.run_directory import (
 )
 from ber_torchrl.runlog import RunLogger
 from ber_torchrl.runlog.episode import log_episode
-from ber_torchrl.trials import MASK_KEY, epoch_trials
 
 
 def seed_everything(seed: int) -> None:
     """Seed torch's global generator (exploration, minibatch sampling) and NumPy's."""
     torch.manual_seed(seed)
     np.random.seed(seed)
-
-
-def _check_finite(epoch: int, trajectory: TensorDictBase, env) -> None:
-    mask = trajectory[MASK_KEY]
-    for key in (env.observation_key, "action", ("next", env.observation_key), ("next", "reward")):
-        if not torch.isfinite(trajectory[key][mask].float()).all():
-            raise NumericsError(f"epoch {epoch}: non-finite {key} in a trial")
-
-
-def _optimise(
-    epoch: int, learner: Learner, replay: Replay, warmup_epochs: int, updates_per_epoch: int
-) -> dict[str, float]:
-    """N optimisation steps (none during warm-up; the replay may set N); each loss term's mean."""
-    losses: dict[str, list[torch.Tensor]] = {key: [] for key in learner.loss_keys}
-    if epoch >= warmup_epochs:
-        for _ in range(replay.updates(updates_per_epoch)):
-            for key, value in learner.update(replay.sample()).items():
-                losses[key].append(value)
-    means = {k: torch.stack(v).mean().item() if v else float("nan") for k, v in losses.items()}
-    for key, value in means.items():
-        if not np.isfinite(value) and losses[key]:
-            raise NumericsError(f"epoch {epoch}: non-finite {key}")
-    return means
-
-
-def run_epoch(
-    epoch: int,
-    env: EnvBase,
-    learner: Learner,
-    replay: Replay,
-    *,
-    warmup_epochs: int,
-    updates_per_epoch: int,
-    backward_rows: str,
-) -> tuple[TensorDictBase, dict[str, float], dict[str, float]]:
-    """Epoch ``epoch`` (from 0) of Algorithm 1: the schedules (counted from 1), the trials
-    (``backward_rows``: ``trials.epoch_trials``), the updates (none in the first
-    ``warmup_epochs``). Returns the forward trial, the trials' figures, each loss's mean."""
-    replay.set_epoch(epoch + 1)
-    if isinstance(env, Curriculum):
-        env.set_epoch(epoch + 1)
-    check = partial(_check_finite, epoch, env=env)
-    trajectory, figures = epoch_trials(env, learner.explore_policy, replay, check, backward_rows)
-    losses = _optimise(epoch, learner, replay, warmup_epochs, updates_per_epoch)
-    learner.end_epoch()
-    return trajectory, figures, losses
 
 
 @contextmanager

@@ -82,13 +82,13 @@ def main(epochs: int, envs: int, max_steps: int, updates: int, seed: int) -> lis
         replay.set_epoch(epoch)  # P_{t,b} of this epoch's minibatches, P_b of its episodes
         env.set_epoch(epoch)
         with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
-            forward = run_trial(env, explore)  # lines 6-13: from a fresh start to the goal
-            replay.extend(forward)  # real transitions into R_f, their twins into R_b
-            rows = replay.backward_trial_rows()  # which episodes P_b picks for line 19
-            if rows.any():  # line 19: a backward trial, from the goal back to the start
+            forward = run_trial(env, explore)  # lines 4-10: from a fresh start to the goal
+            replay.extend(forward)  # lines 11-16: real ones into R_f, twins into R_b
+            rows = replay.backward_trial_rows()  # line 18: which episodes P_b picks
+            if rows.any():  # lines 19-20: a backward trial, from the goal to the start
                 backward = run_trial(env, explore, env.backward_start(forward[..., 0]), rows)
                 replay.extend(backward)
-        for _ in range(updates):  # lines 22-26: minibatches drawn by S_t
+        for _ in range(updates):  # lines 22-25: minibatches drawn by S_t
             batch = replay.sample()
             losses = loss(batch)
             optimiser.zero_grad()

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "ber_torchrl"
-LOWER_FLOORS = ("envs", "learners", "replay", "transforms")
+LOWER_FLOORS = ("envs", "learners", "replay", "transforms", "algorithm.py")
 
 
 def _imported_modules(path: Path) -> set[str]:
@@ -21,11 +21,15 @@ def _imported_modules(path: Path) -> set[str]:
     return modules
 
 
+def _modules(floor: Path) -> list[Path]:
+    return [floor] if floor.is_file() else list(floor.rglob("*.py"))
+
+
 @pytest.mark.parametrize("floor", LOWER_FLOORS)
 def test_no_module_below_the_launcher_imports_the_config_schema(floor):
     offenders = [
         str(path.relative_to(PACKAGE))
-        for path in (PACKAGE / floor).rglob("*.py")
+        for path in _modules(PACKAGE / floor)
         if any(
             m == "ber_torchrl.config" or m.startswith("ber_torchrl.config.")
             for m in _imported_modules(path)

@@ -6,9 +6,9 @@ from __future__ import annotations
 import pytest
 import torch
 
+from ber_torchrl.algorithm import epoch_trials
 from ber_torchrl.build import build_parts
 from ber_torchrl.envs.protocols import Curriculum
-from ber_torchrl.trials import epoch_trials
 from tests.conftest import make_config
 
 

@@ -14,10 +14,11 @@ import torch
 from omegaconf import OmegaConf
 
 from ber_torchrl import checkpoint
+from ber_torchrl.algorithm import NumericsError
 from ber_torchrl.build import env_from_config, learner_from_config, replay_from_config
 from ber_torchrl.checkpoint import CheckpointError, LoopState, read_checkpoint
 from ber_torchrl.run_directory import write_marker
-from ber_torchrl.training import NumericsError, train
+from ber_torchrl.training import train
 from tests.cli import ROOT, RUN, files, killed_after, metrics, train_cli
 
 

@@ -6,6 +6,7 @@ import math
 import pytest
 import torch
 
+from ber_torchrl.algorithm import epoch_trials
 from ber_torchrl.build import (
     env_from_config,
     learner_from_config,
@@ -14,7 +15,6 @@ from ber_torchrl.build import (
 )
 from ber_torchrl.envs import BitFlipEnv
 from ber_torchrl.training import train
-from ber_torchrl.trials import epoch_trials
 
 
 def _rows(path):

@@ -5,11 +5,12 @@ import pytest
 import torch
 from torchrl.envs.utils import ExplorationType, RandomPolicy, set_exploration_type
 
+from ber_torchrl.algorithm import epoch_trials
 from ber_torchrl.build import env_from_config, learner_from_config, replay_from_config
 from ber_torchrl.config import AlgoConfig
 from ber_torchrl.envs import BitFlipEnv, snake
 from ber_torchrl.envs.snake import SoftSnakeEnv
-from ber_torchrl.trials import MASK_KEY, epoch_trials, run_trial, valid_transitions
+from ber_torchrl.trials import MASK_KEY, run_trial, valid_transitions
 
 ROWS = torch.tensor([False, True, True, False, False, True])  # episodes of 2-5 periods
 

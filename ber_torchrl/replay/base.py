@@ -1,11 +1,12 @@
 """The replay protocol: what the training loop of Algorithm 1 asks of a replay scheme.
 
 The loop speaks only this protocol, so a scheme answers for itself instead of being
-recognised by type. Per epoch the loop calls, in order: :meth:`Replay.set_epoch` (the
-schedules, lines 4-5), :meth:`Replay.extend` with each trial (lines 13 and 21: store R_f,
-and R_b where the scheme has one), :meth:`Replay.backward_trial_rows` after the forward
-trial (line 19: which episodes a backward trial follows), then :meth:`Replay.updates` times
-:meth:`Replay.sample` (lines 23-26). ``state_dict``/``load_state_dict`` keep only the filled
+recognised by type. Per epoch the loop (``algorithm.run_epoch``) calls, in order:
+:meth:`Replay.set_epoch` (the schedules of epoch i, line 3), :meth:`Replay.extend` with each
+trial (lines 11-16, and 20 for a backward trial: store R_f, and R_b where the scheme has
+one), :meth:`Replay.backward_trial_rows` after the forward trial (line 18: which episodes a
+backward trial follows), then :meth:`Replay.updates` times :meth:`Replay.sample` (lines
+22-25). ``state_dict``/``load_state_dict`` keep only the filled
 slots of each TorchRL buffer (``persistence``), the one path every checkpoint takes.
 """
 

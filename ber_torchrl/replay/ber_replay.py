@@ -193,7 +193,7 @@ class BERReplay(Replay):
 
     def backward_trial_rows(self) -> torch.Tensor:
         """Which of the epoch's B episodes are followed by a backward trial (Algorithm 1,
-        line 19): bool ``[B]``, each w.p. its P_b (one shared draw when counting epochs)."""
+        line 18): bool ``[B]``, each w.p. its P_b (one shared draw when counting epochs)."""
         draws = torch.rand(self.p_trial.shape, generator=self.generator, device="cpu")
         rows = draws < self.p_trial
         return rows.expand(self.episodes_per_epoch) if self.count == "epochs" else rows

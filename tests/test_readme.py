@@ -1,6 +1,8 @@
-"""The concepts page's "BER with your own off-policy learner" example runs as printed, the
-README is a door (short, its links live), and the package exports what it imports."""
+"""The concepts page's "BER with your own off-policy learner" example runs as printed and its
+"How BER works" shows the reference back-step as the code has it, the README is a door, and
+the package exports what it imports."""
 
+import inspect
 import re
 import subprocess
 import sys
@@ -37,3 +39,12 @@ def test_the_package_exports_load_on_first_use_without_torch_at_import():
 
 def test_the_readme_is_at_most_150_lines():
     assert len(README.read_text().splitlines()) <= 150
+
+
+def test_how_ber_works_shows_the_reference_back_step_as_the_code_has_it():
+    from ber_torchrl.transforms.back_step import reference_back_step
+
+    text = CONCEPTS.read_text()
+    section = text[text.index("## How BER works") : text.index("## Using BER with your own")]
+    shown = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    assert shown == inspect.getsource(reference_back_step)

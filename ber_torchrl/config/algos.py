@@ -15,7 +15,7 @@ CONTINUOUS_BASES = ("ddpg", "td3", "sac", "ppo")
 REPLAYS = ("uniform", "her", "ber", "ber_her", "on_policy")
 HER_STRATEGIES = ("future", "final", "episode", "random")  # TorchRL's HERReplayBuffer
 SCHEDULE_COUNTS = ("episodes", "epochs")
-#: Which rows a backward trial steps (``trials.epoch_trials``): those P_b drew, or the batch.
+#: Which rows a backward trial steps (``algorithm.epoch_trials``): those P_b drew, or the batch.
 BACKWARD_ROWS = ("drawn", "all")
 #: The goal a twin is given (``transforms.back_step.BackStep``): its segment's start s_0 (the
 #: paper's rule), an achieved goal later along its reversed episode (HER's ``future``), or

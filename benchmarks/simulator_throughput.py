@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import math
 import os
 import platform
 import re
@@ -33,10 +34,13 @@ from pathlib import Path
 import numpy as np
 import torch
 import torchrl
+from tensordict import TensorDict, TensorDictBase
 
+from ber_torchrl.envs.partial_steps import keep_unstepped, on_rows, stepped_rows
 from ber_torchrl.envs.physics.fused import PERIODS
 from ber_torchrl.envs.physics.pneumatic import PneumaticParams
-from ber_torchrl.envs.snake import TASK_DEFAULTS, SoftSnakeEnv
+from ber_torchrl.envs.snake import TASK_DEFAULTS, SoftSnakeEnv, wave_direction
+from ber_torchrl.envs.snake_state import STATE_DIM, make_state, motion, start_com
 
 DEFAULT_DT = TASK_DEFAULTS.dt
 
@@ -70,10 +74,48 @@ def physics_step(batch: int, params: PneumaticParams, physics: str):
     return one_period
 
 
-def env_step(batch: int):
-    """One ``SoftSnakeEnv.step`` (the fused physics plus TensorDict bookkeeping) under
+class TorchStepSnakeEnv(SoftSnakeEnv):
+    """The env with its step as it was before issue 35 (at e023ba4): the bookkeeping in torch
+    ops, ~75 a step. Frozen here, for the alternation only."""
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = tensordict["action"]
+        if tuple(action.shape) != (*self.batch_size, 3):
+            raise ValueError(f"'action' must have shape {(*self.batch_size, 3)}")
+        low, high = torch.aminmax(action)
+        if not (math.isfinite(low) and math.isfinite(high)):
+            raise ValueError("'action' contains NaN or inf")
+        action = action.to(self.dtype).clamp(-1.0, 1.0)
+        state, goal = tensordict[self.state_key], tensordict[self.goal_key]
+        history, rows = tensordict[self.history_key], stepped_rows(self, tensordict)
+        b_m = self.params.b_m
+        moved = on_rows(
+            rows,
+            PERIODS[self.physics],
+            action[..., :2].reshape(-1, 2) * b_m,
+            history[..., :2].reshape(-1, 2) * b_m,
+            wave_direction(action).reshape(-1),
+            motion(state.reshape(-1, STATE_DIM)),
+            dt=self.dt,
+            params=self.params,
+        )
+        next_state = make_state(moved.reshape(*self.batch_size, -1), start_com(state))
+        next_history = torch.cat([self.history_entry(action), history[..., :2]], dim=-1)
+        step_count = tensordict["step_count"] + 1
+        reward, terminated, target = self._outcome(next_state, goal)
+        truncated = (step_count >= self.max_steps) & ~terminated
+        observation = torch.cat([target, next_history], dim=-1)
+        out = self._observe(next_state, goal, next_history, step_count, observation)
+        out.update(reward=reward, terminated=terminated, truncated=truncated)
+        out["done"] = terminated | truncated
+        out = TensorDict(out, batch_size=self.batch_size, device=self.device)
+        return keep_unstepped(tensordict, out, rows)
+
+
+def env_step(batch: int, env_class: type[SoftSnakeEnv] = SoftSnakeEnv):
+    """One ``env_class.step`` (the fused physics plus TensorDict bookkeeping) under
     ``torch.no_grad``, as ``trials.run_trials`` steps it; a closure."""
-    env = SoftSnakeEnv(batch_size=batch, max_steps=10**9)
+    env = env_class(batch_size=batch, max_steps=10**9)
     td = env.reset()
     g = torch.Generator().manual_seed(0)
 

@@ -10,6 +10,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule
@@ -17,7 +18,7 @@ from torch.linalg import vector_norm
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from ber_torchrl.envs import snake_state
+from ber_torchrl.envs import snake_numpy, snake_state
 from ber_torchrl.envs.partial_steps import keep_unstepped, on_rows, stepped_rows
 from ber_torchrl.envs.physics.body import body_polyline
 from ber_torchrl.envs.physics.fused import PERIODS, check_step_size
@@ -149,6 +150,7 @@ class SoftSnakeEnv(ReversibleEnv, ResetRestep, EnvBase):
         self.success_reward, self.success_radius = success_reward, success_radius
         self.total_epochs, self.evaluation, self.epoch = total_epochs, evaluation, 0
         self.dtype, self.physics, self.history_length = dtype, physics, 2
+        self.numpy_dtype = torch.empty(0, dtype=dtype).numpy().dtype  # the step's arrays
         if physics == "fused":
             check_step_size(dt, self.params)
         self._make_specs()
@@ -343,58 +345,68 @@ class SoftSnakeEnv(ReversibleEnv, ResetRestep, EnvBase):
         shape = (*self.batch_size, 2 * self.history_length)
         history = torch.zeros(shape, **kw) if history is None else history.to(**kw)
         step_count = torch.zeros(*self.batch_size, 1, dtype=torch.int64, device=self.device)
-        observed = self._observe(state, goal, history, step_count, relative_target(state, goal))
+        observation = snake_policy_input(state, history, goal)
+        observed = self._observe(state, goal, history, step_count, observation)
         return TensorDict(observed, batch_size=self.batch_size, device=self.device)
 
-    def _observe(
-        self,
-        state: torch.Tensor,
-        goal: torch.Tensor,
-        history: torch.Tensor,
-        step_count: torch.Tensor,
-        target: torch.Tensor,
-    ) -> dict[str, torch.Tensor]:
-        """The observation entries; ``target`` is :func:`relative_target` (a step has it)."""
+    def _observe(self, state, goal, history, step_count, observation) -> dict[str, Any]:
+        """The observation entries, tensors or arrays; ``observation`` is s ⊙ g."""
         return {
             self.state_key: state,
             self.goal_key: goal,
             self.achieved_goal_key: com(state),
             self.history_key: history,
-            self.observation_key: torch.cat([target, history], dim=-1),  # snake_policy_input
+            self.observation_key: observation,
             "step_count": step_count,
         }
 
-    def _checked_action(self, action: torch.Tensor) -> torch.Tensor:
+    def _checked_action(self, action: torch.Tensor) -> np.ndarray:
+        """The action [N, 3] on the CPU in the env's dtype, clipped to [−1, 1]."""
         expected = (*self.batch_size, 3)
         if tuple(action.shape) != expected:
             raise ValueError(f"'action' must have shape {expected}, got {tuple(action.shape)}")
-        low, high = torch.aminmax(action)  # NaN propagates; one op, where isfinite().all() is 4
-        if not (math.isfinite(low) and math.isfinite(high)):
+        action = action.numpy(force=True).reshape(-1, 3)
+        if not np.isfinite(action).all():
             raise ValueError("'action' contains NaN or inf")
-        return action.to(self.dtype).clamp(-1.0, 1.0)
+        return np.minimum(np.maximum(action.astype(self.numpy_dtype, copy=False), -1.0), 1.0)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        # In numpy on the CPU, where the fused kernel runs: every operation but the reward's
+        # is exact on any device, and at B = 1 torch's per-op cost was most of a step.
         action = self._checked_action(tensordict["action"])
-        state, goal = tensordict[self.state_key], tensordict[self.goal_key]
-        history, rows = tensordict[self.history_key], stepped_rows(self, tensordict)
-        b_m = self.params.b_m
+        state, goal = (tensordict[k].numpy(force=True) for k in (self.state_key, self.goal_key))
+        state, goal = state.reshape(-1, STATE_DIM), goal.reshape(-1, 2)
+        history = tensordict[self.history_key].numpy(force=True).reshape(action.shape[0], -1)
+        rows, b_m = stepped_rows(self, tensordict), action.dtype.type(self.params.b_m)
+        c = (action[:, 2] >= 0).astype(action.dtype) * 2 - 1  # wave_direction: ±1, 0 → +1
         moved = on_rows(  # the rows TorchRL's partial step names: the others cost nothing
             rows,
             PERIODS[self.physics],
-            action[..., :2].reshape(-1, 2) * b_m,
-            history[..., :2].reshape(-1, 2) * b_m,
-            wave_direction(action).reshape(-1),
-            motion(state.reshape(-1, STATE_DIM)),
+            *(
+                torch.as_tensor(x, device=self.device)
+                for x in (action[:, :2] * b_m, history[:, :2] * b_m, c, motion(state))
+            ),
             dt=self.dt,
             params=self.params,
-        )
-        next_state = make_state(moved.reshape(*self.batch_size, -1), start_com(state))
-        next_history = torch.cat([self.history_entry(action), history[..., :2]], dim=-1)
-        step_count = tensordict["step_count"] + 1
-        reward, terminated, target = self._outcome(next_state, goal)
+        ).numpy(force=True)
+        next_state = np.concatenate([moved, start_com(state).astype(moved.dtype)], axis=-1)
+        next_history = np.concatenate([action[:, :2], history[:, :2]], axis=-1)
+        step_count = tensordict["step_count"].numpy(force=True).reshape(-1, 1) + 1
+        reward, terminated, target = self._cpu_outcome(next_state, goal)
         truncated = (step_count >= self.max_steps) & ~terminated
-        out = self._observe(next_state, goal, next_history, step_count, target)
+        observation = np.concatenate([target, next_history], axis=-1)  # snake_policy_input
+        out = self._observe(next_state, goal, next_history, step_count, observation)
         out.update(reward=reward, terminated=terminated, truncated=truncated)
         out["done"] = terminated | truncated
-        out = TensorDict(out, batch_size=self.batch_size, device=self.device)  # one build
+        shaped = {k: torch.from_numpy(v.reshape(*self.batch_size, -1)) for k, v in out.items()}
+        out = TensorDict(shaped, batch_size=self.batch_size, device=self.device)  # one build
         return keep_unstepped(tensordict, out, rows)
+
+    def _cpu_outcome(self, next_state: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, ...]:
+        """:meth:`_outcome` of arrays [N, ...]: on the CPU in numpy, its bits, or else on the
+        env's device, where torch's operations may round otherwise."""
+        weights = (self.w_1, self.w_2, self.success_reward, self.success_radius)
+        if self.device.type == "cpu":
+            return snake_numpy.outcome(next_state, goal, *weights)
+        on_device = (torch.as_tensor(x, device=self.device) for x in (next_state, goal))
+        return tuple(x.numpy(force=True) for x in self._outcome(*on_device))

@@ -9,10 +9,11 @@ B robots at once, under ``torch.set_num_threads(1)``, by today's two paths:
   inside, float32 out, stability proved once per (dt, robot) by ``check_step_size``).
 
 The two alternate in rounds so that load from other processes hits both; the ratio is the
-median of the per-round ratios. Then the targets of issue 23, B = 1 and 256 through
-``SoftSnakeEnv.step``: the env step alternates with the kernel alone, so that the env's share
-is measured under the same load. The float64 ``solve_ivp`` oracle of the tests (DOP853,
-rtol 1e-10) runs one robot at a time. ``--write`` replaces the generated head of the
+median of the per-round ratios. Then the targets of issues 23 and 35 through
+``SoftSnakeEnv.step``, at B = 1, 10 (the study's) and 256: the env step alternates with the
+kernel alone, so that the env's share is measured under the same load, and with the env's torch
+step before issue 35 (a frozen copy, here only). The float64 ``solve_ivp`` oracle of the tests
+(DOP853, rtol 1e-10) runs one robot at a time. ``--write`` replaces the generated head of the
 "Simulator throughput" section of docs/benchmarks.md (up to its first subsection).
 
     python benchmarks/simulator_throughput.py [--seconds 6] [--rounds 3] [--write]
@@ -47,7 +48,9 @@ DEFAULT_DT = TASK_DEFAULTS.dt
 ROOT = Path(__file__).resolve().parents[1]
 BATCHES = (1, 4, 16, 64, 256)
 SECTION = "## Simulator throughput"
-TARGETS = {1: 2_000, 256: 20_000}  # issue 23: periods/s through SoftSnakeEnv.step, one thread
+# Issues 23 and 35: periods/s through SoftSnakeEnv.step, one thread.
+TARGETS = {1: 2_000, 256: 20_000}
+ENV_BATCHES = (1, 10, 256)  # and the study's B = 10
 
 
 def _load_oracle():
@@ -197,14 +200,20 @@ def main() -> None:
         kernels.append(f"| {batch} | {ref:,.0f} | {fused:,.0f} | **{ratio:,.0f}x** |")
         print(kernels[-1], flush=True)
     env = [
-        "| batch B | fused kernel alone | `SoftSnakeEnv.step` | env / kernel | target (env) |",
-        "|---|---|---|---|---|",
+        "| batch B | fused kernel alone | torch step (before) | `SoftSnakeEnv.step` "
+        "| env / kernel | env / before | target (env) |",
+        "|---|---|---|---|---|---|---|",
     ]
-    for batch in TARGETS:
-        fns = {"kernel": physics_step(batch, params, "fused"), "env": env_step(batch)}
+    for batch in ENV_BATCHES:
+        fns = {
+            "kernel": physics_step(batch, params, "fused"),
+            "before": env_step(batch, TorchStepSnakeEnv),
+            "env": env_step(batch),
+        }
         rates = alternated(fns, batch, args.seconds, args.rounds)
-        kernel, stepped = (statistics.median(rates[k]) for k in fns)
-        cells = f"{kernel:,.0f} | {stepped:,.0f} | {_ratio(rates, 'env', 'kernel'):.2f}"
+        kernel, before, stepped = (statistics.median(rates[k]) for k in fns)
+        ratios = f"{_ratio(rates, 'env', 'kernel'):.2f} | **{_ratio(rates, 'env', 'before'):.2f}x**"
+        cells = f"{kernel:,.0f} | {before:,.0f} | {stepped:,.0f} | {ratios}"
         env.append(f"| {batch} | {cells} | {_target(batch, stepped)} |")
         print(env[-1], flush=True)
     oracle = oracle_rate(args.seconds, params)
@@ -229,8 +238,10 @@ def main() -> None:
             "",
             *kernels,
             "",
-            "Through the env (issue 23's targets; under `torch.no_grad`, as the trials step "
-            "it), alternated with the kernel alone (a float32 state, as the env's):",
+            "Through the env (issues 23 and 35's targets; under `torch.no_grad`, as the trials "
+            "step it), alternated with the kernel alone (a float32 state, as the env's) and "
+            "with the env's torch step before issue 35 (`TorchStepSnakeEnv`, frozen in the "
+            "benchmark); env / before is the median of the per-round ratios:",
             "",
             *env,
             "",

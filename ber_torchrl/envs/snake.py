@@ -351,14 +351,9 @@ class SoftSnakeEnv(ReversibleEnv, ResetRestep, EnvBase):
 
     def _observe(self, state, goal, history, step_count, observation) -> dict[str, Any]:
         """The observation entries, tensors or arrays; ``observation`` is s ⊙ g."""
-        return {
-            self.state_key: state,
-            self.goal_key: goal,
-            self.achieved_goal_key: com(state),
-            self.history_key: history,
-            self.observation_key: observation,
-            "step_count": step_count,
-        }
+        keys = (self.state_key, self.goal_key, self.achieved_goal_key, self.history_key)
+        entries = dict(zip(keys, (state, goal, com(state), history), strict=True))
+        return {**entries, self.observation_key: observation, "step_count": step_count}
 
     def _checked_action(self, action: torch.Tensor) -> np.ndarray:
         """The action [N, 3] on the CPU in the env's dtype, clipped to [−1, 1]."""
@@ -371,24 +366,17 @@ class SoftSnakeEnv(ReversibleEnv, ResetRestep, EnvBase):
         return np.minimum(np.maximum(action.astype(self.numpy_dtype, copy=False), -1.0), 1.0)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        # In numpy on the CPU, where the fused kernel runs: every operation but the reward's
-        # is exact on any device, and at B = 1 torch's per-op cost was most of a step.
+        # numpy on the CPU, beside the kernel: at B = 1 torch's per-op cost was most of a step.
         action = self._checked_action(tensordict["action"])
         state, goal = (tensordict[k].numpy(force=True) for k in (self.state_key, self.goal_key))
         state, goal = state.reshape(-1, STATE_DIM), goal.reshape(-1, 2)
         history = tensordict[self.history_key].numpy(force=True).reshape(action.shape[0], -1)
         rows, b_m = stepped_rows(self, tensordict), action.dtype.type(self.params.b_m)
         c = (action[:, 2] >= 0).astype(action.dtype) * 2 - 1  # wave_direction: ±1, 0 → +1
-        moved = on_rows(  # the rows TorchRL's partial step names: the others cost nothing
-            rows,
-            PERIODS[self.physics],
-            *(
-                torch.as_tensor(x, device=self.device)
-                for x in (action[:, :2] * b_m, history[:, :2] * b_m, c, motion(state))
-            ),
-            dt=self.dt,
-            params=self.params,
-        ).numpy(force=True)
+        inputs = (action[:, :2] * b_m, history[:, :2] * b_m, c, motion(state))
+        tensors = (torch.as_tensor(x, device=self.device) for x in inputs)
+        moved = on_rows(rows, PERIODS[self.physics], *tensors, dt=self.dt, params=self.params)
+        moved = moved.numpy(force=True)
         next_state = np.concatenate([moved, start_com(state).astype(moved.dtype)], axis=-1)
         next_history = np.concatenate([action[:, :2], history[:, :2]], axis=-1)
         step_count = tensordict["step_count"].numpy(force=True).reshape(-1, 1) + 1
@@ -403,8 +391,8 @@ class SoftSnakeEnv(ReversibleEnv, ResetRestep, EnvBase):
         return keep_unstepped(tensordict, out, rows)
 
     def _cpu_outcome(self, next_state: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, ...]:
-        """:meth:`_outcome` of arrays [N, ...]: on the CPU in numpy, its bits, or else on the
-        env's device, where torch's operations may round otherwise."""
+        """:meth:`_outcome` of arrays [N, ...]: in numpy on the CPU, its bits; else on the env's
+        device, where torch may round otherwise (the step's other operations are exact)."""
         weights = (self.w_1, self.w_2, self.success_reward, self.success_radius)
         if self.device.type == "cpu":
             return snake_numpy.outcome(next_state, goal, *weights)

@@ -9,10 +9,11 @@ B robots at once, under ``torch.set_num_threads(1)``, by today's two paths:
   inside, float32 out, stability proved once per (dt, robot) by ``check_step_size``).
 
 The two alternate in rounds so that load from other processes hits both; the ratio is the
-median of the per-round ratios. Then the targets of issue 23, B = 1 and 256 through
-``SoftSnakeEnv.step``: the env step alternates with the kernel alone, so that the env's share
-is measured under the same load. The float64 ``solve_ivp`` oracle of the tests (DOP853,
-rtol 1e-10) runs one robot at a time. ``--write`` replaces the generated head of the
+median of the per-round ratios. Then the targets of issues 23 and 35 through
+``SoftSnakeEnv.step``, at B = 1, 10 (the study's) and 256: the env step alternates with the
+kernel alone, so that the env's share is measured under the same load, and with the env's torch
+step before issue 35 (a frozen copy, here only). The float64 ``solve_ivp`` oracle of the tests
+(DOP853, rtol 1e-10) runs one robot at a time. ``--write`` replaces the generated head of the
 "Simulator throughput" section of docs/benchmarks.md (up to its first subsection).
 
     python benchmarks/simulator_throughput.py [--seconds 6] [--rounds 3] [--write]
@@ -22,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import math
 import os
 import platform
 import re
@@ -33,17 +35,22 @@ from pathlib import Path
 import numpy as np
 import torch
 import torchrl
+from tensordict import TensorDict, TensorDictBase
 
+from ber_torchrl.envs.partial_steps import keep_unstepped, on_rows, stepped_rows
 from ber_torchrl.envs.physics.fused import PERIODS
 from ber_torchrl.envs.physics.pneumatic import PneumaticParams
-from ber_torchrl.envs.snake import TASK_DEFAULTS, SoftSnakeEnv
+from ber_torchrl.envs.snake import TASK_DEFAULTS, SoftSnakeEnv, wave_direction
+from ber_torchrl.envs.snake_state import STATE_DIM, make_state, motion, start_com
 
 DEFAULT_DT = TASK_DEFAULTS.dt
 
 ROOT = Path(__file__).resolve().parents[1]
 BATCHES = (1, 4, 16, 64, 256)
 SECTION = "## Simulator throughput"
-TARGETS = {1: 2_000, 256: 20_000}  # issue 23: periods/s through SoftSnakeEnv.step, one thread
+# Issues 23 and 35: periods/s through SoftSnakeEnv.step, one thread.
+TARGETS = {1: 2_000, 256: 20_000}
+ENV_BATCHES = (1, 10, 256)  # and the study's B = 10
 
 
 def _load_oracle():
@@ -70,10 +77,48 @@ def physics_step(batch: int, params: PneumaticParams, physics: str):
     return one_period
 
 
-def env_step(batch: int):
-    """One ``SoftSnakeEnv.step`` (the fused physics plus TensorDict bookkeeping) under
+class TorchStepSnakeEnv(SoftSnakeEnv):
+    """The env with its step as it was before issue 35 (at e023ba4): the bookkeeping in torch
+    ops, ~75 a step. Frozen here, for the alternation only."""
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = tensordict["action"]
+        if tuple(action.shape) != (*self.batch_size, 3):
+            raise ValueError(f"'action' must have shape {(*self.batch_size, 3)}")
+        low, high = torch.aminmax(action)
+        if not (math.isfinite(low) and math.isfinite(high)):
+            raise ValueError("'action' contains NaN or inf")
+        action = action.to(self.dtype).clamp(-1.0, 1.0)
+        state, goal = tensordict[self.state_key], tensordict[self.goal_key]
+        history, rows = tensordict[self.history_key], stepped_rows(self, tensordict)
+        b_m = self.params.b_m
+        moved = on_rows(
+            rows,
+            PERIODS[self.physics],
+            action[..., :2].reshape(-1, 2) * b_m,
+            history[..., :2].reshape(-1, 2) * b_m,
+            wave_direction(action).reshape(-1),
+            motion(state.reshape(-1, STATE_DIM)),
+            dt=self.dt,
+            params=self.params,
+        )
+        next_state = make_state(moved.reshape(*self.batch_size, -1), start_com(state))
+        next_history = torch.cat([self.history_entry(action), history[..., :2]], dim=-1)
+        step_count = tensordict["step_count"] + 1
+        reward, terminated, target = self._outcome(next_state, goal)
+        truncated = (step_count >= self.max_steps) & ~terminated
+        observation = torch.cat([target, next_history], dim=-1)
+        out = self._observe(next_state, goal, next_history, step_count, observation)
+        out.update(reward=reward, terminated=terminated, truncated=truncated)
+        out["done"] = terminated | truncated
+        out = TensorDict(out, batch_size=self.batch_size, device=self.device)
+        return keep_unstepped(tensordict, out, rows)
+
+
+def env_step(batch: int, env_class: type[SoftSnakeEnv] = SoftSnakeEnv):
+    """One ``env_class.step`` (the fused physics plus TensorDict bookkeeping) under
     ``torch.no_grad``, as ``trials.run_trials`` steps it; a closure."""
-    env = SoftSnakeEnv(batch_size=batch, max_steps=10**9)
+    env = env_class(batch_size=batch, max_steps=10**9)
     td = env.reset()
     g = torch.Generator().manual_seed(0)
 
@@ -155,14 +200,20 @@ def main() -> None:
         kernels.append(f"| {batch} | {ref:,.0f} | {fused:,.0f} | **{ratio:,.0f}x** |")
         print(kernels[-1], flush=True)
     env = [
-        "| batch B | fused kernel alone | `SoftSnakeEnv.step` | env / kernel | target (env) |",
-        "|---|---|---|---|---|",
+        "| batch B | fused kernel alone | torch step (before) | `SoftSnakeEnv.step` "
+        "| env / kernel | env / before | target (env) |",
+        "|---|---|---|---|---|---|---|",
     ]
-    for batch in TARGETS:
-        fns = {"kernel": physics_step(batch, params, "fused"), "env": env_step(batch)}
+    for batch in ENV_BATCHES:
+        fns = {
+            "kernel": physics_step(batch, params, "fused"),
+            "before": env_step(batch, TorchStepSnakeEnv),
+            "env": env_step(batch),
+        }
         rates = alternated(fns, batch, args.seconds, args.rounds)
-        kernel, stepped = (statistics.median(rates[k]) for k in fns)
-        cells = f"{kernel:,.0f} | {stepped:,.0f} | {_ratio(rates, 'env', 'kernel'):.2f}"
+        kernel, before, stepped = (statistics.median(rates[k]) for k in fns)
+        ratios = f"{_ratio(rates, 'env', 'kernel'):.2f} | **{_ratio(rates, 'env', 'before'):.2f}x**"
+        cells = f"{kernel:,.0f} | {before:,.0f} | {stepped:,.0f} | {ratios}"
         env.append(f"| {batch} | {cells} | {_target(batch, stepped)} |")
         print(env[-1], flush=True)
     oracle = oracle_rate(args.seconds, params)
@@ -187,8 +238,10 @@ def main() -> None:
             "",
             *kernels,
             "",
-            "Through the env (issue 23's targets; under `torch.no_grad`, as the trials step "
-            "it), alternated with the kernel alone (a float32 state, as the env's):",
+            "Through the env (issues 23 and 35's targets; under `torch.no_grad`, as the trials "
+            "step it), alternated with the kernel alone (a float32 state, as the env's) and "
+            "with the env's torch step before issue 35 (`TorchStepSnakeEnv`, frozen in the "
+            "benchmark); env / before is the median of the per-round ratios:",
             "",
             *env,
             "",

@@ -157,10 +157,10 @@ def restep_env_from_config(
 
 #: The ``algo.*`` keys each learner's factory takes, beyond ``hidden_sizes`` and ``gamma``.
 LEARNER_KEYS = {
-    "dqn": ("lr", "tau", "eps_start", "eps_end"),
-    "ddpg": ("lr", "actor_lr", "tau", "noise_sigma"),
-    "td3": ("lr", "actor_lr", "tau", "noise_sigma", "policy_delay"),
-    "sac": ("lr", "actor_lr", "tau"),
+    "dqn": ("lr", "tau", "eps_start", "eps_end", "fast"),
+    "ddpg": ("lr", "actor_lr", "tau", "noise_sigma", "fast"),
+    "td3": ("lr", "actor_lr", "tau", "noise_sigma", "policy_delay", "fast"),
+    "sac": ("lr", "actor_lr", "tau", "fast"),
     "ppo": (),
 }
 
@@ -239,7 +239,7 @@ def replay_from_config(
         return OnPolicyReplay(advantage, capacity, algo.ppo.minibatch_size, algo.ppo.passes)
     her = algo.replay in ("her", "ber_her")
     if algo.replay in ("uniform", "her"):
-        return ForwardReplay(_forward_replay(env, algo, her, algo.batch_size), keys)
+        return ForwardReplay(_forward_replay(env, algo, her, algo.batch_size), keys, algo.fast)
     # BER's members get no batch size of their own: each sample asks them for its share.
     forward = _forward_replay(env, algo, her, batch_size=None)
     check_reversible(env)
@@ -277,6 +277,7 @@ def replay_from_config(
         keys=keys,
         distil_at=ber.distil_at,
         distil_trials=ber.distil_trials,
+        fast=algo.fast,
     )
 
 

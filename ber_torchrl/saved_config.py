@@ -114,6 +114,7 @@ def upgrade_saved(saved: dict[str, Any]) -> dict[str, Any]:
       the twins kept the forward velocities and had their segment's start as goal.
     * Gymnasium tasks saved before ``task.env.paired`` have none: a backward trial's reset
       drew from the gym's own generator.
+    * Runs saved before ``algo.fast`` have none: TorchRL's internals, the one path then.
     * Runs saved before envs became plug-ins: :func:`_upgrade_task`.
     """
     ber = saved.get("algo", {}).get("ber", {})
@@ -130,6 +131,7 @@ def upgrade_saved(saved: dict[str, Any]) -> dict[str, Any]:
     ber.setdefault("time_reversal", False)
     ber.setdefault("twin_goal", "start")
     ber.setdefault("future_share", 0.5)  # read by twin_goal=mix alone
+    saved.get("algo", {}).setdefault("fast", True)
     env = saved.get("task", {}).get("env", {})
     if str(env.get("_target_", "")).endswith("GoalGymEnv"):
         env.setdefault("paired", False)

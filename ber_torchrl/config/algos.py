@@ -166,6 +166,7 @@ class AlgoConfig:
     noise_sigma: float = 0.2  # DDPG/TD3: std of the Gaussian action noise
     policy_delay: int = 2  # TD3: critic updates per actor and target update
     compile: bool = False  # torch.compile the loss forward (pays off after ~10^4 updates)
+    fast: bool = True  # TorchRL's internals (_torchrl_internals); false: its public path
     ppo: PPOConfig = field(default_factory=lambda: PPOConfig())
     her: HERConfig = field(default_factory=HERConfig)
     ber: BERConfig = field(default_factory=BERConfig)

@@ -138,6 +138,7 @@ class GoalGymEnv(ReversibleEnv, ResetRestep, EnvBase):
         self._paired = paired
         gyms = [make_goal_env(env_id, register, **(gym_kwargs or {})) for _ in range(*batch_size)]
         self._rows = [GymWrapper(env, device="cpu") for env in gyms]
+        self._unwrapped = [env.unwrapped for env in gyms]  # each row's simulator
         self._gym = gyms[0].unwrapped
         if back_step in MODEL_BACK_STEPS:
             self._f = MODEL_BACK_STEPS[back_step](self._gym)
@@ -245,7 +246,7 @@ class GoalGymEnv(ReversibleEnv, ResetRestep, EnvBase):
                 out = row.reset(seed=seed) if seed is not None else row.reset()
             if given:
                 state = tensordict["state"][i].detach().cpu().double().numpy()
-                env = row._env.unwrapped
+                env = self._unwrapped[i]
                 env.goal = tensordict["desired_goal"][i].detach().cpu().double().numpy().copy()
                 if hasattr(env, "update_target_site_pos"):
                     env.update_target_site_pos()
@@ -259,7 +260,7 @@ class GoalGymEnv(ReversibleEnv, ResetRestep, EnvBase):
         """A reset of row ``i`` that draws from the row's backward generator, not from the
         gymnasium env's own, so that the forward starts and goals are a learner's whatever
         its backward trials (``paired``)."""
-        envs = _gym_envs(row._env.unwrapped)
+        envs = _gym_envs(self._unwrapped[i])
         own = [env.np_random for env in envs]
         for env in envs:
             env.np_random = self._backward_rngs[i]

@@ -20,7 +20,7 @@ from torchrl.modules import (
 )
 from torchrl.objectives import DDPGLoss, LossModule, SACLoss, TD3Loss
 
-from ber_torchrl.learners.base import ForeachSoftUpdate, Learner, adam, make_mlp, obs_action_dims
+from ber_torchrl.learners.base import Learner, adam, make_mlp, obs_action_dims, soft_update
 from ber_torchrl.learners.direct import DirectDDPG, DirectSAC, DirectTD3
 
 
@@ -58,6 +58,7 @@ def _learner(
     gamma: float,
     tau: float,
     exploration=None,
+    fast: bool = True,
 ) -> Learner:
     """Adam with the actor at ``actor_lr`` and the critics (and SAC's α) at ``lr``."""
     actor, rest = [], []
@@ -69,7 +70,7 @@ def _learner(
         policy=policy,
         explore_policy=explore_policy,
         loss=loss,
-        target_updater=ForeachSoftUpdate(loss, tau=tau),
+        target_updater=soft_update(loss, tau, fast),
         optimizer=optimizer,
         exploration=exploration,
     )
@@ -84,14 +85,18 @@ def make_ddpg(
     gamma: float,
     tau: float,
     noise_sigma: float,
+    fast: bool = True,
 ) -> Learner:
     """DDPG (Lillicrap et al. 2016) with Gaussian action noise of std ``noise_sigma``; the
-    critic learns at ``lr``, the actor at ``actor_lr``, the targets by Polyak steps ``tau``."""
+    critic learns at ``lr``, the actor at ``actor_lr``, the targets by Polyak steps ``tau``;
+    ``fast=False``: TorchRL's public path (the loss's ``forward``, ``SoftUpdate``)."""
     actor = _deterministic_actor(env, hidden_sizes)
     loss = DDPGLoss(actor, _critic(env, hidden_sizes), delay_actor=True, delay_value=True)
     explore = TensorDictSequential(actor, _gaussian_exploration(env, noise_sigma))
-    learner = _learner(loss, actor, explore, lr=lr, actor_lr=actor_lr, gamma=gamma, tau=tau)
-    learner.direct = DirectDDPG(loss)  # DDPGLoss's maths on the batch's tensors
+    learner = _learner(
+        loss, actor, explore, lr=lr, actor_lr=actor_lr, gamma=gamma, tau=tau, fast=fast
+    )
+    learner.direct = DirectDDPG(loss) if fast else None  # DDPGLoss's maths on the tensors
     return learner
 
 
@@ -105,6 +110,7 @@ def make_td3(
     tau: float,
     noise_sigma: float,
     policy_delay: int,
+    fast: bool = True,
 ) -> Learner:
     """TD3 (Fujimoto et al. 2018): twin critics and target-policy smoothing (TorchRL's
     TD3Loss), and the actor and targets updated every ``policy_delay`` critic updates."""
@@ -112,8 +118,10 @@ def make_td3(
     spec = env.full_action_spec_unbatched["action"]
     loss = TD3Loss(actor, _critic(env, hidden_sizes), action_spec=spec, num_qvalue_nets=2)
     explore = TensorDictSequential(actor, _gaussian_exploration(env, noise_sigma))
-    learner = _learner(loss, actor, explore, lr=lr, actor_lr=actor_lr, gamma=gamma, tau=tau)
-    learner.direct = DirectTD3(loss)  # TD3Loss's maths on the batch's tensors
+    learner = _learner(
+        loss, actor, explore, lr=lr, actor_lr=actor_lr, gamma=gamma, tau=tau, fast=fast
+    )
+    learner.direct = DirectTD3(loss) if fast else None  # TD3Loss's maths on the tensors
     learner.policy_delay = policy_delay
     return learner
 
@@ -148,13 +156,16 @@ def make_sac(
     actor_lr: float,
     gamma: float,
     tau: float,
+    fast: bool = True,
 ) -> Learner:
     """SAC (Haarnoja et al. 2018): a tanh-Gaussian actor; exploration is its own sampling."""
     actor = tanh_gaussian_actor(env, hidden_sizes)
     spec = env.full_action_spec_unbatched["action"]
     loss = SACLoss(actor, _critic(env, hidden_sizes), num_qvalue_nets=2, action_spec=spec)
-    learner = _learner(loss, actor, actor, lr=lr, actor_lr=actor_lr, gamma=gamma, tau=tau)
-    learner.direct = DirectSAC(loss)  # SACLoss's maths on the batch's tensors
+    learner = _learner(
+        loss, actor, actor, lr=lr, actor_lr=actor_lr, gamma=gamma, tau=tau, fast=fast
+    )
+    learner.direct = DirectSAC(loss) if fast else None  # SACLoss's maths on the tensors
     return learner
 
 

@@ -12,6 +12,8 @@ from torchrl.envs import EnvBase
 from torchrl.modules import MLP
 from torchrl.objectives import LossModule, SoftUpdate, TargetNetUpdater
 
+from ber_torchrl._torchrl_internals import target_pairs
+
 ACTOR = "loss_actor"  # the loss term of the actor in TorchRL's actor-critic losses
 
 
@@ -51,12 +53,16 @@ class ForeachSoftUpdate(SoftUpdate):
 
     def step(self) -> None:
         if self._pairs is None:  # at the first step, after the learner has found its device
-            keys = [k if isinstance(k, tuple) else (k,) for k in self._sources.keys(True, True)]
-            targets = [self._targets.get(("target_" + key[0], *key[1:])) for key in keys]
-            self._pairs = targets, [self._sources.get(key) for key in keys]
+            self._pairs = target_pairs(self)
         targets, sources = self._pairs
         with torch.no_grad():
             torch._foreach_lerp_(targets, sources, 1 - self.eps)
+
+
+def soft_update(loss: LossModule, tau: float, fast: bool = True) -> SoftUpdate:
+    """Polyak steps ``tau`` of ``loss``'s target networks: ``ForeachSoftUpdate`` where
+    ``fast`` (TorchRL's internals), else TorchRL's ``SoftUpdate``."""
+    return (ForeachSoftUpdate if fast else SoftUpdate)(loss, tau=tau)
 
 
 @dataclass

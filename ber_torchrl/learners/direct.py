@@ -2,13 +2,13 @@
 
 For networks this small, the losses' ``forward`` spends more time cloning and re-keying
 TensorDicts and swapping parameter sets into the networks than on the arithmetic
-(docs/benchmarks.md, "Roofline"). These forwards take the loss module's own
-networks and parameter sets (online, target, detached) and TorchRL's own pieces of maths
-(``td0_return_estimate``, ``distance_loss``, the loss's ``_reduce_loss``, the action
-selection of ``QValueModule``), and call them in the loss's order on the tensors they read,
-so the terms equal the loss module's exactly (``tests/learners/test_direct.py``). They
-leave out what our training does not read: the ``td_error`` priority written into the
-batch and the loss's logged metadata.
+(docs/benchmarks.md, "Roofline"). These forwards take the loss module's own networks and
+parameter sets (online, target, detached) and TorchRL's own pieces of maths
+(``td0_return_estimate``, ``distance_loss``, the loss's reduction, the action selection of
+``QValueModule``; the private ones through ``_torchrl_internals``), and call them in the
+loss's order on the tensors they read, so the terms equal the loss module's exactly
+(``tests/learners/test_direct.py``). They leave out what our training does not read: the
+``td_error`` priority written into the batch and the loss's logged metadata.
 """
 
 from __future__ import annotations
@@ -24,9 +24,11 @@ from torch import nn
 from torchrl.modules import QValueModule, TanhModule
 from torchrl.objectives import DDPGLoss, DQNLoss, LossModule, SACLoss, TD3Loss
 from torchrl.objectives.sac import compute_rsample_log_prob
-from torchrl.objectives.utils import _select_action_value, distance_loss
+from torchrl.objectives.utils import distance_loss
 from torchrl.objectives.value import TD0Estimator
 from torchrl.objectives.value.functional import td0_return_estimate
+
+from ber_torchrl import _torchrl_internals as internals
 
 Terms = dict[str, torch.Tensor]
 
@@ -37,7 +39,7 @@ class Layers:
     loss's parameter sets are keyed by the MLP's path in it."""
 
     def __init__(self, mlp: nn.Sequential, network: nn.Module) -> None:
-        if getattr(mlp, "_reshape_out", False):
+        if internals.reshapes_output(mlp):
             raise ValueError("Layers needs an MLP with one output dimension")
         self.ops: list = []
         for layer in mlp:
@@ -119,7 +121,7 @@ class _Direct:
             self.action_key,
             keys.steps_to_next_obs,
             loss.tensor_keys.priority_weight,
-            *loss._loss_mask_keys(),
+            *internals.loss_mask_keys(loss),
         ]
 
     def observations(self, batch: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
@@ -144,8 +146,7 @@ class _Direct:
         return target.squeeze(-1)
 
     def reduce(self, loss: torch.Tensor, batch: TensorDictBase) -> torch.Tensor:
-        weights = self.loss._maybe_get_priority_weight(batch)
-        return self.loss._reduce_loss(loss, tensordict=batch, weights=weights)
+        return internals.reduce_loss(self.loss, loss, batch)
 
     def __call__(self, batch: TensorDictBase, actor: bool = True) -> Terms:
         """The loss's terms; without ``actor``, the actor's term may be left out (an update
@@ -184,11 +185,13 @@ class DirectDQN(_Direct):
         loss, q = self.loss, self.q
         obs, next_obs = self.observations(batch)
         action = batch.get(self.action_key)
-        pred = _select_action_value(loss.action_space, action, q(self.q_online, obs))
+        pred = internals.select_action_value(loss.action_space, action, q(self.q_online, obs))
         with torch.no_grad():  # the loss's next-state passes: online (.data) and target
             next_action = self.greedy(q(self.q_online, next_obs))
             next_q = q(self.q_target, next_obs)
-            next_value = _select_action_value(loss.action_space, next_action, next_q, keepdim=True)
+            next_value = internals.select_action_value(
+                loss.action_space, next_action, next_q, keepdim=True
+            )
         target = self.td0_target(batch, next_value)
         return {"loss": self.reduce(distance_loss(pred, target, loss.loss_function), batch)}
 
@@ -294,7 +297,7 @@ class DirectSAC(_Direct):
     same order (the next action, then the action)."""
 
     def __init__(self, loss: SACLoss) -> None:
-        if loss._version != 2 or loss.skip_done_states or loss.deactivate_vmap:
+        if internals.sac_version(loss) != 2 or loss.skip_done_states or loss.deactivate_vmap:
             raise ValueError("DirectSAC follows SAC v2 without skipped done states")
         head, self.distribution = loss.actor_network.module
         super().__init__(loss, head)
@@ -324,7 +327,7 @@ class DirectSAC(_Direct):
         # every term, ``actor`` or not: the α loss needs the actor's sample, and the sample's
         # draws follow the next action's
         loss = self.loss
-        alpha = loss._alpha
+        alpha = internals.sac_alpha(loss)
         obs, next_obs = self.observations(batch)
         # loss_qvalue: each Q_i(s, a) against r + γ (1 − terminated) V'(s'), with
         # V'(s') = min_i Q'_i(s', a') − α log π(a'|s'), a' ~ π(·|s')
@@ -343,5 +346,5 @@ class DirectSAC(_Direct):
         return {
             "loss_actor": self.reduce(alpha * log_prob - q, batch),
             "loss_qvalue": self.reduce(loss_q, batch),
-            "loss_alpha": self.reduce(loss._alpha_loss(log_prob.detach()), batch),
+            "loss_alpha": self.reduce(internals.sac_alpha_loss(loss, log_prob.detach()), batch),
         }

@@ -1,6 +1,7 @@
 """DQN (Mnih et al. 2015) from TorchRL parts: QValueActor, EGreedyModule, DQNLoss, SoftUpdate.
 
-The update runs DQNLoss's maths on the batch's tensors (``learners.direct``).
+The update runs DQNLoss's maths on the batch's tensors (``learners.direct``), or with
+``fast=False`` the loss module itself.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from torchrl.envs import EnvBase
 from torchrl.modules import EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss
 
-from ber_torchrl.learners.base import ForeachSoftUpdate, Learner, adam, make_mlp
+from ber_torchrl.learners.base import Learner, adam, make_mlp, soft_update
 from ber_torchrl.learners.direct import DirectDQN
 
 
@@ -26,9 +27,11 @@ def make_dqn(
     eps_start: float,
     eps_end: float,
     eps_decay_epochs: int,
+    fast: bool = True,
 ) -> Learner:
     """Q-network on s ⊙ g, ε-greedy exploration annealed linearly from ``eps_start`` to
-    ``eps_end`` over ``eps_decay_epochs`` epochs, double-DQN targets, Polyak step ``tau``."""
+    ``eps_end`` over ``eps_decay_epochs`` epochs, double-DQN targets, Polyak step ``tau``;
+    ``fast=False``: TorchRL's public path (the loss's ``forward``, ``SoftUpdate``)."""
     spec = env.full_action_spec_unbatched["action"]
     obs_dim = env.observation_spec[env.observation_key].shape[-1]
     q_net = make_mlp(obs_dim, spec.n, hidden_sizes, env.device)
@@ -47,8 +50,8 @@ def make_dqn(
         policy=policy,
         explore_policy=TensorDictSequential(policy, exploration),
         loss=loss,
-        target_updater=ForeachSoftUpdate(loss, tau=tau),
+        target_updater=soft_update(loss, tau, fast),
         optimizer=adam(loss.parameters(), lr=lr),
         exploration=exploration,
-        direct=DirectDQN(loss),
+        direct=DirectDQN(loss) if fast else None,
     )

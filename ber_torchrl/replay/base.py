@@ -16,13 +16,12 @@ from collections.abc import Sequence
 from typing import Any
 
 import torch
-from tensordict import TensorDictBase, is_tensor_collection
+from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
-from torchrl.data import LazyTensorStorage, ReplayBuffer, TensorDictReplayBuffer, TensorStorage
-from torchrl.data.replay_buffers.samplers import Sampler
-from torchrl.data.replay_buffers.storages.utils import _collate_id
+from torchrl.data import LazyTensorStorage, ReplayBuffer
 from torchrl.envs.transforms import Compose
 
+from ber_torchrl._torchrl_internals import plain_sample, storage_draw
 from ber_torchrl.replay.persistence import buffer_state, load_buffer_state
 from ber_torchrl.transforms.back_step import BackStep
 from ber_torchrl.transforms.twin_filter import TwinFilter
@@ -79,43 +78,33 @@ class Replay(abc.ABC):
 
 
 def draw(
-    replay: ReplayBuffer, batch_size: int | None = None, keys: list[NestedKey] | None = None
+    replay: ReplayBuffer,
+    batch_size: int | None = None,
+    keys: list[NestedKey] | None = None,
+    fast: bool = True,
 ) -> TensorDictBase:
     """``replay.sample(batch_size)`` with the same draws and the same batch, ``index``
-    included, at a third of the cost: the sampler's indices, then one index of the storage.
-    ``keys``: only these entries (those the learner reads, where stored), at half the cost.
+    included; ``fast``: at a third of the cost, the sampler's indices, then one index of the
+    storage (TorchRL's internals: ``_torchrl_internals``). ``keys``: only these entries (those
+    the learner reads, where stored), at half the cost.
 
     TorchRL's ``sample`` adds locks, a storage slice, collation and an empty transform pass
     per call, about 0.1 ms, as much as the indexing. Buffers for which those steps do
-    something (a ``_sample`` of their own such as HER's relabelling, a sample unit,
+    something (a sampling of their own such as HER's relabelling, a sample unit,
     prefetching, generation tracking, a sample-time transform) take their own ``sample``.
     """
-    batch_size = replay._batch_size if batch_size is None else batch_size
-    if batch_size is None or not _plain_draw(replay):
-        data = replay.sample(batch_size)
-        return data if keys is None else data.select(*keys, "index", strict=False)
-    index, _ = replay._sampler.sample(replay._storage, batch_size)
-    stored = replay._storage._storage
-    data = (stored if keys is None else stored.select(*keys, strict=False))[index]
-    data.set("index", index)
-    return data
+    batch_size = replay.batch_size if batch_size is None else batch_size
+    if fast and batch_size is not None and _plain_draw(replay):
+        return storage_draw(replay, batch_size, keys)
+    data = replay.sample(batch_size)
+    return data if keys is None else data.select(*keys, "index", strict=False)
 
 
 def _plain_draw(replay: ReplayBuffer) -> bool:
-    kind, storage, transform = type(replay), replay._storage, replay._transform
+    transform = replay.transform
     parts = transform.transforms if isinstance(transform, Compose) else [transform]
-    return (
-        kind.sample is TensorDictReplayBuffer.sample
-        and kind._sample is TensorDictReplayBuffer._sample
-        and replay._sample_unit is None
-        and not replay._prefetch
-        and not replay._writer.tracks_generations
-        and replay._collate_fn is _collate_id
-        and type(replay._sampler)._set_sample_names is Sampler._set_sample_names
-        and isinstance(storage, TensorStorage)
-        and is_tensor_collection(storage._storage)
-        and storage._storage.ndim == 1
-        and all(part is None or isinstance(part, WRITE_TIME) for part in parts)
+    return plain_sample(replay) and all(
+        part is None or isinstance(part, WRITE_TIME) for part in parts
     )
 
 
@@ -124,9 +113,10 @@ class SingleBufferReplay(Replay):
 
     forward_replay: ReplayBuffer
     keys: list[NestedKey] | None = None  # the entries sampled (``draw``); None: all
+    fast: bool = True  # ``draw`` from the storage; False: TorchRL's ``sample``
 
     def sample(self) -> TensorDictBase:
-        return draw(self.forward_replay, keys=self.keys)
+        return draw(self.forward_replay, keys=self.keys, fast=self.fast)
 
     def state_dict(self) -> dict[str, Any]:
         return {"forward_replay": buffer_state(self.forward_replay)}

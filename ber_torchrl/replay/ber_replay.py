@@ -102,6 +102,8 @@ class BERReplay(Replay):
         distil_trials: P_b = 0 too from then on, so that the learner goes on as its plain
             off-policy base (a handoff); the backward trials' data after the gate was a
             suspect in the distilled BER's one collapse (``collapse.md``).
+        fast: minibatches drawn from the buffers' storage (``replay.base.draw``); False:
+            by TorchRL's ``sample``, the same batches.
     """
 
     def __init__(
@@ -120,6 +122,7 @@ class BERReplay(Replay):
         keys: list[NestedKey] | None = None,
         distil_at: float | None = None,
         distil_trials: bool = False,
+        fast: bool = True,
     ) -> None:
         parts = _transform_parts(backward_replay)
         if not any(isinstance(part, BackStep) for part in parts):
@@ -144,6 +147,7 @@ class BERReplay(Replay):
         self.backward_key = backward_key
         self.batch_size = batch_size
         self.keys = keys
+        self.fast = fast
         self.distil_at = distil_at
         self.distil_trials = distil_trials
         self.distilled_at: int | None = None  # the epoch after which R_b is no longer drawn
@@ -244,7 +248,9 @@ class BERReplay(Replay):
         elif not n_forward:
             k = batch_size
         shares = ((self.backward_replay, k), (self.forward_replay, batch_size - k))
-        batch = _concatenate([draw(replay, size, self.keys) for replay, size in shares if size])
+        batch = _concatenate(
+            [draw(replay, size, self.keys, self.fast) for replay, size in shares if size]
+        )
         batch.set(self.backward_key, torch.arange(batch_size, device=batch.device) < k)
         return batch
 

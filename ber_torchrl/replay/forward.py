@@ -15,9 +15,12 @@ from ber_torchrl.trials import valid_transitions
 class ForwardReplay(SingleBufferReplay):
     """One replay R_f fed with the valid steps of each trial."""
 
-    def __init__(self, replay: ReplayBuffer, keys: list[NestedKey] | None = None) -> None:
+    def __init__(
+        self, replay: ReplayBuffer, keys: list[NestedKey] | None = None, fast: bool = True
+    ) -> None:
         self.forward_replay = replay
         self.keys = keys  # sample only these entries (``Learner.in_keys``); None: all
+        self.fast = fast  # False: TorchRL's ``sample``, not a draw from the storage
 
     def extend(self, trajectory: TensorDictBase) -> None:
         self.forward_replay.extend(valid_transitions(trajectory))

@@ -52,8 +52,11 @@ class GoalHERReplayBuffer(HERReplayBuffer):
         kwargs.setdefault("achieved_goal_key", ("next", env.achieved_goal_key))
         super().__init__(make_her_reward_fn(env), **kwargs)
 
-    def _sample(self, batch_size: int) -> tuple[Any, dict]:
-        data, info = super()._sample(batch_size)
+    def sample(
+        self, batch_size: int | None = None, return_info: bool = False, **kwargs: Any
+    ) -> Any:
+        # TorchRL's ``sample`` rather than the ``_sample`` it calls, which is private
+        data, info = super().sample(batch_size, return_info=True, **kwargs)
         # HERReplayBuffer relabels the first int(n · her_ratio) rows of the batch.
         relabelled = data[: int(data.shape[0] * self.her_ratio)]
         if relabelled.shape[0]:
@@ -65,7 +68,7 @@ class GoalHERReplayBuffer(HERReplayBuffer):
             with data.unlock_():
                 nxt.set_("terminated", terminated.reshape(nxt["terminated"].shape))
                 nxt.set_("done", (terminated | truncated).reshape(nxt["done"].shape))
-        return data, info
+        return (data, info) if return_info else data
 
 
 def make_her_replay(

@@ -12,7 +12,7 @@ A draw from the storage (:func:`storage_draw`, ``replay.base.draw``):
 * ``ReplayBuffer._sample``, ``._sample_unit``, ``._prefetch``, ``._collate_fn`` and
   ``storages.utils._collate_id``, ``Sampler._set_sample_names``, ``._writer``: the steps of
   ``sample`` beyond the sampler and the storage, which must do nothing for a draw to equal it;
-* ``ReplayBuffer._sampler``, ``._storage``, ``._batch_size``: read as ``sample`` reads them;
+* ``ReplayBuffer._sampler``, ``._storage``: read as ``sample`` reads them;
 * ``TensorStorage._storage``: the stored TensorDict, indexed once.
 
 The direct loss forwards (``learners.direct``):

@@ -1,13 +1,16 @@
 """Gymnasium goal envs (``observation`` / ``achieved_goal`` / ``desired_goal`` and a vectorised
-``compute_reward``) as BER envs, stepped through TorchRL's own ``GymWrapper``.
+``compute_reward``) as BER envs.
 
-One ``GymWrapper`` per row of the batch, not one vector env: a backward trial sets each row's
+One gymnasium env per row of the batch, not one vector env: a backward trial sets each row's
 simulator to a given state, which gymnasium's vector envs (TorchRL's ``GymEnv(num_envs=…)``
-runs them in subprocesses) do not reach. The state is the gymnasium observation with the
-achieved goal after it, so that ``achieved_goal(state)`` is exact for any such env; ⊙ is the
-state with the desired goal after it. A twin is re-stepped (``protocols.Restep``) by the same
-setter as a backward trial's start: Fetch's observation does not hold the arm's joints, so
-its gripper is placed and the arm settles at rest there; K is measured in goal space only.
+runs them in subprocesses) do not reach. The rows step in numpy and become one TensorDict per
+step: a TorchRL ``GymWrapper`` per row (as before) cost more per step than FetchReach's
+physics, in spec conversions of one row at a time. The state is the gymnasium observation
+with the achieved goal after it, so that ``achieved_goal(state)`` is exact for any such env;
+⊙ is the state with the desired goal after it. A twin is re-stepped (``protocols.Restep``) by
+the same setter as a backward trial's start: Fetch's observation does not hold the arm's
+joints, so its gripper is placed and the arm settles at rest there; K is measured in goal
+space only.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
-from torchrl.envs import EnvBase, GymWrapper
+from torchrl.envs import EnvBase
 
 from ber_torchrl.envs.goal_gym_maps import (
     BACK_STEPS,
@@ -137,7 +140,7 @@ class GoalGymEnv(ReversibleEnv, ResetRestep, EnvBase):
         self._reverse = reversal_for(env_id, reverse)
         self._paired = paired
         gyms = [make_goal_env(env_id, register, **(gym_kwargs or {})) for _ in range(*batch_size)]
-        self._rows = [GymWrapper(env, device="cpu") for env in gyms]
+        self._rows = gyms
         self._gym = gyms[0].unwrapped
         if back_step in MODEL_BACK_STEPS:
             self._f = MODEL_BACK_STEPS[back_step](self._gym)
@@ -181,8 +184,11 @@ class GoalGymEnv(ReversibleEnv, ResetRestep, EnvBase):
         return torch.cat([self._reverse(state[..., :o]), state[..., o:]], -1)
 
     def goal_reached(self, achieved_goal: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
-        # the env's own sparse reward, compared with the reward of the goal reached exactly
-        return self._reward(achieved_goal, goal) >= self._reward(goal, goal)
+        # the env's own sparse reward, compared with the reward of the goal reached exactly,
+        # both in one call of the env's vectorised compute_reward
+        achieved_goal, goal = torch.broadcast_tensors(achieved_goal.double(), goal.double())
+        rewards = self._reward(torch.stack([achieved_goal, goal]), torch.stack([goal, goal]))
+        return rewards[0] >= rewards[1]
 
     def compute_reward(self, state, action, next_state, goal) -> torch.Tensor:
         return self._reward(self.achieved_goal(next_state), goal)
@@ -242,63 +248,72 @@ class GoalGymEnv(ReversibleEnv, ResetRestep, EnvBase):
             if given and self._paired and seed is None:
                 out = self._backward_reset(row, i)
             else:
-                out = row.reset(seed=seed) if seed is not None else row.reset()
+                out = row.reset(seed=seed)[0]
             if given:
                 state = tensordict["state"][i].detach().cpu().double().numpy()
-                env = row._env.unwrapped
+                env = row.unwrapped
                 env.goal = tensordict["desired_goal"][i].detach().cpu().double().numpy().copy()
                 if hasattr(env, "update_target_site_pos"):
                     env.update_target_site_pos()
                 o = self._sizes[0]
-                out = row.read_obs(self._set_state(env, state[:o], state[o:]))
-            rows.append(self._observe(out))
+                out = self._set_state(env, state[:o], state[o:])
+            rows.append(self._observe(*(np.asarray(out[k]) for k in GOAL_KEYS)))
         self._last = torch.stack(rows).to(self.device)
         return self._last.clone()
 
-    def _backward_reset(self, row: GymWrapper, i: int) -> TensorDictBase:
+    def _backward_reset(self, row: gymnasium.Env, i: int) -> dict[str, np.ndarray]:
         """A reset of row ``i`` that draws from the row's backward generator, not from the
         gymnasium env's own, so that the forward starts and goals are a learner's whatever
         its backward trials (``paired``)."""
-        envs = _gym_envs(row._env.unwrapped)
+        envs = _gym_envs(row.unwrapped)
         own = [env.np_random for env in envs]
         for env in envs:
             env.np_random = self._backward_rngs[i]
         try:
-            return row.reset()
+            return row.reset()[0]
         finally:
             for env, generator in zip(envs, own, strict=True):
                 env.np_random = generator
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        stepped, steps = stepped_rows(self, tensordict), {}
+        stepped = stepped_rows(self, tensordict)
+        actions = tensordict["action"].detach().cpu().numpy()
+        steps = {}
         for i, row in enumerate(self._rows):
-            if stepped is not None and not stepped[i]:  # TorchRL's partial step: not simulated
-                continue
-            action = tensordict["action"][i].detach().cpu()
-            out = row.step(TensorDict(action=action))["next"]
-            step = self._observe(out)
-            step["reward"] = out["reward"].float().reshape(1)
-            # an episode ends where it first reaches its goal, as every env's here (and the
-            # twins' cut): gymnasium's goal envs only truncate
-            reached = self.goal_reached(step["achieved_goal"], step["desired_goal"]).reshape(1)
-            step["terminated"] = out["terminated"].reshape(1) | reached
-            step["truncated"] = out["truncated"].reshape(1)
-            step["done"] = step["terminated"] | step["truncated"]
-            steps[i] = step
+            if stepped is None or stepped[i]:  # TorchRL's partial step: the others not simulated
+                steps[i] = row.step(actions[i])
         # a stepped row (EnvBase.step steps one at least) holds the others' places until
         # keep_unstepped gives them back as they came
         held = next(iter(steps.values()))
-        result = torch.stack([steps.get(i, held) for i in range(len(self._rows))])
+        rows = [steps.get(i, held) for i in range(len(self._rows))]
+        observations = [row[0] for row in rows]
+        result = self._observe(*(np.stack([o[k] for o in observations]) for k in GOAL_KEYS))
+        reward, terminated, truncated = (
+            torch.as_tensor(np.array([[row[k]] for row in rows])) for k in (1, 2, 3)
+        )
+        result["reward"] = reward.float()
+        # an episode ends where it first reaches its goal, as every env's here (and the
+        # twins' cut): gymnasium's goal envs only truncate
+        reached = self.goal_reached(result["achieved_goal"], result["desired_goal"])
+        result["terminated"] = terminated | reached
+        result["truncated"] = truncated
+        result["done"] = result["terminated"] | result["truncated"]
         result = keep_unstepped(tensordict, result.to(self.device), stepped)
         self._last = result.exclude("reward", "done", "terminated", "truncated")
         return result
 
-    def _observe(self, out: TensorDictBase | dict) -> TensorDict:
-        observation, achieved, goal = (torch.as_tensor(out[k]).float() for k in GOAL_KEYS)
+    def _observe(
+        self, observation: np.ndarray, achieved: np.ndarray, goal: np.ndarray
+    ) -> TensorDict:
+        """The env's tensordict from gymnasium's three entries, of one row or of the batch."""
+        observation, achieved, goal = (
+            torch.as_tensor(x).float() for x in (observation, achieved, goal)
+        )
         state = torch.cat([observation, achieved], -1)
         return TensorDict(
             state=state,
             desired_goal=goal,
             achieved_goal=achieved,
             observation=_state_and_goal(state, goal),
+            batch_size=state.shape[:-1],
         )

@@ -53,18 +53,34 @@ class GoalHERReplayBuffer(HERReplayBuffer):
         super().__init__(make_her_reward_fn(env), **kwargs)
 
     def _sample(self, batch_size: int) -> tuple[Any, dict]:
-        data, info = super()._sample(batch_size)
-        # HERReplayBuffer relabels the first int(n · her_ratio) rows of the batch.
-        relabelled = data[: int(data.shape[0] * self.her_ratio)]
-        if relabelled.shape[0]:
+        # HERReplayBuffer._sample with the same draws, but for the relabelling goals only
+        # the achieved goal is read from storage, not each goal's transition whole (that
+        # read was half of a FetchReach sample's time)
+        self._validate_storage_keys()
+        data, info = super(HERReplayBuffer, self)._sample(batch_size)
+        episode_ends = self._get_episode_ends(self._storage)
+        index = info["index"]
+        index = torch.as_tensor(index[0] if isinstance(index, tuple) else index)
+        n_her = int(index.shape[0] * self.her_ratio)  # HER relabels the first n_her rows
+        if len(episode_ends) == 0 or n_her == 0:
+            return data, info
+        rows = index[:n_her]
+        starts, ends = self._get_episode_range(rows, episode_ends)
+        sources = self._sample_goal_indices(rows, starts, ends, len(self._storage))
+        goals = self._storage._storage.get(self.achieved_goal_key)[sources]
+        relabelled = data[:n_her]
+        with data.unlock_():
+            relabelled.set_(self.goal_key, goals)
+            if relabelled.get(self._next_key(self.goal_key), None) is not None:
+                relabelled.set_(self._next_key(self.goal_key), goals)
+            relabelled.set_(self.reward_key, self.reward_fn(relabelled))
             nxt = relabelled.get("next")
             terminated = self.env.goal_reached(
                 nxt[self.env.achieved_goal_key], relabelled[self.env.goal_key]
             )
             truncated = nxt.get("truncated", torch.zeros_like(terminated))
-            with data.unlock_():
-                nxt.set_("terminated", terminated.reshape(nxt["terminated"].shape))
-                nxt.set_("done", (terminated | truncated).reshape(nxt["done"].shape))
+            nxt.set_("terminated", terminated.reshape(nxt["terminated"].shape))
+            nxt.set_("done", (terminated | truncated).reshape(nxt["done"].shape))
         return data, info
 
 

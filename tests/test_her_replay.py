@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 import torch
+from torchrl.data import HERReplayBuffer
 
 from ber_torchrl.envs import BitFlipEnv
 from ber_torchrl.replay import make_her_replay, make_her_reward_fn
@@ -68,6 +69,25 @@ def test_rows_beyond_her_ratio_keep_their_stored_goals_and_flags():
     stored = row[batch["index"]]
     for key in ("desired_goal", ("next", "reward"), ("next", "terminated"), ("next", "done")):
         assert torch.equal(batch[key], stored[key])
+
+
+@pytest.mark.parametrize("strategy", ["future", "final", "episode", "random"])
+def test_goals_and_rewards_are_torchrls_own_relabelling_draw_for_draw(strategy):
+    env, replay, _ = filled_her(her_ratio=0.5, strategy=strategy)
+    reference = HERReplayBuffer(
+        make_her_reward_fn(env),
+        storage=replay._storage,
+        her_ratio=0.5,
+        strategy=strategy,
+        goal_key=env.goal_key,
+        achieved_goal_key=("next", env.achieved_goal_key),
+    )
+    torch.manual_seed(1)
+    batch = replay.sample(64)
+    torch.manual_seed(1)
+    expected = reference.sample(64)
+    for key in ("index", "desired_goal", ("next", "desired_goal"), ("next", "reward")):
+        assert torch.equal(batch[key], expected[key])
 
 
 def test_her_ratio_outside_unit_interval_is_an_error_naming_it():

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import torch
 from tensordict import TensorDictBase
-from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.data import HERReplayBuffer, LazyTensorStorage, TensorDictReplayBuffer
 
 from ber_torchrl.envs import BitFlipEnv
-from ber_torchrl.replay import make_backward_replay, make_her_replay
+from ber_torchrl.replay import make_backward_replay, make_her_replay, make_her_reward_fn
 from ber_torchrl.replay.base import _plain_draw, draw
 from tests.test_ber_replay import bitflip_rows, make_ber
 
@@ -56,7 +56,10 @@ def test_draw_of_some_keys_gives_those_entries_of_the_full_batch():
 def test_draw_leaves_a_buffer_with_its_own_sampling_to_it():
     plain, backward, her = _buffers()
     assert _plain_draw(plain) and _plain_draw(backward)
-    assert not _plain_draw(her)  # HER relabels in its _sample
+    assert _plain_draw(her)  # its _sample is the plain one, then relabel (Relabels)
+    env = BitFlipEnv(4)
+    torchrls = HERReplayBuffer(make_her_reward_fn(env), storage=LazyTensorStorage(10))
+    assert not _plain_draw(torchrls)  # TorchRL's HER relabels inside its own _sample
 
 
 def test_bers_minibatch_is_r_b_then_r_f_as_their_own_samples_give_them():

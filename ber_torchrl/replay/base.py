@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import abc
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import torch
 from tensordict import TensorDictBase, is_tensor_collection
@@ -78,17 +78,28 @@ class Replay(abc.ABC):
         """Restore :meth:`state_dict` into a freshly built, empty replay."""
 
 
+@runtime_checkable
+class Relabels(Protocol):
+    """A buffer whose ``_sample`` is TorchRL's plain one followed by ``relabel`` (HER's)."""
+
+    relabel_keys: tuple[NestedKey, ...]  # the entries relabel reads or writes
+
+    def relabel(self, data: TensorDictBase, index: torch.Tensor) -> None:
+        """Relabel ``data``, drawn at ``index``, in place."""
+
+
 def draw(
     replay: ReplayBuffer, batch_size: int | None = None, keys: list[NestedKey] | None = None
 ) -> TensorDictBase:
     """``replay.sample(batch_size)`` with the same draws and the same batch, ``index``
-    included, at a third of the cost: the sampler's indices, then one index of the storage.
-    ``keys``: only these entries (those the learner reads, where stored), at half the cost.
+    included, at a third of the cost: the sampler's indices, then one index of the storage,
+    then a relabelling buffer's ``relabel`` (:class:`Relabels`). ``keys``: only these
+    entries (those the learner reads, where stored), at half the cost.
 
     TorchRL's ``sample`` adds locks, a storage slice, collation and an empty transform pass
     per call, about 0.1 ms, as much as the indexing. Buffers for which those steps do
-    something (a ``_sample`` of their own such as HER's relabelling, a sample unit,
-    prefetching, generation tracking, a sample-time transform) take their own ``sample``.
+    something (a ``_sample`` of their own, a sample unit, prefetching, generation tracking,
+    a sample-time transform) take their own ``sample``.
     """
     batch_size = replay._batch_size if batch_size is None else batch_size
     if batch_size is None or not _plain_draw(replay):
@@ -96,8 +107,15 @@ def draw(
         return data if keys is None else data.select(*keys, "index", strict=False)
     index, _ = replay._sampler.sample(replay._storage, batch_size)
     stored = replay._storage._storage
-    data = (stored if keys is None else stored.select(*keys, strict=False))[index]
+    relabels = isinstance(replay, Relabels)
+    if keys is not None:
+        read = (*keys, *replay.relabel_keys) if relabels else keys
+        stored = stored.select(*read, strict=False)
+    data = stored[index]
     data.set("index", index)
+    if relabels:
+        replay.relabel(data, index)
+        data = data if keys is None else data.select(*keys, "index", strict=False)
     return data
 
 
@@ -106,7 +124,7 @@ def _plain_draw(replay: ReplayBuffer) -> bool:
     parts = transform.transforms if isinstance(transform, Compose) else [transform]
     return (
         kind.sample is TensorDictReplayBuffer.sample
-        and kind._sample is TensorDictReplayBuffer._sample
+        and (kind._sample is TensorDictReplayBuffer._sample or isinstance(replay, Relabels))
         and replay._sample_unit is None
         and not replay._prefetch
         and not replay._writer.tracks_generations

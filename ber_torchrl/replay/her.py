@@ -44,26 +44,46 @@ def make_her_reward_fn(env: ReversibleEnv) -> Callable[[TensorDictBase], torch.T
 
 
 class GoalHERReplayBuffer(HERReplayBuffer):
-    """``HERReplayBuffer`` whose relabelled transitions also get the env's termination."""
+    """``HERReplayBuffer`` whose relabelled transitions also get the env's termination; its
+    ``_sample`` is TorchRL's plain one then :meth:`relabel`, so ``replay.base.draw`` may draw
+    plainly and relabel (``Relabels``)."""
 
     def __init__(self, env: ReversibleEnv, **kwargs: Any) -> None:
         self.env = check_reversible(env, back_step=False)
         kwargs.setdefault("goal_key", env.goal_key)
         kwargs.setdefault("achieved_goal_key", ("next", env.achieved_goal_key))
         super().__init__(make_her_reward_fn(env), **kwargs)
+        goal = self.goal_key
+        # what relabel and the reward read or write
+        self.relabel_keys = (
+            goal,
+            self._next_key(goal),
+            self.reward_key,
+            self.achieved_goal_key,
+            env.state_key,
+            getattr(env, "action_key", "action"),
+            ("next", env.state_key),
+            ("next", env.achieved_goal_key),
+            ("next", "terminated"),
+            ("next", "truncated"),
+            ("next", "done"),
+        )
 
     def _sample(self, batch_size: int) -> tuple[Any, dict]:
-        # HERReplayBuffer._sample with the same draws, but for the relabelling goals only
-        # the achieved goal is read from storage, not each goal's transition whole (that
-        # read was half of a FetchReach sample's time)
-        self._validate_storage_keys()
         data, info = super(HERReplayBuffer, self)._sample(batch_size)
+        self.relabel(data, info["index"])
+        return data, info
+
+    def relabel(self, data: TensorDictBase, index: torch.Tensor | tuple) -> None:
+        """HERReplayBuffer's relabelling of the batch drawn at ``index``, in place, with its
+        draws, but for the goals only the achieved goal is read from storage, not each goal's
+        transition whole (that read was half of a FetchReach sample's time)."""
+        self._validate_storage_keys()
         episode_ends = self._get_episode_ends(self._storage)
-        index = info["index"]
         index = torch.as_tensor(index[0] if isinstance(index, tuple) else index)
         n_her = int(index.shape[0] * self.her_ratio)  # HER relabels the first n_her rows
         if len(episode_ends) == 0 or n_her == 0:
-            return data, info
+            return
         rows = index[:n_her]
         starts, ends = self._get_episode_range(rows, episode_ends)
         sources = self._sample_goal_indices(rows, starts, ends, len(self._storage))
@@ -81,7 +101,6 @@ class GoalHERReplayBuffer(HERReplayBuffer):
             truncated = nxt.get("truncated", torch.zeros_like(terminated))
             nxt.set_("terminated", terminated.reshape(nxt["terminated"].shape))
             nxt.set_("done", (terminated | truncated).reshape(nxt["done"].shape))
-        return data, info
 
 
 def make_her_replay(

@@ -53,6 +53,20 @@ def _timed(stack: ExitStack, phases: Phases, name: str, owner, attribute: str) -
     )
 
 
+def _rollout(stack: ExitStack, phases: Phases, owner, attribute: str, steps: tuple) -> None:
+    """``owner.attribute`` timed as the rollout, and within it alone each of ``steps``
+    (name, owner, attribute): the final test and the envs' making step them too."""
+    rollout = getattr(owner, attribute)
+
+    def timed_rollout(*args, **kwargs):
+        with ExitStack() as inner:
+            for name, step_owner, step_attribute in steps:
+                _timed(inner, phases, name, step_owner, step_attribute)
+            return rollout(*args, **kwargs)
+
+    stack.enter_context(mock.patch.object(owner, attribute, phases.timed("rollout", timed_rollout)))
+
+
 def _counted(phases: Phases, name: str, fn):
     """``fn``, timed, its calls counted under ``name + " calls"``."""
     timed = phases.timed(name, fn)
@@ -68,10 +82,12 @@ def run_ours(config) -> dict[str, float]:
     """``training.train`` of ``config`` in a fresh directory, its phases timed."""
     phases = Phases()
     with tempfile.TemporaryDirectory() as run_dir, ExitStack() as stack:
-        _timed(stack, phases, "physics", mujoco, "mj_step")
-        _timed(stack, phases, "gymnasium step", *GYM_STEP)
-        _timed(stack, phases, "env step", GoalGymEnv, "_step")
-        _timed(stack, phases, "rollout", training, "epoch_trials")
+        steps = (
+            ("physics", mujoco, "mj_step"),
+            ("gymnasium step", *GYM_STEP),
+            ("env step", GoalGymEnv, "_step"),
+        )
+        _rollout(stack, phases, training, "epoch_trials", steps)
         _timed(stack, phases, "updates", training, "_optimise")
         sample = _counted(phases, "her sample", SingleBufferReplay.sample)
         stack.enter_context(mock.patch.object(SingleBufferReplay, "sample", sample))
@@ -106,9 +122,8 @@ def run_sb3(config, seed: int) -> dict[str, float]:
     phases = Phases()
     episodes = config.epochs * config.task.num_envs
     with tempfile.TemporaryDirectory() as out, ExitStack() as stack:
-        _timed(stack, phases, "physics", mujoco, "mj_step")
-        _timed(stack, phases, "gymnasium step", *GYM_STEP)
-        _timed(stack, phases, "rollout", OffPolicyAlgorithm, "collect_rollouts")
+        steps = (("physics", mujoco, "mj_step"), ("gymnasium step", *GYM_STEP))
+        _rollout(stack, phases, OffPolicyAlgorithm, "collect_rollouts", steps)
         _timed(stack, phases, "updates", TD3, "train")  # SB3's DDPG is its TD3
         sample = _counted(phases, "her sample", HerReplayBuffer.sample)
         stack.enter_context(mock.patch.object(HerReplayBuffer, "sample", sample))

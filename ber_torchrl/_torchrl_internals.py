@@ -15,6 +15,12 @@ A draw from the storage (:func:`storage_draw`, ``replay.base.draw``):
 * ``ReplayBuffer._sampler``, ``._storage``: read as ``sample`` reads them;
 * ``TensorStorage._storage``: the stored TensorDict, indexed once.
 
+HER's relabelling of such a draw (:func:`her_relabel`, ``replay.her``):
+
+* ``HERReplayBuffer._validate_storage_keys``, ``._get_episode_ends``,
+  ``._get_episode_range``, ``._sample_goal_indices``, ``._next_key``: the steps of its
+  ``_sample`` after the plain draw, called in its order, so that the goals are its draws.
+
 The direct loss forwards (``learners.direct``):
 
 * ``objectives.utils._select_action_value``: Q(s, a) of the taken action, as ``DQNLoss``;
@@ -33,24 +39,26 @@ import torch
 from tensordict import TensorDictBase, is_tensor_collection
 from tensordict.utils import NestedKey
 from torch import nn
-from torchrl.data import ReplayBuffer, TensorDictReplayBuffer, TensorStorage
+from torchrl.data import HERReplayBuffer, ReplayBuffer, TensorDictReplayBuffer, TensorStorage
 from torchrl.data.replay_buffers.samplers import Sampler
 from torchrl.objectives import LossModule, SACLoss, TargetNetUpdater
 
 # -- a draw from the storage --------------------------------------------------------
 
 
-def plain_sample(replay: ReplayBuffer) -> bool:
+def plain_sample(replay: ReplayBuffer, relabels: bool = False) -> bool:
     """Whether ``replay.sample`` is the sampler's indices and one index of a 1-D TensorDict
-    storage, and nothing more: no ``_sample`` of its own (HER's relabelling), sample unit,
-    prefetching, generation tracking, collation or sample names. Its transform is the
+    storage, and nothing more: no ``_sample`` of its own, sample unit, prefetching,
+    generation tracking, collation or sample names. ``relabels``: a HER buffer whose
+    ``sample`` is that, then its relabelling (:func:`her_relabel`). Its transform is the
     caller's to check."""
     from torchrl.data.replay_buffers.storages.utils import _collate_id
 
     kind, storage = type(replay), replay._storage
+    own = HERReplayBuffer if relabels else TensorDictReplayBuffer
     return (
-        kind.sample is TensorDictReplayBuffer.sample
-        and kind._sample is TensorDictReplayBuffer._sample
+        (relabels or kind.sample is TensorDictReplayBuffer.sample)
+        and kind._sample is own._sample
         and replay._sample_unit is None
         and not replay._prefetch
         and not replay._writer.tracks_generations
@@ -72,6 +80,33 @@ def storage_draw(
     data = (stored if keys is None else stored.select(*keys, strict=False))[index]
     data.set("index", index)
     return data
+
+
+def her_relabel(
+    buffer: HERReplayBuffer, data: TensorDictBase, index: torch.Tensor | tuple
+) -> TensorDictBase | None:
+    """``HERReplayBuffer._sample``'s relabelling of ``data``, drawn plainly at ``index``, in
+    place and with its draws: the goals and rewards of the first ``her_ratio`` rows, which it
+    returns (``None``: none relabelled). Only the achieved goal of each goal's transition is
+    read from storage, not the transition whole."""
+    buffer._validate_storage_keys()
+    episode_ends = buffer._get_episode_ends(buffer._storage)
+    index = torch.as_tensor(index[0] if isinstance(index, tuple) else index)
+    n_her = int(index.shape[0] * buffer.her_ratio)  # HER relabels the first n_her rows
+    if len(episode_ends) == 0 or n_her == 0:
+        return None
+    rows = index[:n_her]
+    starts, ends = buffer._get_episode_range(rows, episode_ends)
+    sources = buffer._sample_goal_indices(rows, starts, ends, len(buffer._storage))
+    goals = buffer._storage._storage.get(buffer.achieved_goal_key)[sources]
+    relabelled = data[:n_her]
+    next_goal = buffer._next_key(buffer.goal_key)
+    with data.unlock_():
+        relabelled.set_(buffer.goal_key, goals)
+        if relabelled.get(next_goal, None) is not None:
+            relabelled.set_(next_goal, goals)
+        relabelled.set_(buffer.reward_key, buffer.reward_fn(relabelled))
+    return relabelled
 
 
 # -- the direct loss forwards -------------------------------------------------------

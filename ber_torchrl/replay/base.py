@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import abc
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import torch
 from tensordict import TensorDictBase
@@ -78,6 +78,16 @@ class Replay(abc.ABC):
         """Restore :meth:`state_dict` into a freshly built, empty replay."""
 
 
+@runtime_checkable
+class Relabels(Protocol):
+    """A buffer whose ``sample`` is TorchRL's plain draw followed by ``relabel`` (HER's)."""
+
+    relabel_keys: tuple[NestedKey, ...]  # the entries relabel reads or writes
+
+    def relabel(self, data: TensorDictBase, index: torch.Tensor) -> None:
+        """Relabel ``data``, drawn at ``index``, in place."""
+
+
 def draw(
     replay: ReplayBuffer,
     batch_size: int | None = None,
@@ -86,25 +96,32 @@ def draw(
 ) -> TensorDictBase:
     """``replay.sample(batch_size)`` with the same draws and the same batch, ``index``
     included; ``fast``: at a third of the cost, the sampler's indices, then one index of the
-    storage (TorchRL's internals: ``_torchrl_internals``). ``keys``: only these entries (those
-    the learner reads, where stored), at half the cost.
+    storage, then a relabelling buffer's ``relabel`` (:class:`Relabels`; TorchRL's internals:
+    ``_torchrl_internals``). ``keys``: only these entries (those the learner reads, where
+    stored), at half the cost.
 
     TorchRL's ``sample`` adds locks, a storage slice, collation and an empty transform pass
     per call, about 0.1 ms, as much as the indexing. Buffers for which those steps do
-    something (a sampling of their own such as HER's relabelling, a sample unit,
+    something (a sampling of their own other than HER's relabelling, a sample unit,
     prefetching, generation tracking, a sample-time transform) take their own ``sample``.
     """
     batch_size = replay.batch_size if batch_size is None else batch_size
-    if fast and batch_size is not None and _plain_draw(replay):
-        return storage_draw(replay, batch_size, keys)
-    data = replay.sample(batch_size)
-    return data if keys is None else data.select(*keys, "index", strict=False)
+    if not (fast and batch_size is not None and _plain_draw(replay)):
+        data = replay.sample(batch_size)
+        return data if keys is None else data.select(*keys, "index", strict=False)
+    relabels = isinstance(replay, Relabels)
+    read = (*keys, *replay.relabel_keys) if relabels and keys is not None else keys
+    data = storage_draw(replay, batch_size, read)
+    if relabels:
+        replay.relabel(data, data["index"])
+        data = data if keys is None else data.select(*keys, "index", strict=False)
+    return data
 
 
 def _plain_draw(replay: ReplayBuffer) -> bool:
     transform = replay.transform
     parts = transform.transforms if isinstance(transform, Compose) else [transform]
-    return plain_sample(replay) and all(
+    return plain_sample(replay, isinstance(replay, Relabels)) and all(
         part is None or isinstance(part, WRITE_TIME) for part in parts
     )
 

@@ -25,6 +25,7 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.data import HERReplayBuffer
 
+from ber_torchrl._torchrl_internals import her_relabel
 from ber_torchrl.envs.reversible import ReversibleEnv, check_reversible
 from ber_torchrl.replay.base import lazy_storage
 
@@ -44,13 +45,31 @@ def make_her_reward_fn(env: ReversibleEnv) -> Callable[[TensorDictBase], torch.T
 
 
 class GoalHERReplayBuffer(HERReplayBuffer):
-    """``HERReplayBuffer`` whose relabelled transitions also get the env's termination."""
+    """``HERReplayBuffer`` whose relabelled transitions also get the env's termination. Its
+    ``sample`` is TorchRL's; :meth:`relabel` does the same relabelling on a batch drawn
+    plainly, so that ``replay.base.draw`` may draw from the storage and relabel
+    (``Relabels``)."""
 
     def __init__(self, env: ReversibleEnv, **kwargs: Any) -> None:
         self.env = check_reversible(env, back_step=False)
         kwargs.setdefault("goal_key", env.goal_key)
         kwargs.setdefault("achieved_goal_key", ("next", env.achieved_goal_key))
         super().__init__(make_her_reward_fn(env), **kwargs)
+        goal = self.goal_key
+        # what relabel and the reward read or write
+        self.relabel_keys = (
+            goal,
+            ("next", *((goal,) if isinstance(goal, str) else goal)),
+            self.reward_key,
+            self.achieved_goal_key,
+            env.state_key,
+            getattr(env, "action_key", "action"),
+            ("next", env.state_key),
+            ("next", env.achieved_goal_key),
+            ("next", "terminated"),
+            ("next", "truncated"),
+            ("next", "done"),
+        )
 
     def sample(
         self, batch_size: int | None = None, return_info: bool = False, **kwargs: Any
@@ -58,17 +77,30 @@ class GoalHERReplayBuffer(HERReplayBuffer):
         # TorchRL's ``sample`` rather than the ``_sample`` it calls, which is private
         data, info = super().sample(batch_size, return_info=True, **kwargs)
         # HERReplayBuffer relabels the first int(n · her_ratio) rows of the batch.
-        relabelled = data[: int(data.shape[0] * self.her_ratio)]
-        if relabelled.shape[0]:
-            nxt = relabelled.get("next")
-            terminated = self.env.goal_reached(
-                nxt[self.env.achieved_goal_key], relabelled[self.env.goal_key]
-            )
-            truncated = nxt.get("truncated", torch.zeros_like(terminated))
-            with data.unlock_():
-                nxt.set_("terminated", terminated.reshape(nxt["terminated"].shape))
-                nxt.set_("done", (terminated | truncated).reshape(nxt["done"].shape))
+        self._terminate(data[: int(data.shape[0] * self.her_ratio)], data)
         return (data, info) if return_info else data
+
+    def relabel(self, data: TensorDictBase, index: torch.Tensor | tuple) -> None:
+        """HERReplayBuffer's relabelling of the batch drawn at ``index``, in place, with its
+        draws, but for the goals only the achieved goal is read from storage, not each goal's
+        transition whole (that read was half of a FetchReach sample's time)."""
+        relabelled = her_relabel(self, data, index)
+        if relabelled is not None:
+            self._terminate(relabelled, data)
+
+    def _terminate(self, relabelled: TensorDictBase, data: TensorDictBase) -> None:
+        """terminated = goal_reached(next achieved goal, new goal) and done = terminated |
+        truncated on the ``relabelled`` rows of ``data``."""
+        if not relabelled.shape[0]:
+            return
+        nxt = relabelled.get("next")
+        terminated = self.env.goal_reached(
+            nxt[self.env.achieved_goal_key], relabelled[self.env.goal_key]
+        )
+        truncated = nxt.get("truncated", torch.zeros_like(terminated))
+        with data.unlock_():
+            nxt.set_("terminated", terminated.reshape(nxt["terminated"].shape))
+            nxt.set_("done", (terminated | truncated).reshape(nxt["done"].shape))
 
 
 def make_her_replay(

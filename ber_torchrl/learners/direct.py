@@ -55,15 +55,33 @@ class Layers:
         return [params.get(key) for key in self.keys]
 
     def __call__(self, params: Sequence[torch.Tensor], *inputs: torch.Tensor) -> torch.Tensor:
+        return self._run(F.linear, params, *inputs)
+
+    def stacked(self, params: Sequence[torch.Tensor], *inputs: torch.Tensor) -> torch.Tensor:
+        """The MLP of each parameter set stacked on the tensors' first dimension, ``[n, B,
+        out]``: what ``torch.vmap`` over the sets computes, bit for bit (its batching rule
+        turns each ``linear`` into a batched matmul and a bias add), without vmap's dispatch,
+        which costs more than the matmuls at these sizes."""
+        n = params[0].shape[0]
+        inputs = tuple(x.expand(n, *x.shape) for x in inputs)  # as the losses expand them
+        return self._run(_stacked_linear, params, *inputs)
+
+    def _run(self, linear, params: Sequence[torch.Tensor], *inputs: torch.Tensor):
         x = torch.cat(inputs, -1) if len(inputs) > 1 else inputs[0]  # as torchrl's MLP
         i = 0
         for op in self.ops:
             if op is F.linear:
-                x = F.linear(x, params[i], params[i + 1])
+                x = linear(x, params[i], params[i + 1])
                 i += 2
             else:
                 x = op(x)
         return x
+
+
+def _stacked_linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
+    """x W_iᵀ + b_i of each set i: ``[n, B, in]``, ``[n, out, in]``, ``[n, out]`` → ``[n, B,
+    out]``."""
+    return torch.matmul(x, weight.transpose(-1, -2)) + bias.unsqueeze(-2)
 
 
 def _detached(params: Sequence[torch.Tensor]) -> list[torch.Tensor]:
@@ -246,23 +264,17 @@ class DirectDDPG(_DirectActorCritic):
 
 
 class DirectTD3(_DirectActorCritic):
-    """``TD3Loss.forward``: its critics run as one ``torch.vmap`` over their stacked
-    parameters on inputs expanded to the ensemble, as the loss runs them."""
+    """``TD3Loss.forward``: its critics run as one batched pass over their stacked
+    parameters (``Layers.stacked``), as the loss's ``torch.vmap`` runs them."""
 
     def __init__(self, loss: TD3Loss) -> None:
         if loss.deactivate_vmap:
             raise ValueError("DirectTD3 follows TD3Loss's vmap over the critics")
         super().__init__(loss, loss.qvalue_network)
-        self.critics = torch.vmap(self._q, randomness=loss.vmap_randomness)
-
-    def _q(self, params: list[torch.Tensor], obs: torch.Tensor, action: torch.Tensor):
-        return self.critic(params, obs, action)
 
     def ensemble(self, params, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        """Q_i(s, a) of every critic i, ``[n, B]``."""
-        n = self.loss.num_qvalue_nets
-        expanded = (x.expand(n, *x.shape) for x in (obs, action))
-        return self.critics(params, *expanded).squeeze(-1)
+        """Q_i(s, a) of every critic i whose parameters ``params`` stacks, ``[n, B]``."""
+        return self.critic.stacked(params, obs, action).squeeze(-1)
 
     def terms(self, batch: TensorDictBase, actor: bool = True) -> Terms:
         loss = self.loss
@@ -289,9 +301,9 @@ class DirectTD3(_DirectActorCritic):
 
 class DirectSAC(_Direct):
     """``SACLoss.forward`` (v2: twin critics, no value network): a tanh-Gaussian actor
-    ⊙ → MLP → ``NormalParamExtractor`` → ``TanhNormal``, its critics as one ``torch.vmap``
-    over their stacked parameters, as the loss runs them; the same random draws in the
-    same order (the next action, then the action)."""
+    ⊙ → MLP → ``NormalParamExtractor`` → ``TanhNormal``, its critics as one batched pass
+    over their stacked parameters, as the loss's ``torch.vmap`` runs them; the same random
+    draws in the same order (the next action, then the action)."""
 
     def __init__(self, loss: SACLoss) -> None:
         if loss._version != 2 or loss.skip_done_states or loss.deactivate_vmap:
@@ -302,10 +314,7 @@ class DirectSAC(_Direct):
         self.actor = Layers(mlp, loss.actor_network)
         _, value = loss.qvalue_network.module
         self.critic, self.action_key = Layers(value.module, loss.qvalue_network), value.in_keys[1]
-        self.critics = torch.vmap(self._q, (0, None, None), randomness=loss.vmap_randomness)
-
-    def _q(self, params: list[torch.Tensor], obs: torch.Tensor, action: torch.Tensor):
-        return self.critic(params, obs, action)
+        self.critics = self.critic.stacked  # as the loss's vmap over the stacked critics
 
     def build(self) -> None:
         loss = self.loss

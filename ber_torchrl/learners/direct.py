@@ -21,7 +21,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from tensordict.utils import NestedKey
 from torch import nn
-from torchrl.modules import QValueModule, TanhModule
+from torchrl.modules import QValueModule, TanhModule, TanhNormal
 from torchrl.objectives import DDPGLoss, DQNLoss, LossModule, SACLoss, TD3Loss
 from torchrl.objectives.sac import compute_rsample_log_prob
 from torchrl.objectives.utils import _select_action_value, distance_loss
@@ -309,12 +309,15 @@ class DirectSAC(_Direct):
         if loss._version != 2 or loss.skip_done_states or loss.deactivate_vmap:
             raise ValueError("DirectSAC follows SAC v2 without skipped done states")
         head, self.distribution = loss.actor_network.module
+        if not issubclass(self.distribution.distribution_class, TanhNormal):
+            raise ValueError(f"DirectSAC needs a TanhNormal actor, got {self.distribution}")
         super().__init__(loss, head)
         mlp, self.extractor = head.module[1].module
         self.actor = Layers(mlp, loss.actor_network)
         _, value = loss.qvalue_network.module
         self.critic, self.action_key = Layers(value.module, loss.qvalue_network), value.in_keys[1]
         self.critics = self.critic.stacked  # as the loss's vmap over the stacked critics
+        self._dist: TanhNormal | None = None
 
     def build(self) -> None:
         loss = self.loss
@@ -325,9 +328,12 @@ class DirectSAC(_Direct):
     def sample(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """A reparametrised action of π(·|s) and its log-probability."""
         loc, scale = self.extractor(self.actor(self.actor_online, obs))
-        module = self.distribution
-        dist = module.distribution_class(loc=loc, scale=scale, **module.distribution_kwargs)
-        return compute_rsample_log_prob(dist)
+        if self._dist is None:
+            module = self.distribution
+            self._dist = module.distribution_class(loc, scale, **module.distribution_kwargs)
+        else:  # TanhNormal's own reuse: a new (loc, scale), its bounds not checked again
+            self._dist.update(loc, scale)
+        return compute_rsample_log_prob(self._dist)
 
     def terms(self, batch: TensorDictBase, actor: bool = True) -> Terms:
         # every term, ``actor`` or not: the α loss needs the actor's sample, and the sample's

@@ -6,6 +6,7 @@ The envs, the learners and the replays take plain arguments; what each key of ``
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
@@ -13,12 +14,12 @@ from typing import Any
 
 import torch
 from hydra.errors import InstantiationException
-from hydra.utils import instantiate
+from hydra.utils import get_object, instantiate
 from tensordict.nn import TensorDictModuleBase
-from torchrl.data import ReplayBuffer, TensorDictReplayBuffer
 from torchrl.envs import EnvBase
 
-from ber_torchrl.config import AlgoConfig, Config, ConfigError, ScheduleConfig, TaskConfig
+from ber_torchrl.build_replays import back_steps
+from ber_torchrl.config import AlgoConfig, Config, ConfigError, TaskConfig
 from ber_torchrl.envs.protocols import (
     CHECK_ARGUMENTS,
     Curriculum,
@@ -27,20 +28,11 @@ from ber_torchrl.envs.protocols import (
     missing_trainable_members,
 )
 from ber_torchrl.envs.reversible import ReversibleEnv, check_reversible, missing_methods
-from ber_torchrl.learners import Learner, action_space, make_learner
-from ber_torchrl.replay.base import Replay, lazy_storage
-from ber_torchrl.replay.ber_replay import BERReplay, make_backward_replay
-from ber_torchrl.replay.forward import ForwardReplay
-from ber_torchrl.replay.her import make_her_replay
-from ber_torchrl.replay.on_policy import OnPolicyReplay
-from ber_torchrl.replay.schedules import Constant, Schedule, make_schedule
+from ber_torchrl.learners import Learner, action_space
+from ber_torchrl.replay.base import Replay
 from ber_torchrl.runlog.loggers import Loggers, open_loggers
-from ber_torchrl.transforms.twin_filter import TwinFilter
 
 # -- the env ------------------------------------------------------------------------
-
-#: The replays that back-step, and so call the env's f.
-BER_REPLAYS = ("ber", "ber_her")
 
 
 def _env_factory(task: TaskConfig) -> tuple[str, Callable[..., EnvBase]]:
@@ -70,7 +62,7 @@ def check_env_class(task: TaskConfig, algo: AlgoConfig) -> None:
             f"task.env._target_: {target} lacks {', '.join(missing)} (the env contract: "
             "ber_torchrl/envs/reversible.py, docs/own_env.md)"
         )
-    if algo.replay in BER_REPLAYS and missing_methods(factory):
+    if back_steps_replay(algo) and missing_methods(factory):
         raise ConfigError(
             f"algo={algo.name}: BER back-steps with the env's f, and {target} "
             "(task.env._target_) has no back_step_action; give it one (docs/own_env.md), "
@@ -127,8 +119,13 @@ def env_from_config(
     return env
 
 
+def back_steps_replay(algo: AlgoConfig) -> bool:
+    """Whether ``algo.replay`` back-steps (``build_replays.back_steps``)."""
+    return back_steps(_factory("algo.replay", algo.replay.get("_target_")))
+
+
 def _filters_twins(algo: AlgoConfig) -> bool:
-    return algo.replay in BER_REPLAYS and algo.ber.twin_filter is not None
+    return back_steps_replay(algo) and algo.ber.twin_filter is not None
 
 
 _NO_RESTEP = (
@@ -153,69 +150,47 @@ def restep_env_from_config(
     return env
 
 
-# -- the learner --------------------------------------------------------------------
-
-#: The ``algo.*`` keys each learner's factory takes, beyond ``hidden_sizes`` and ``gamma``.
-LEARNER_KEYS = {
-    "dqn": ("lr", "tau", "eps_start", "eps_end"),
-    "ddpg": ("lr", "actor_lr", "tau", "noise_sigma"),
-    "td3": ("lr", "actor_lr", "tau", "noise_sigma", "policy_delay"),
-    "sac": ("lr", "actor_lr", "tau"),
-    "ppo": (),
-}
+# -- the learner and the replay ----------------------------------------------------
 
 
-def learner_arguments(algo: AlgoConfig, base: str, epochs: int) -> dict[str, Any]:
-    """The keyword arguments of ``base``'s factory from ``algo``; ``epochs`` (the run's
-    length) bounds DQN's ε annealing, and PPO's own keys are ``algo.ppo``'s."""
-    arguments: dict[str, Any] = {"hidden_sizes": list(algo.hidden_sizes), "gamma": algo.gamma}
-    arguments |= {key: getattr(algo, key) for key in LEARNER_KEYS[base]}
-    if base == "dqn":
-        arguments["eps_decay_epochs"] = max(1, min(algo.eps_decay_epochs, epochs))
-    if base == "ppo":
-        ppo = algo.ppo
-        arguments |= {
-            "lr": ppo.lr,
-            "clip_epsilon": ppo.clip_epsilon,
-            "entropy_coef": ppo.entropy_coef,
-            "gae_lambda": ppo.gae_lambda,
-        }
-    return arguments
+def _factory(key: str, target: Any) -> Callable[..., Any]:
+    """What ``key``'s ``_target_`` names, imported; a ``ConfigError`` naming the key if not."""
+    try:
+        factory = get_object(target) if isinstance(target, str) and "." in target else None
+    except Exception as error:  # the module's own import errors too: the user's code
+        raise ConfigError(f"{key}._target_: cannot import {target!r} ({error})") from None
+    if not callable(factory):
+        raise ConfigError(f"{key}._target_: {target!r} is not a dotted path to a callable")
+    return factory
+
+
+def _call(key: str, node: dict[str, Any], offered: dict[str, Any], strict: bool = True) -> Any:
+    """``node``'s ``_target_`` called with its own keys and those of ``offered`` that its
+    signature names (all, if it takes ``**``). ``strict``: a key of ``node`` that it does
+    not take stops the run (a typed node's other keys are read elsewhere: PPO's batch)."""
+    arguments = dict(node)
+    factory = _factory(key, arguments.pop("_target_", None))
+    parameters = inspect.signature(factory).parameters.values()
+    takes_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in parameters)
+    names = {p.name for p in parameters}
+    unknown = [name for name in arguments if not takes_any and name not in names]
+    if unknown and strict:
+        raise ConfigError(f"{key}.{unknown[0]}: not an argument of {node['_target_']}")
+    given = offered | {name: value for name, value in arguments.items() if name not in unknown}
+    return factory(**{name: value for name, value in given.items() if takes_any or name in names})
 
 
 def learner_from_config(env: EnvBase, algo: AlgoConfig, epochs: int) -> Learner:
-    """The learner ``algo.base`` names for ``env`` (``auto``: by the env's action space)."""
-    base = algo.resolved_base(action_space(env))
-    return make_learner(env, base, algo.compile, **learner_arguments(algo, base, epochs))
-
-
-# -- the replay ---------------------------------------------------------------------
-
-
-def schedule_from_config(config: ScheduleConfig) -> Schedule:
-    """P_{t,b} from ``algo.ber.schedule``; unset fields keep the schedule's defaults."""
-    fields = {
-        "exponential": {"p0": config.p0, "rate": config.rate, "horizon": config.horizon},
-        "step": {"p0": config.p0, "horizon": config.horizon},
-        "constant": {"p": config.p0},
-        "linear": {"p0": config.p0, "p_end": config.p_end, "horizon": config.horizon},
-    }
-    set_fields = {k: v for k, v in fields[config.name].items() if v is not None}
-    return make_schedule(config.name, **set_fields)
-
-
-def _forward_replay(
-    env: ReversibleEnv, algo: AlgoConfig, her: bool, batch_size: int | None
-) -> ReplayBuffer:
-    if her:
-        return make_her_replay(
-            env,
-            algo.buffer_size,
-            her_ratio=algo.her.ratio,
-            strategy=algo.her.strategy,
-            batch_size=batch_size,
-        )
-    return TensorDictReplayBuffer(storage=lazy_storage(algo.buffer_size), batch_size=batch_size)
+    """The learner ``algo.base`` names for ``env`` (``auto``: by the env's action space), or
+    ``algo.learner``, built from its settings and the shared ``algo.*`` keys its factory
+    names; ``epochs`` (the run's length) bounds what anneals over the run."""
+    own = bool(algo.learner)
+    key = "algo.learner" if own else f"algo.{algo.resolved_base(action_space(env))}"
+    shared = {"env": env, "hidden_sizes": list(algo.hidden_sizes), "gamma": algo.gamma}
+    shared |= {"lr": algo.lr, "tau": algo.tau, "epochs": epochs}
+    learner = _call(key, algo.learner_settings(action_space(env)), shared, strict=own)
+    learner.compile = algo.compile
+    return learner
 
 
 def replay_from_config(
@@ -226,58 +201,14 @@ def replay_from_config(
     keys: list | None = None,
     restep_env: EnvBase | None = None,
 ) -> Replay:
-    """R_f alone (``uniform``, ``her``), BER's R_f + R_b (``ber``, ``ber_her``) or PPO's batch
-    (``on_policy``, whose ``advantage`` is PPO's GAE: ``learner.advantage``); minibatches of
-    ``keys`` only (``learner.in_keys``: what the update reads), or of every entry. With
-    ``algo.ber.twin_filter``, R_b's twins are re-stepped in ``restep_env``
-    (:func:`restep_env_from_config`), never in ``env``."""
-    if algo.replay == "on_policy":
-        if advantage is None:
-            raise ValueError("the on_policy replay needs the learner's advantage module")
-        # The warm-up's epochs add up in the batch (the policy has not moved yet).
-        capacity = env.batch_size.numel() * env.max_steps * (algo.warmup_epochs + 1)
-        return OnPolicyReplay(advantage, capacity, algo.ppo.minibatch_size, algo.ppo.passes)
-    her = algo.replay in ("her", "ber_her")
-    if algo.replay in ("uniform", "her"):
-        return ForwardReplay(_forward_replay(env, algo, her, algo.batch_size), keys)
-    # BER's members get no batch size of their own: each sample asks them for its share.
-    forward = _forward_replay(env, algo, her, batch_size=None)
-    check_reversible(env)
-    ber = algo.ber
-    schedule = schedule_from_config(ber.schedule)
-    trial_schedule = schedule if ber.p_trial is None else Constant(ber.p_trial)
-    if not ber.backward_trials:
-        trial_schedule = Constant(0.0)
-    twin_filter = None
-    if ber.twin_filter is not None:
-        if restep_env is None or restep_env is env:
-            raise ValueError("algo.ber.twin_filter needs an env of its own (restep_env)")
-        twin_filter = TwinFilter(restep_env, ber.twin_filter)
-    # S_t's draws, the backward trials' and the twins' future goals: one generator, which
-    # the checkpoint keeps
-    generator = torch.Generator().manual_seed(seed)
-    backward = make_backward_replay(
-        env,
-        algo.buffer_size,
-        cut_at_goal=ber.cut_at_goal,
-        twin_filter=twin_filter,
-        time_reversal=ber.time_reversal,
-        future_share=ber.future_goal_share(),
-        twin_generator=generator,
-    )
-    return BERReplay(
-        forward,
-        backward,
-        schedule if ber.backward_draws else Constant(0.0),
-        trial_schedule=trial_schedule,
-        episodes_per_epoch=env.batch_size.numel(),
-        count=ber.schedule.count,
-        generator=generator,
-        batch_size=algo.batch_size,
-        keys=keys,
-        distil_at=ber.distil_at,
-        distil_trials=ber.distil_trials,
-    )
+    """The replay ``algo.replay._target_`` names (``build_replays``); minibatches of ``keys``
+    only (``learner.in_keys``), or of every entry; ``advantage`` is PPO's GAE
+    (``learner.advantage``); with ``algo.ber.twin_filter``, R_b's twins are re-stepped in
+    ``restep_env`` (:func:`restep_env_from_config`), never in ``env``."""
+    offered = {"env": env, "algo": algo, "seed": seed, "advantage": advantage, "keys": keys}
+    offered |= {"restep_env": restep_env, "capacity": algo.buffer_size}
+    offered["batch_size"] = algo.batch_size
+    return _call("algo.replay", algo.replay, offered)
 
 
 # -- a run's parts ------------------------------------------------------------------

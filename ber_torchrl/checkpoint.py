@@ -199,21 +199,15 @@ def restore_checkpoint(
     return loop
 
 
-#: Entries of the loss's and the exploration's state that are settings, not learnt state:
-#: a branch takes these from its own config (the last dotted part of the state key). The
-#: Gaussian noise's ``sigma`` is constant here (``sigma_init == sigma_end``), so a setting;
-#: DQN's annealed ε is state: a branch's ``eps_*`` anneal on from the parent's ε.
-SETTINGS = ("gamma", "eps_init", "eps_end", "sigma_init", "sigma_end", "sigma", "mean", "std")
-
-
 def learner_settings(learner: Learner) -> dict[str, Any]:
-    """The hyperparameters held in a learner's state (:data:`SETTINGS`, and each optimiser
-    group's lr, betas, …): what :func:`restore_checkpoint` would overwrite with the saved."""
+    """The hyperparameters held in a learner's state (those it declares,
+    ``Learner.settings``, and each optimiser group's lr, betas, …): what
+    :func:`restore_checkpoint` would overwrite with the saved."""
     tensors = {
         (name, key): tensor.detach().clone()
         for name, module in (("loss", learner.loss), ("explore", learner.explore_policy))
         for key, tensor in module.state_dict().items()
-        if key.rsplit(".", 1)[-1] in SETTINGS
+        if key.rsplit(".", 1)[-1] in learner.settings
     }
     groups = [{k: v for k, v in g.items() if k != "params"} for g in learner.optimizer.param_groups]
     return {"tensors": tensors, "groups": groups}

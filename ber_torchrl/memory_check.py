@@ -19,10 +19,8 @@ import os
 from pathlib import Path
 
 from ber_torchrl.config import Config
+from ber_torchrl.config.algos import ON_POLICY
 from ber_torchrl.launch import Exit, LaunchError
-
-#: The replays that keep two buffers of ``algo.buffer_size``: R_f and R_b.
-TWO_BUFFERS = ("ber", "ber_her")
 
 
 class MemoryRefused(LaunchError):
@@ -49,16 +47,17 @@ def available_bytes() -> int | None:
 def replay_bytes(config: Config) -> tuple[int, str, str]:
     """The estimate of the replay's bytes (module docstring), the key that sizes it most
     (``algo.buffer_size``; PPO's: ``task.num_envs``) and how it was counted."""
-    from ber_torchrl.build import env_from_config  # torch loads here, as check_env loads it
+    # torch loads here, as check_env loads it
+    from ber_torchrl.build import back_steps_replay, env_from_config
 
     algo, task = config.algo, config.task
     env = env_from_config(task, 1, config.seed, epochs=config.span)
     transition = env.fake_tensordict().bytes()
     trial = task.num_envs * env.max_steps
-    if algo.replay == "on_policy":
+    if algo.replay["_target_"] == ON_POLICY:
         key, slots, held = "task.num_envs", trial * (algo.warmup_epochs + 1), "PPO's batch"
     else:
-        buffers = 2 if algo.replay in TWO_BUFFERS else 1
+        buffers = 2 if back_steps_replay(algo) else 1  # R_f and R_b
         key, slots = "algo.buffer_size", buffers * algo.buffer_size
         held = f"{buffers} × {algo.buffer_size} slots"
     needed = (slots + algo.batch_size + trial) * transition

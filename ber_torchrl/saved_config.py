@@ -16,7 +16,20 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 from yaml import YAMLError
 
-from ber_torchrl.config import SNAKE_TASKS, TASK_SCHEMAS, AlgoConfig, Config, ConfigError, validate
+from ber_torchrl.config import (
+    SNAKE_TASKS,
+    TASK_SCHEMAS,
+    AlgoConfig,
+    Config,
+    ConfigError,
+    DDPGConfig,
+    DQNConfig,
+    PPOConfig,
+    SACConfig,
+    TD3Config,
+    validate,
+)
+from ber_torchrl.config.algos import ON_POLICY, UNIFORM
 
 #: What every run's config.yaml has said, from the first version on: what it ran.
 _RUN_KEYS = ("algo", "task", "seed", "epochs")
@@ -115,6 +128,7 @@ def upgrade_saved(saved: dict[str, Any]) -> dict[str, Any]:
     * Gymnasium tasks saved before ``task.env.paired`` have none: a backward trial's reset
       drew from the gym's own generator.
     * Runs saved before envs became plug-ins: :func:`_upgrade_task`.
+    * Runs saved before learners and replays became plug-ins: :func:`_upgrade_algo`.
     """
     ber = saved.get("algo", {}).get("ber", {})
     schedule = ber.get("schedule", {})
@@ -138,7 +152,58 @@ def upgrade_saved(saved: dict[str, Any]) -> dict[str, Any]:
     saved.setdefault("branch_seed", None)
     saved.setdefault("schedule_epochs", None)
     _upgrade_task(saved)
+    _upgrade_algo(saved)
     return saved
+
+
+#: ``algo.replay`` by name, as runs saved before replays became plug-ins name it.
+_REPLAYS = {
+    "uniform": {"_target_": UNIFORM},
+    "her": {"_target_": "ber_torchrl.build_replays.her"},
+    "ber": {"_target_": "ber_torchrl.build_replays.ber"},
+    "ber_her": {"_target_": "ber_torchrl.build_replays.ber", "relabel": True},
+    "on_policy": {"_target_": ON_POLICY},
+}
+#: The learners' keys that were ``algo``'s own then, and the learners that read each.
+_MOVED = {
+    "eps_start": ("dqn",),
+    "eps_end": ("dqn",),
+    "eps_decay_epochs": ("dqn",),
+    "actor_lr": ("ddpg", "td3", "sac"),
+    "noise_sigma": ("ddpg", "td3"),
+    "policy_delay": ("td3",),
+}
+_LEARNERS = {
+    "dqn": DQNConfig,
+    "ddpg": DDPGConfig,
+    "td3": TD3Config,
+    "sac": SACConfig,
+    "ppo": PPOConfig,
+}
+
+
+def _upgrade_algo(saved: dict[str, Any]) -> None:
+    """An algo saved before learners and replays became plug-ins names its replay by name,
+    and holds its learners' keys (``eps_*``, ``actor_lr``, ``noise_sigma``, ``policy_delay``)
+    flat: the replay becomes its ``_target_``, each key moves to the learners that read it,
+    and each learner's settings are completed with its defaults (which those runs had)."""
+    algo = saved.get("algo")
+    if not isinstance(algo, dict):
+        return
+    if isinstance(algo.get("replay"), str) and algo["replay"] in _REPLAYS:
+        algo["replay"] = dict(_REPLAYS[algo["replay"]])
+    for key, learners in _MOVED.items():
+        if key in algo:
+            value = algo.pop(key)
+            for name in learners:
+                algo.setdefault(name, {}).setdefault(key, value)
+    if "learner" in algo:
+        return  # saved with learners as plug-ins
+    algo["learner"] = {}
+    for name, schema in _LEARNERS.items():
+        node = algo.setdefault(name, {})
+        for key, value in asdict(schema()).items():
+            node.setdefault(key, value)
 
 
 def _upgrade_task(saved: dict[str, Any]) -> None:

@@ -23,14 +23,13 @@ from omegaconf import MISSING, DictConfig, OmegaConf, read_write
 from ber_torchrl.config.algos import (
     CONTINUOUS_BASES,
     DISCRETE_BASES,
-    REPLAYS,
     AlgoConfig,
     BERConfig,
     HERConfig,
-    PPOConfig,
     ScheduleConfig,
 )
 from ber_torchrl.config.checks import ConfigError, require
+from ber_torchrl.config.learners import DDPGConfig, DQNConfig, PPOConfig, SACConfig, TD3Config
 from ber_torchrl.config.loggers import WandbConfig, logger_names
 from ber_torchrl.config.tasks import (
     SNAKE_TASKS,
@@ -46,7 +45,6 @@ __all__ = [
     "CONTINUOUS_BASES",
     "DISCRETE_BASES",
     "MAX_SEED",
-    "REPLAYS",
     "SNAKE_TASKS",
     "TASK_SCHEMAS",
     "AlgoConfig",
@@ -54,12 +52,16 @@ __all__ = [
     "BitFlipTaskConfig",
     "Config",
     "ConfigError",
+    "DDPGConfig",
+    "DQNConfig",
     "HERConfig",
     "PPOConfig",
     "RerunConfig",
     "RobotConfig",
+    "SACConfig",
     "ScheduleConfig",
     "SnakeTaskConfig",
+    "TD3Config",
     "TaskConfig",
     "WandbConfig",
     "register_configs",
@@ -241,6 +243,8 @@ def validate(cfg: DictConfig) -> Config:
     if unknown:
         raise ConfigError(unknown[0])
     _move_back_step(config)
+    if config.algo.learner:  # a learner of one's own answers for its action space
+        return config
     base = config.algo.resolved_base(config.task.action_space)
     allowed = DISCRETE_BASES if config.task.action_space == "discrete" else CONTINUOUS_BASES
     require(

@@ -2,17 +2,22 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
+from typing import Any
 
 from omegaconf import MISSING
 
 from ber_torchrl.config.checks import require, require_one_of, require_probability
+from ber_torchrl.config.learners import DDPGConfig, DQNConfig, PPOConfig, SACConfig, TD3Config
 from ber_torchrl.envs.snake_task import BACK_STEPS
 from ber_torchrl.replay.schedules import SCHEDULES
 
 DISCRETE_BASES = ("dqn",)
 CONTINUOUS_BASES = ("ddpg", "td3", "sac", "ppo")
-REPLAYS = ("uniform", "her", "ber", "ber_her", "on_policy")
+#: The replays of ``conf/algo/*.yaml`` (``algo.replay._target_``): ``ber_torchrl.build_replays``.
+UNIFORM = "ber_torchrl.build_replays.uniform"
+#: PPO's batch, the one replay that goes with PPO, and PPO with it.
+ON_POLICY = "ber_torchrl.build_replays.on_policy"
 HER_STRATEGIES = ("future", "final", "episode", "random")  # TorchRL's HERReplayBuffer
 SCHEDULE_COUNTS = ("episodes", "epochs")
 #: Which rows a backward trial steps (``trials.epoch_trials``): those P_b drew, or the batch.
@@ -124,33 +129,14 @@ class HERConfig:
 
 
 @dataclass
-class PPOConfig:
-    """PPO's own settings (its batch is each epoch's trials, not a replay)."""
-
-    lr: float = 3e-4
-    minibatch_size: int = 64
-    passes: int = 10  # passes over each epoch's batch
-    clip_epsilon: float = 0.2  # clipping of the probability ratio
-    gae_lambda: float = 0.95  # λ of the advantage estimate
-    entropy_coef: float = 1e-3  # weight of the entropy bonus
-
-    def __post_init__(self) -> None:
-        require(self.lr > 0, "algo.ppo.lr", f"must be > 0, got {self.lr}")
-        require(self.minibatch_size >= 1, "algo.ppo.minibatch_size", "must be >= 1")
-        require(self.passes >= 1, "algo.ppo.passes", "must be >= 1")
-        require(
-            self.clip_epsilon > 0, "algo.ppo.clip_epsilon", f"must be > 0, got {self.clip_epsilon}"
-        )
-        require_probability(self.gae_lambda, "algo.ppo.gae_lambda")
-
-
-@dataclass
 class AlgoConfig:
     """An off-policy learner (``base``) fed by a replay scheme (``replay``)."""
 
     name: str = MISSING
     base: str = "auto"  # dqn | ddpg | td3 | sac | ppo; auto: dqn on discrete, else ddpg
-    replay: str = "uniform"  # uniform | her | ber | ber_her | on_policy (ppo)
+    # the replay scheme: ``_target_``, its builder's path (``ber_torchrl.build_replays``: uniform,
+    # her, ber, on_policy, the one for ppo), and its own keyword arguments
+    replay: dict[str, Any] = field(default_factory=lambda: {"_target_": UNIFORM})
     gamma: float = 0.98
     lr: float = 1e-3
     hidden_sizes: list[int] = field(default_factory=lambda: [256])
@@ -159,28 +145,24 @@ class AlgoConfig:
     buffer_size: int = 1_000_000
     tau: float = 0.05  # Polyak step of the target networks
     warmup_epochs: int = 1  # epochs of data before the first update (PPO: all in its first batch)
-    eps_start: float = 1.0  # DQN: ε of the ε-greedy policy, annealed linearly ...
-    eps_end: float = 0.05
-    eps_decay_epochs: int = 300  # ... over this many epochs
-    actor_lr: float = 1e-3  # DDPG/TD3/SAC: the actor's learning rate (``lr`` is the critics')
-    noise_sigma: float = 0.2  # DDPG/TD3: std of the Gaussian action noise
-    policy_delay: int = 2  # TD3: critic updates per actor and target update
     compile: bool = False  # torch.compile the loss forward (pays off after ~10^4 updates)
-    ppo: PPOConfig = field(default_factory=lambda: PPOConfig())
+    # each learner's own settings; ``base`` picks the one that runs
+    dqn: DQNConfig = field(default_factory=DQNConfig)
+    ddpg: DDPGConfig = field(default_factory=DDPGConfig)
+    td3: TD3Config = field(default_factory=TD3Config)
+    sac: SACConfig = field(default_factory=SACConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    # a learner of one's own (docs/own_learner.md): ``_target_``, its factory's path, and its
+    # keyword arguments; when set it runs, whatever ``base`` says
+    learner: dict[str, Any] = field(default_factory=dict)
     her: HERConfig = field(default_factory=HERConfig)
     ber: BERConfig = field(default_factory=BERConfig)
 
     def __post_init__(self) -> None:
         bases = ("auto", *DISCRETE_BASES, *CONTINUOUS_BASES)
         require(self.base in bases, "algo.base", f"must be one of {bases}, got {self.base!r}")
-        require(self.replay in REPLAYS, "algo.replay", f"must be one of {REPLAYS}")
         require(0.0 < self.gamma <= 1.0, "algo.gamma", f"must be in (0, 1], got {self.gamma}")
         require(self.lr > 0, "algo.lr", f"must be > 0, got {self.lr}")
-        require(self.actor_lr > 0, "algo.actor_lr", f"must be > 0, got {self.actor_lr}")
-        require(self.noise_sigma >= 0, "algo.noise_sigma", "must be >= 0")
-        require(
-            self.policy_delay >= 1, "algo.policy_delay", f"must be >= 1, got {self.policy_delay}"
-        )
         require(self.batch_size >= 1, "algo.batch_size", f"must be >= 1, got {self.batch_size}")
         require(
             self.buffer_size >= self.batch_size,
@@ -195,16 +177,32 @@ class AlgoConfig:
             f"must be one or more layer widths >= 1, got {self.hidden_sizes}",
         )
         require(self.warmup_epochs >= 0, "algo.warmup_epochs", "must be >= 0")
-        require(self.eps_decay_epochs >= 1, "algo.eps_decay_epochs", "must be >= 1")
+        for key, node in (("algo.replay", self.replay), ("algo.learner", self.learner)):
+            target = node.get("_target_")
+            require(
+                isinstance(target, str) or (key == "algo.learner" and not node),
+                f"{key}._target_",
+                f"must be a dotted path such as mypkg.make_it, got {target!r}",
+            )
         require(
-            (self.base == "ppo") == (self.replay == "on_policy"),
+            (self.base == "ppo") == (self.replay["_target_"] == ON_POLICY),
             "algo.replay",
-            "on_policy goes with algo.base=ppo, and ppo with on_policy",
+            f"{ON_POLICY} goes with algo.base=ppo, and ppo with it",
         )
-        require_probability(self.eps_start, "algo.eps_start")
-        require_probability(self.eps_end, "algo.eps_end")
+        require(
+            not self.learner or self.base == "auto",
+            "algo.base",
+            "set with algo.learner, which names the learner itself; leave algo.base auto",
+        )
 
     def resolved_base(self, action_space: str) -> str:
         if self.base != "auto":
             return self.base
         return "dqn" if action_space == "discrete" else "ddpg"
+
+    def learner_settings(self, action_space: str) -> dict[str, Any]:
+        """The learner that runs, as ``_target_`` and its own keyword arguments: ``learner``
+        where it names one, else the settings of ``base`` (resolved by ``action_space``)."""
+        if self.learner:
+            return dict(self.learner)
+        return asdict(getattr(self, self.resolved_base(action_space)))

@@ -1,9 +1,10 @@
 """Off-policy learners assembled from TorchRL's modules, losses and target updaters.
 
-Each factory takes plain hyperparameters; ``ber_torchrl.build`` turns a run's config into them.
+Each factory (``make_dqn``, ``make_ddpg``…) takes the env and plain hyperparameters and
+returns a :class:`Learner`; ``conf/algo/*.yaml`` name one by ``_target_`` (``algo.<base>``),
+and ``ber_torchrl.build`` calls it with the config's values.
 """
 
-from ber_torchrl.learners.base import Learner
-from ber_torchrl.learners.factory import LEARNERS, action_space, make_learner
+from ber_torchrl.learners.base import Learner, action_space
 
-__all__ = ["LEARNERS", "Learner", "action_space", "make_learner"]
+__all__ = ["Learner", "action_space"]

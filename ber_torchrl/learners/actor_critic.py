@@ -41,6 +41,10 @@ def _deterministic_actor(env: EnvBase, hidden_sizes: Sequence[int]) -> TensorDic
     return TensorDictSequential(env.goal_conditioner(), net, squash)
 
 
+#: The Gaussian noise's state, a setting (``Learner.settings``): ``sigma`` is constant here.
+NOISE_SETTINGS = ("sigma_init", "sigma_end", "sigma", "mean", "std")
+
+
 def _gaussian_exploration(env: EnvBase, sigma: float) -> AdditiveGaussianModule:
     spec = env.full_action_spec_unbatched["action"]
     return AdditiveGaussianModule(
@@ -92,6 +96,7 @@ def make_ddpg(
     explore = TensorDictSequential(actor, _gaussian_exploration(env, noise_sigma))
     learner = _learner(loss, actor, explore, lr=lr, actor_lr=actor_lr, gamma=gamma, tau=tau)
     learner.direct = DirectDDPG(loss)  # DDPGLoss's maths on the batch's tensors
+    learner.settings += NOISE_SETTINGS
     return learner
 
 
@@ -114,6 +119,7 @@ def make_td3(
     explore = TensorDictSequential(actor, _gaussian_exploration(env, noise_sigma))
     learner = _learner(loss, actor, explore, lr=lr, actor_lr=actor_lr, gamma=gamma, tau=tau)
     learner.direct = DirectTD3(loss)  # TD3Loss's maths on the batch's tensors
+    learner.settings += NOISE_SETTINGS
     learner.policy_delay = policy_delay
     return learner
 

@@ -37,6 +37,11 @@ def obs_action_dims(env: EnvBase) -> tuple[int, int]:
     return obs_dim, env.full_action_spec_unbatched["action"].shape[-1]
 
 
+def action_space(env: EnvBase) -> str:
+    """``"discrete"`` or ``"continuous"``, as the env's action spec says."""
+    return env.full_action_spec_unbatched["action"].domain
+
+
 def adam(params, lr: float) -> torch.optim.Adam:
     """Adam with its fused kernel: one loop over all parameters instead of a few ops per
     tensor, which is most of the optimiser's time for networks this small."""
@@ -78,6 +83,10 @@ class Learner:
     # the loss's terms without its TensorDict work (``learners.direct``); None: ``loss(batch)``
     direct: Callable[[TensorDictBase], dict] | None = None
     policy_delay: int = 1  # updates per actor and target step (TD3's delayed policy update)
+    # the entries of the loss's and the exploration's state that are settings, not learnt
+    # state (the last dotted part of the state key), which a branch takes from its own
+    # config (``checkpoint.learner_settings``); each factory names its own
+    settings: tuple[str, ...] = ("gamma",)
     updates: int = 0  # updates taken so far (the phase of the delay; checkpointed)
     _loss_terms: Callable | None = field(default=None, init=False, repr=False)
 

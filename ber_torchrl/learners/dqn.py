@@ -26,9 +26,13 @@ def make_dqn(
     eps_start: float,
     eps_end: float,
     eps_decay_epochs: int,
+    epochs: int | None = None,
 ) -> Learner:
     """Q-network on s ⊙ g, ε-greedy exploration annealed linearly from ``eps_start`` to
-    ``eps_end`` over ``eps_decay_epochs`` epochs, double-DQN targets, Polyak step ``tau``."""
+    ``eps_end`` over ``eps_decay_epochs`` epochs (at most the run's ``epochs``), double-DQN
+    targets, Polyak step ``tau``."""
+    if epochs is not None:
+        eps_decay_epochs = max(1, min(eps_decay_epochs, epochs))
     spec = env.full_action_spec_unbatched["action"]
     obs_dim = env.observation_spec[env.observation_key].shape[-1]
     q_net = make_mlp(obs_dim, spec.n, hidden_sizes, env.device)
@@ -51,4 +55,6 @@ def make_dqn(
         optimizer=adam(loss.parameters(), lr=lr),
         exploration=exploration,
         direct=DirectDQN(loss),
+        # ε's ends are settings; ε itself anneals on from the parent's in a branch
+        settings=("gamma", "eps_init", "eps_end"),
     )

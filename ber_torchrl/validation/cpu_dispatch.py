@@ -48,6 +48,8 @@ RUNS = {
     ],
     "snake_sac": ["algo=sac", "task=random_target", "task.max_steps=4", "epochs=6"],
 }
+
+
 def train(run: list[str], run_dir: Path, env: dict[str, str], extra: list[str]) -> None:
     command = [sys.executable, "train.py", *run, *extra, "rerun.enabled=false", "threads=1"]
     command.append(f"hydra.run.dir={run_dir}")

@@ -6,7 +6,8 @@ defaults:
   - _self_
 
 name: ber
-replay: ber
+replay:
+  _target_: ber_torchrl.build_replays.ber
 ber:
   schedule:
     name: exponential  # 0.5·exp(−0.002 i) until episode 2,500, then 0

@@ -4,7 +4,9 @@ defaults:
   - _self_
 
 name: ber_her
-replay: ber_her
+replay:
+  _target_: ber_torchrl.build_replays.ber
+  relabel: true  # R_f relabelled by HER (algo.her)
 her:
   ratio: 0.8
   strategy: future

@@ -5,4 +5,5 @@ defaults:
 
 name: dqn
 base: dqn
-replay: uniform
+replay:
+  _target_: ber_torchrl.build_replays.uniform

@@ -4,7 +4,8 @@ defaults:
   - _self_
 
 name: her
-replay: her
+replay:
+  _target_: ber_torchrl.build_replays.her
 her:
   ratio: 0.8
   strategy: future

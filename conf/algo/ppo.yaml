@@ -6,5 +6,6 @@ defaults:
 
 name: ppo
 base: ppo
-replay: on_policy
+replay:
+  _target_: ber_torchrl.build_replays.on_policy
 warmup_epochs: 0

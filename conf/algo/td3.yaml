@@ -5,4 +5,5 @@ defaults:
 
 name: td3
 base: td3
-replay: uniform
+replay:
+  _target_: ber_torchrl.build_replays.uniform

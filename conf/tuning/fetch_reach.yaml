@@ -11,6 +11,8 @@ algo:
   updates_per_epoch: 200  # one per env step of a full epoch (4 episodes × 50 steps)
   tau: 0.005  # SB3's DDPG default (the Zoo sets none)
   lr: 1.0e-3
-  actor_lr: 1.0e-3  # SB3's DDPG has one learning rate for both networks
-  noise_sigma: 0.2
+  # SB3's DDPG has one learning rate for both networks: the actor's is algo.lr too
+  ddpg: {actor_lr: 1.0e-3, noise_sigma: 0.2}
+  td3: {actor_lr: 1.0e-3, noise_sigma: 0.2}
+  sac: {actor_lr: 1.0e-3}
   warmup_epochs: 5  # the Zoo's learning_starts: 1,000 env steps

@@ -9,6 +9,7 @@ algo:
   updates_per_epoch: 50
   tau: 0.005
   lr: 1.0e-3
-  actor_lr: 1.0e-4
-  noise_sigma: 0.2
+  ddpg: {actor_lr: 1.0e-4, noise_sigma: 0.2}  # the actor's learning rate, per learner
+  td3: {actor_lr: 1.0e-4, noise_sigma: 0.2}
+  sac: {actor_lr: 1.0e-4}
   warmup_epochs: 5

@@ -96,6 +96,7 @@ class Setting:
     hidden_sizes: tuple[int, ...]
     batch_size: int
     overrides: dict = field(default_factory=dict)  # more AlgoConfig fields
+    actor_lr: float | None = None  # the actor's learning rate of DDPG, TD3 and SAC (None: theirs)
 
 
 SETTINGS = (
@@ -103,7 +104,8 @@ SETTINGS = (
         "study [256, 256], batch 256",
         (256, 256),
         256,
-        {"gamma": 0.99, "tau": 0.005, "actor_lr": 1e-4},
+        {"gamma": 0.99, "tau": 0.005},
+        actor_lr=1e-4,
     ),
     Setting("SB3 comparison [256], batch 128", (256,), 128),
 )
@@ -131,7 +133,7 @@ def tasks(quick: bool) -> dict[str, Task]:
 class Algo:
     title: str
     base: str  # dqn | ddpg | td3 | sac
-    replay: str  # uniform | ber
+    replay: str  # uniform | ber: a builder of ber_torchrl.build_replays
     task: str  # a key of tasks()
 
 
@@ -147,13 +149,18 @@ ALGOS = (  # BER next to DDPG: their rows are timed close together, which their 
 
 
 def learner_config(algo: Algo, setting: Setting) -> AlgoConfig:
-    return dataclasses.replace(
+    config = dataclasses.replace(
         algo_config(algo.base),
-        replay=algo.replay,
+        replay={"_target_": f"ber_torchrl.build_replays.{algo.replay}"},
         hidden_sizes=list(setting.hidden_sizes),
         batch_size=setting.batch_size,
         **setting.overrides,
     )
+    if setting.actor_lr is None:
+        return config
+    actors = {name: getattr(config, name) for name in ("ddpg", "td3", "sac")}
+    actors = {name: dataclasses.replace(c, actor_lr=setting.actor_lr) for name, c in actors.items()}
+    return dataclasses.replace(config, **actors)
 
 
 # -- ours ----------------------------------------------------------------------------------
@@ -186,10 +193,10 @@ def sb3_update(base: str, task: Task, config: AlgoConfig) -> Callable[[], object
     extra: dict = {"dqn": {"target_update_interval": 1}, "sac": {}}.get(base, {})
     if base in ("ddpg", "td3"):
         act_dim = gymnasium.make(task.gym_id, **task.gym_kwargs).action_space.shape[0]
-        sigma = config.noise_sigma * np.ones(act_dim)
+        sigma = getattr(config, base).noise_sigma * np.ones(act_dim)
         extra = {"action_noise": NormalActionNoise(np.zeros(act_dim), sigma)}
     if base == "td3":
-        extra["policy_delay"] = config.policy_delay
+        extra["policy_delay"] = config.td3.policy_delay
     kind = {"dqn": sb3.DQN, "ddpg": sb3.DDPG, "td3": sb3.TD3, "sac": sb3.SAC}[base]
     model = kind(
         "MultiInputPolicy",

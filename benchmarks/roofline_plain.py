@@ -159,8 +159,9 @@ class PlainTD3(PlainActorCritic):
     def __init__(self, env, config, critics=2, delay=None, smoothing=(0.2, 0.5)) -> None:
         super().__init__(env, config, critics, actor_outputs=1)
         self.actor_target = frozen_copy(self.actor)
-        self.actor_optimizer = adam(self.actor.parameters(), config.actor_lr)
-        self.delay = config.policy_delay if delay is None else delay
+        learner = config.ddpg if critics == 1 else config.td3  # DDPG's settings, or TD3's
+        self.actor_optimizer = adam(self.actor.parameters(), learner.actor_lr)
+        self.delay = config.td3.policy_delay if delay is None else delay
         self.smoothing, self.updates = smoothing, 0
 
     def act(self, actor: nn.Module, obs: torch.Tensor) -> torch.Tensor:
@@ -202,7 +203,7 @@ class PlainSAC(PlainActorCritic):
         super().__init__(env, config, critics=2, actor_outputs=2)
         self.log_alpha = torch.zeros((), requires_grad=True)
         self.target_entropy = -float(self.act_dim)
-        groups = [{"params": self.actor.parameters(), "lr": config.actor_lr}]
+        groups = [{"params": self.actor.parameters(), "lr": config.sac.actor_lr}]
         self.actor_optimizer = adam(groups + [{"params": [self.log_alpha]}], config.lr)
 
     def sample(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -10,7 +10,7 @@ the env is the task's own gymnasium id and arguments, ending where it first reac
 as ``GoalGymEnv`` does. Updates come as ours do: ``algo.updates_per_epoch`` per
 ``task.num_envs`` episodes, so SB3 takes that many divided by ``num_envs`` after each episode.
 SB3's DDPG has one learning rate for both networks: ``algo.lr`` (the task's tuning sets
-``algo.actor_lr`` equal to it).
+``algo.ddpg.actor_lr`` equal to it).
 
 Writes into DIR ``episodes.csv`` (each training episode's env steps, success and wall time,
 in order), ``summary.json`` (the budget, wall time, first episode and env step at which the
@@ -82,7 +82,7 @@ def settings(config) -> dict:
         "train_freq": [1, "episode"],
         "gradient_steps": per_episode,
         "policy_kwargs": {"net_arch": list(algo.hidden_sizes)},
-        "noise_sigma": algo.noise_sigma,
+        "noise_sigma": algo.ddpg.noise_sigma,
         "n_sampled_goal": round(algo.her.ratio / (1 - algo.her.ratio)),  # 0.8 → 4
         "goal_selection_strategy": algo.her.strategy,
     }

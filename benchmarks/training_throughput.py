@@ -50,7 +50,8 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 import ber_torchrl.envs.gym  # noqa: F401  (registers BitFlip-v0, SoftSnake-v0)
 from ber_torchrl import trials
 from ber_torchrl.build import learner_from_config, replay_from_config
-from ber_torchrl.config import AlgoConfig
+from ber_torchrl.config import AlgoConfig, DQNConfig
+from ber_torchrl.config.algos import UNIFORM
 from ber_torchrl.envs import BitFlipEnv
 from ber_torchrl.envs.snake import SoftSnakeEnv
 from ber_torchrl.training import run_epoch
@@ -119,12 +120,12 @@ def algo_config(base: str) -> AlgoConfig:
         compile=COMPILE,
         name=base,
         base=base,
-        replay="uniform",
+        replay={"_target_": UNIFORM},
         hidden_sizes=[256],
         batch_size=128,
         updates_per_epoch=UPDATES_PER_EPOCH,
         warmup_epochs=1,
-        eps_decay_epochs=EPS_DECAY_EPISODES,
+        dqn=DQNConfig(eps_decay_epochs=EPS_DECAY_EPISODES),
     )
 
 

@@ -6,6 +6,7 @@ The envs, the learners and the replays take plain arguments; what each key of ``
 
 from __future__ import annotations
 
+import importlib
 import inspect
 from collections.abc import Callable
 from dataclasses import asdict
@@ -14,7 +15,7 @@ from typing import Any
 
 import torch
 from hydra.errors import InstantiationException
-from hydra.utils import get_object, instantiate
+from hydra.utils import instantiate
 from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import EnvBase
 
@@ -154,30 +155,54 @@ def restep_env_from_config(
 
 
 def _factory(key: str, target: Any) -> Callable[..., Any]:
-    """What ``key``'s ``_target_`` names, imported; a ``ConfigError`` naming the key if not."""
+    """What ``key``'s ``_target_`` names, imported; a one-line ``ConfigError`` naming the key
+    if it does not import or is not a callable."""
+    module_name, _, name = str(target).rpartition(".")
+    if not isinstance(target, str) or not module_name:
+        raise ConfigError(f"{key}._target_: {target!r} is not a dotted path such as mypkg.make_it")
     try:
-        factory = get_object(target) if isinstance(target, str) and "." in target else None
+        module = importlib.import_module(module_name)
     except Exception as error:  # the module's own import errors too: the user's code
-        raise ConfigError(f"{key}._target_: cannot import {target!r} ({error})") from None
+        why = f"{type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''}"
+        raise ConfigError(
+            f"{key}._target_: cannot import {target!r} ({why.rstrip(': ')})"
+        ) from None
+    factory = getattr(module, name, None)
     if not callable(factory):
-        raise ConfigError(f"{key}._target_: {target!r} is not a dotted path to a callable")
+        raise ConfigError(f"{key}._target_: module {module_name!r} has no callable {name!r}")
     return factory
+
+
+def _factory_and_names(
+    key: str, node: dict[str, Any], strict: bool
+) -> tuple[Callable[..., Any], set[str] | None]:
+    """What ``node``'s ``_target_`` names, and the keywords it takes (None: any). ``strict``: a
+    key of ``node`` it does not take stops the run (a typed node's other keys are read
+    elsewhere: PPO's batch's)."""
+    factory = _factory(key, node.get("_target_"))
+    parameters = inspect.signature(factory).parameters.values()
+    takes_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in parameters)
+    names = None if takes_any else {p.name for p in parameters}
+    unknown = [] if names is None else [k for k in node if k != "_target_" and k not in names]
+    if unknown and strict:
+        raise ConfigError(f"{key}.{unknown[0]}: not an argument of {node['_target_']}")
+    return factory, names
+
+
+def check_factories(algo: AlgoConfig) -> None:
+    """Before any env is built: ``algo.learner`` (where set) and ``algo.replay`` name what
+    imports and takes their keys; else a ``ConfigError`` naming the key."""
+    if algo.learner:
+        _factory_and_names("algo.learner", algo.learner, strict=True)
+    _factory_and_names("algo.replay", algo.replay, strict=True)
 
 
 def _call(key: str, node: dict[str, Any], offered: dict[str, Any], strict: bool = True) -> Any:
     """``node``'s ``_target_`` called with its own keys and those of ``offered`` that its
-    signature names (all, if it takes ``**``). ``strict``: a key of ``node`` that it does
-    not take stops the run (a typed node's other keys are read elsewhere: PPO's batch)."""
-    arguments = dict(node)
-    factory = _factory(key, arguments.pop("_target_", None))
-    parameters = inspect.signature(factory).parameters.values()
-    takes_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in parameters)
-    names = {p.name for p in parameters}
-    unknown = [name for name in arguments if not takes_any and name not in names]
-    if unknown and strict:
-        raise ConfigError(f"{key}.{unknown[0]}: not an argument of {node['_target_']}")
-    given = offered | {name: value for name, value in arguments.items() if name not in unknown}
-    return factory(**{name: value for name, value in given.items() if takes_any or name in names})
+    signature names (all, if it takes ``**``)."""
+    factory, names = _factory_and_names(key, node, strict)
+    given = offered | {k: v for k, v in node.items() if k != "_target_"}
+    return factory(**{k: v for k, v in given.items() if names is None or k in names})
 
 
 def learner_from_config(env: EnvBase, algo: AlgoConfig, epochs: int) -> Learner:

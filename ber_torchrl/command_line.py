@@ -141,9 +141,11 @@ def with_config_dir(overrides: list[str], config_dir: str) -> list[str]:
 
 def check_env(config: Config) -> None:
     """The task's env class imports and has what the run will call on it, checked on the
-    class (``build.check_env_class``); torch loads here, as the run would load it next."""
-    from ber_torchrl.build import check_env_class
+    class (``build.check_env_class``), and the learner's and the replay's factories take
+    their keys (``build.check_factories``); torch loads here, as the run would load it next."""
+    from ber_torchrl.build import check_env_class, check_factories
 
+    check_factories(config.algo)
     check_env_class(config.task, config.algo)
 
 

@@ -37,7 +37,7 @@ def test_ber_distil_is_algo_ber_that_distils_at_half_success(config_factory):
     ber, distil = (config_factory(f"algo={a}", "task=random_target") for a in ("ber", "ber_distil"))
     assert (ber.algo.ber.distil_at, distil.algo.ber.distil_at) == (None, 0.5)
     assert dataclasses.replace(distil.algo.ber, distil_at=None) == ber.algo.ber
-    assert distil.algo.name == "ber_distil" and distil.algo.replay == "ber"
+    assert distil.algo.name == "ber_distil" and distil.algo.replay == ber.algo.replay
 
 
 def test_ber_handoff_is_ber_distil_whose_backward_trials_end_at_the_gate(config_factory):
@@ -55,13 +55,14 @@ def test_ber_her_handoff_is_ber_her_handing_off_at_half_success(config_factory):
     )
     assert (handoff.algo.ber.distil_at, handoff.algo.ber.distil_trials) == (0.5, True)
     changed = dataclasses.replace(handoff.algo.ber, distil_at=None, distil_trials=False)
-    assert changed == ber_her.algo.ber and handoff.algo.replay == "ber_her"
+    assert changed == ber_her.algo.ber and handoff.algo.replay == ber_her.algo.replay
 
 
 def test_ber_td3_is_algo_ber_with_td3_as_its_learner(config_factory):
     ber, ber_td3 = (config_factory(f"algo={a}", "task=random_target") for a in ("ber", "ber_td3"))
-    assert (ber_td3.algo.name, ber_td3.algo.base, ber_td3.algo.replay) == ("ber_td3", "td3", "ber")
-    assert ber_td3.algo.ber == ber.algo.ber and ber_td3.algo.policy_delay == 2
+    assert (ber_td3.algo.name, ber_td3.algo.base) == ("ber_td3", "td3")
+    assert ber_td3.algo.replay == ber.algo.replay and ber_td3.algo.ber == ber.algo.ber
+    assert ber_td3.algo.td3.policy_delay == 2
 
 
 def test_public_overrides_reach_the_config(config_factory):
@@ -97,7 +98,9 @@ def test_public_overrides_reach_the_config(config_factory):
         ("+epoch=5", "epoch: not a config key (did you mean epochs?)"),
         ("+algo.foo=1", "algo.foo"),
         ("algo.warmup_epochs=-1", "algo.warmup_epochs"),
-        ("algo.eps_decay_epochs=-10", "algo.eps_decay_epochs"),
+        ("algo.dqn.eps_decay_epochs=-10", "algo.dqn.eps_decay_epochs"),
+        ("algo.td3.policy_delay=0", "algo.td3.policy_delay"),
+        ("algo.ddpg.noise_sigma=-1", "algo.ddpg.noise_sigma"),
         ("snapshot_epochs=[-5]", "snapshot_epochs"),
         ("algo.buffer_size=1", "algo.buffer_size"),
         ("algo.hidden_sizes=[]", "algo.hidden_sizes"),

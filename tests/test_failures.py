@@ -427,8 +427,7 @@ def test_a_stop_during_start_up_leaves_no_directory_and_no_traceback(tmp_path, n
     # start-up made to last a minute, so that the signal lands in it every time
     run_dir = tmp_path / "run"
     slow = (
-        "make = t.build_parts; "
-        "t.build_parts = lambda *a, **k: (time.sleep(60), make(*a, **k))[1]"
+        "make = t.build_parts; t.build_parts = lambda *a, **k: (time.sleep(60), make(*a, **k))[1]"
     )
     process = _train_with(slow, run_dir, *RUN[:1], wait=False)
     while not run_dir.exists():  # Hydra made it

@@ -42,9 +42,7 @@ def _run(config_factory, run_dir, *overrides, resume=False):
     train(config_factory(*SMALL, *overrides), run_dir, "bitflip-dqn-seed0", resume=resume)
 
 
-def test_tensorboard_events_hold_the_success_of_each_epoch_of_metrics_csv(
-    tmp_path, config_factory
-):
+def test_tensorboard_events_hold_the_success_of_each_epoch_of_metrics_csv(tmp_path, config_factory):
     pytest.importorskip("tensorboard")
     _run(config_factory, tmp_path, "epochs=12", "logger=tensorboard")
     assert _event_success(tmp_path) == _success(tmp_path)

@@ -42,9 +42,7 @@ def test_a_run_records_the_machine_and_versions_it_was_made_with(parent):
     assert {"cpu", "isa_flags", "kernel", "libc", "torch", "torchrl", "numba"} <= segment.keys()
 
 
-def test_a_branch_of_a_run_made_on_another_instruction_set_is_refused_naming_it(
-    tmp_path, parent
-):
+def test_a_branch_of_a_run_made_on_another_instruction_set_is_refused_naming_it(tmp_path, parent):
     other = _made_elsewhere(
         parent, tmp_path, cpu="Intel Xeon", isa="0123456789ab", isa_flags=["avx2", "avx512f"]
     )

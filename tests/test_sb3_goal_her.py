@@ -21,7 +21,7 @@ def test_sb3_takes_the_tasks_settings_and_our_updates_per_episode(task):
         algo.tau,
         algo.batch_size,
     )
-    assert given["learning_rate"] == algo.lr == algo.actor_lr  # SB3's DDPG has one
+    assert given["learning_rate"] == algo.lr == algo.ddpg.actor_lr  # SB3's DDPG has one
     assert given["gradient_steps"] * num_envs == algo.updates_per_epoch
     assert given["learning_starts"] == algo.warmup_epochs * num_envs * config.task.env["max_steps"]
 

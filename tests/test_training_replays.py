@@ -6,12 +6,8 @@ import math
 import pytest
 import torch
 
-from ber_torchrl.build import (
-    env_from_config,
-    learner_from_config,
-    replay_from_config,
-    schedule_from_config,
-)
+from ber_torchrl.build import env_from_config, learner_from_config, replay_from_config
+from ber_torchrl.build_replays import schedule_from_config
 from ber_torchrl.envs import BitFlipEnv
 from ber_torchrl.training import train
 from ber_torchrl.trials import epoch_trials

@@ -6,7 +6,7 @@ import torch
 from torchrl.envs.utils import ExplorationType, RandomPolicy, set_exploration_type
 
 from ber_torchrl.build import env_from_config, learner_from_config, replay_from_config
-from ber_torchrl.config import AlgoConfig
+from ber_torchrl.config import AlgoConfig, DDPGConfig
 from ber_torchrl.envs import BitFlipEnv, snake
 from ber_torchrl.envs.snake import SoftSnakeEnv
 from ber_torchrl.trials import MASK_KEY, epoch_trials, run_trial, valid_transitions
@@ -26,7 +26,7 @@ def _snake(env_class=SoftSnakeEnv):
     run to the cap, the backward ones (from the goal to the start) end at 2-30 periods."""
     torch.manual_seed(0)
     env = env_class(batch_size=6, target=(0.0, 0.1), success_radius=0.08, max_steps=30, seed=0)
-    config = AlgoConfig(name="ddpg", noise_sigma=0.5)
+    config = AlgoConfig(name="ddpg", ddpg=DDPGConfig(noise_sigma=0.5))
     return env, learner_from_config(env, config, 1).explore_policy
 
 

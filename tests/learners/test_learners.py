@@ -7,6 +7,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from ber_torchrl.build import learner_from_config, replay_from_config
 from ber_torchrl.config import AlgoConfig
+from ber_torchrl.config.algos import ON_POLICY
 from ber_torchrl.envs import BitFlipEnv
 from ber_torchrl.trials import run_trial, valid_transitions
 from tests.fakes import PointEnv
@@ -64,7 +65,7 @@ def test_ppo_takes_a_finite_step_on_its_on_policy_batch():
 
     torch.manual_seed(0)
     env = PointEnv((4,))
-    algo = AlgoConfig(name="ppo", base="ppo", replay="on_policy", hidden_sizes=[32])
+    algo = AlgoConfig(name="ppo", base="ppo", replay={"_target_": ON_POLICY}, hidden_sizes=[32])
     learner = learner_from_config(env, algo, 10)
     replay = replay_from_config(env, algo, seed=0, advantage=learner.advantage)
     with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
@@ -81,7 +82,7 @@ def test_ppos_warm_up_trials_join_its_first_batch_and_later_trials_replace_it():
     torch.manual_seed(0)
     env = PointEnv((4,))
     algo = AlgoConfig(
-        name="ppo", base="ppo", replay="on_policy", hidden_sizes=[32], warmup_epochs=2
+        name="ppo", base="ppo", replay={"_target_": ON_POLICY}, hidden_sizes=[32], warmup_epochs=2
     )
     learner = learner_from_config(env, algo, 10)
     replay = replay_from_config(env, algo, seed=0, advantage=learner.advantage)

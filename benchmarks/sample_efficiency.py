@@ -5,7 +5,7 @@
 
 Methods, all DQN with one hidden layer of 256, batch 128, Adam at 1e-3, γ = 0.98,
 τ = 0.05, 16 gradient steps after each episode, ε annealed 1 → 0.05 linearly over 300
-episodes (``--eps-decay``; the project's default ``algo.eps_decay_epochs``):
+episodes (``--eps-decay``; the project's default ``algo.dqn.eps_decay_epochs``):
 
 * ``sb3_her``: SB3's ``DQN`` with ``HerReplayBuffer`` (``future``, 4 sampled goals = a
   relabelled share of 0.8) on ``BitFlip-v0``; stopped once the 90 % window is reached;
@@ -108,7 +108,7 @@ def run_ours(
             f"task.n_bits={n_bits}",
             f"seed={seed}",
             f"epochs={episodes}",
-            f"algo.eps_decay_epochs={eps_decay}",
+            f"algo.dqn.eps_decay_epochs={eps_decay}",
             "eval_episodes=0",
             "rerun.enabled=false",
             f"checkpoint_every={episodes + 1}",  # only the final checkpoint, after the clock

@@ -29,6 +29,8 @@ hydra:
         task=fetch_reach|point_maze|point_maze_open  gymnasium-robotics (pip install -e ".[robotics]")
         task=plugin +task.env._target_=mypkg.MyEnv   an env of your own (docs/own_env.md)
         seed=0   epochs=2000   task.n_bits=8   algo.base=auto|dqn|ddpg|td3|sac
+        algo.td3.policy_delay=2   algo.dqn.eps_end=0.05  each learner's own keys: algo.<base>.*
+        +algo.learner._target_=mypkg.make_it         a learner of your own (docs/own_learner.md)
         task.num_envs=1   task.robot.wiring=per_actuator|per_section   (the snake)
         checkpoint_every=100   checkpoint_minutes=5   progress_seconds=60
         logger=csv|tensorboard|wandb|[tensorboard,wandb]   TorchRL's loggers (README "Loggers")

@@ -24,11 +24,6 @@ from torchrl.data.replay_buffers.storages.utils import _collate_id
 from torchrl.envs.transforms import Compose
 
 from ber_torchrl.replay.persistence import buffer_state, load_buffer_state
-from ber_torchrl.transforms.back_step import BackStep
-from ber_torchrl.transforms.twin_filter import TwinFilter
-
-#: The transforms that act at write time alone: no-ops at sample time.
-WRITE_TIME = (BackStep, TwinFilter)
 
 
 def lazy_storage(size: int) -> LazyTensorStorage:
@@ -115,7 +110,8 @@ def _plain_draw(replay: ReplayBuffer) -> bool:
         and isinstance(storage, TensorStorage)
         and is_tensor_collection(storage._storage)
         and storage._storage.ndim == 1
-        and all(part is None or isinstance(part, WRITE_TIME) for part in parts)
+        # transforms that say they act at write time alone (BackStep, TwinFilter) are no-ops here
+        and all(part is None or getattr(part, "write_time_only", False) for part in parts)
     )
 
 

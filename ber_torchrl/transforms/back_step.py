@@ -91,6 +91,8 @@ class BackStep(Transform):
     step; losses recompute policy outputs.
     """
 
+    write_time_only = True  # a no-op at sample time (``replay.base.draw``)
+
     def __init__(
         self,
         env: ReversibleEnv,

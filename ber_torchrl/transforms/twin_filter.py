@@ -56,6 +56,8 @@ class TwinFilter(Transform):
     first. Counts the twins it sees and drops (:meth:`dropped_share`) until :meth:`recount`.
     """
 
+    write_time_only = True  # a no-op at sample time (``replay.base.draw``)
+
     def __init__(self, env: EnvBase, k_max: float) -> None:
         if not isinstance(env, Restep):
             raise TypeError(f"{type(env).__name__} has no restep (envs.protocols.Restep)")

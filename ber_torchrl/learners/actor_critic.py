@@ -41,6 +41,10 @@ def _deterministic_actor(env: EnvBase, hidden_sizes: Sequence[int]) -> TensorDic
     return TensorDictSequential(env.goal_conditioner(), net, squash)
 
 
+#: The Gaussian noise's state, a setting (``Learner.settings``): ``sigma`` is constant here.
+NOISE_SETTINGS = ("sigma_init", "sigma_end", "sigma", "mean", "std")
+
+
 def _gaussian_exploration(env: EnvBase, sigma: float) -> AdditiveGaussianModule:
     spec = env.full_action_spec_unbatched["action"]
     return AdditiveGaussianModule(
@@ -97,6 +101,7 @@ def make_ddpg(
         loss, actor, explore, lr=lr, actor_lr=actor_lr, gamma=gamma, tau=tau, fast=fast
     )
     learner.direct = DirectDDPG(loss) if fast else None  # DDPGLoss's maths on the tensors
+    learner.settings += NOISE_SETTINGS
     return learner
 
 
@@ -122,6 +127,7 @@ def make_td3(
         loss, actor, explore, lr=lr, actor_lr=actor_lr, gamma=gamma, tau=tau, fast=fast
     )
     learner.direct = DirectTD3(loss) if fast else None  # TD3Loss's maths on the tensors
+    learner.settings += NOISE_SETTINGS
     learner.policy_delay = policy_delay
     return learner
 

@@ -24,11 +24,6 @@ from torchrl.envs.transforms import Compose
 
 from ber_torchrl._torchrl_internals import plain_sample, storage_draw
 from ber_torchrl.replay.persistence import buffer_state, load_buffer_state
-from ber_torchrl.transforms.back_step import BackStep
-from ber_torchrl.transforms.twin_filter import TwinFilter
-
-#: The transforms that act at write time alone: no-ops at sample time.
-WRITE_TIME = (BackStep, TwinFilter)
 
 
 def lazy_storage(size: int) -> LazyTensorStorage:
@@ -122,7 +117,7 @@ def _plain_draw(replay: ReplayBuffer) -> bool:
     transform = replay.transform
     parts = transform.transforms if isinstance(transform, Compose) else [transform]
     return plain_sample(replay, isinstance(replay, Relabels)) and all(
-        part is None or isinstance(part, WRITE_TIME) for part in parts
+        part is None or getattr(part, "write_time_only", False) for part in parts
     )
 
 

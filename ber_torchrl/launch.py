@@ -43,6 +43,7 @@ from ber_torchrl.run_directory import (
 from ber_torchrl.saved_config import (
     RESUMABLE_KEYS,
     is_legacy_run,
+    is_resumable,
     override_keys,
     read_saved,
     saved_and_given,
@@ -98,7 +99,7 @@ def resumed_config(run_dir: Path, cfg: DictConfig, overrides: Sequence[str]) -> 
                 f"epochs: the run in {run_dir} is for {old} epochs; a resume may extend it "
                 f"(epochs >= {old}), not shorten it (got {new})"
             )
-        if key.split(".")[0] not in RESUMABLE_KEYS:
+        if not is_resumable(key):
             raise LaunchError(
                 f"{path}: the run in {run_dir} has {old!r}, not {new!r}; a resumed run keeps "
                 f"its settings (it may change {', '.join(RESUMABLE_KEYS)})"

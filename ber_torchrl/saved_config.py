@@ -85,6 +85,7 @@ RESUMABLE_KEYS = (
     "rerun",
     "logger",
     "wandb",
+    "algo.fast",  # the same numbers on TorchRL's public path, the way round a broken internal
 )
 #: How the command line asks for the run (continue it, start over, where its task's yaml
 #: lies), not part of it.
@@ -94,16 +95,32 @@ LAUNCH_KEYS = ("resume", "overwrite", "config_dir")
 def run_identity(config: Config) -> dict[str, Any]:
     """What makes a run the run it is: its config less :data:`RESUMABLE_KEYS` and
     :data:`LAUNCH_KEYS`. A checkpoint carries it, and a resume must match it."""
-    left_out = (*RESUMABLE_KEYS, *LAUNCH_KEYS)
-    return {key: value for key, value in asdict(config).items() if key not in left_out}
+    return _less_resumable(asdict(config))
 
 
 def saved_identity(saved: dict[str, Any]) -> dict[str, Any]:
     """A checkpoint's identity as :func:`run_identity` reads today: upgraded, and less the
-    keys that became resumable after it was written (``eval_every`` and ``reproducible``
-    were part of a run's identity when they were added)."""
+    keys that became resumable after it was written (``eval_every``, ``reproducible`` and
+    ``algo.fast`` were part of a run's identity when they were added)."""
+    return _less_resumable(upgrade_saved(saved))
+
+
+def is_resumable(key: str) -> bool:
+    """Whether a resume may change the dotted ``key``: one of :data:`RESUMABLE_KEYS` or
+    inside one."""
+    return any(key == k or key.startswith(f"{k}.") for k in RESUMABLE_KEYS)
+
+
+def _less_resumable(settings: dict[str, Any]) -> dict[str, Any]:
+    """``settings`` less :data:`RESUMABLE_KEYS` (dotted ones inside their section) and
+    :data:`LAUNCH_KEYS`, without changing ``settings``."""
     left_out = (*RESUMABLE_KEYS, *LAUNCH_KEYS)
-    return {key: value for key, value in upgrade_saved(saved).items() if key not in left_out}
+    kept = {key: value for key, value in settings.items() if key not in left_out}
+    for dotted in (key for key in RESUMABLE_KEYS if "." in key):
+        section, name = dotted.split(".", 1)
+        if isinstance(kept.get(section), dict):
+            kept[section] = {k: v for k, v in kept[section].items() if k != name}
+    return kept
 
 
 def upgrade_saved(saved: dict[str, Any]) -> dict[str, Any]:

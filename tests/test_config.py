@@ -231,12 +231,12 @@ def test_a_run_saved_before_backward_rows_loads_as_stepping_every_row(tmp_path, 
 
 
 def test_a_checkpoints_identity_with_the_old_key_matches_the_run_it_was_saved_by(config_factory):
-    from ber_torchrl.saved_config import run_identity, upgrade_saved
+    from ber_torchrl.saved_config import run_identity, saved_identity
 
     config = config_factory("algo=ber", "algo.ber.backward_draws=false")
     saved = _saved_with_the_old_name_of_backward_draws(config)
     identity = {key: saved[key] for key in run_identity(config)}
-    assert upgrade_saved(identity) == run_identity(config)
+    assert saved_identity(identity) == run_identity(config)
 
 
 def test_a_runs_identity_is_its_config_less_one_list_of_resumable_keys(config_factory):
@@ -256,5 +256,7 @@ def test_a_runs_identity_is_its_config_less_one_list_of_resumable_keys(config_fa
         "branch_seed",
     }
     names = {field.name for field in fields(Config)}
-    assert set(identity) | set(RESUMABLE_KEYS) | set(LAUNCH_KEYS) == names
-    assert not set(identity) & set(RESUMABLE_KEYS)
+    top = {key for key in RESUMABLE_KEYS if "." not in key}
+    assert set(identity) | top | set(LAUNCH_KEYS) == names
+    assert not set(identity) & top
+    assert "fast" not in identity["algo"]  # algo.fast: resumable inside its section

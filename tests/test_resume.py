@@ -89,6 +89,17 @@ def test_resume_with_more_epochs_extends_the_run_and_its_summary(tmp_path, finis
     assert json.loads((run_dir / "summary.json").read_text())["epochs"] == 45
 
 
+def test_a_run_resumes_on_torchrls_public_path_with_the_same_numbers(tmp_path, finished_run):
+    """``algo.fast=false``, the way round a TorchRL upgrade that breaks an internal, may be
+    given to a run that was stopped with the fast path."""
+    fast, public = (_stopped_copy(tmp_path / name, finished_run, True) for name in "ab")
+    assert train_cli(fast, f"resume={fast}", "epochs=45").returncode == 0
+    result = train_cli(public, f"resume={public}", "epochs=45", "algo.fast=false")
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert OmegaConf.load(public / "config.yaml").algo.fast is False
+    assert metrics(public) == metrics(fast) and len(metrics(public)) == 45
+
+
 def test_resume_with_fewer_epochs_is_refused(tmp_path, finished_run):
     run_dir = _stopped_copy(tmp_path, finished_run, keep_summary=True)
     result = train_cli(run_dir, f"resume={run_dir}", "epochs=20")
@@ -147,7 +158,7 @@ def test_resume_auto_over_a_run_without_checkpoint_says_it_starts_afresh(tmp_pat
 def _stopped_copy(tmp_path, finished_run, keep_summary=False):
     """A copy of the finished run; without its summary, a run stopped at its last epoch."""
     run_dir = tmp_path / "copy"
-    run_dir.mkdir()
+    run_dir.mkdir(parents=True)
     for name, data in files(finished_run).items():
         (run_dir / name).parent.mkdir(exist_ok=True)
         (run_dir / name).write_bytes(data)

@@ -35,7 +35,8 @@ from ber_torchrl.envs.protocols import Curriculum
 from ber_torchrl.episodes import SUCCESSES_COLUMN, success_string
 from ber_torchrl.learners import Learner
 from ber_torchrl.replay.base import Replay
-from ber_torchrl.trials import MASK_KEY, run_trial, trial_stats
+from ber_torchrl.replay.transitions import MASK_KEY
+from ber_torchrl.trials import run_trial, trial_stats
 
 
 class NumericsError(RuntimeError):

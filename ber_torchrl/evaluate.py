@@ -10,8 +10,8 @@ seeds). Writes ``table1_<task>.md`` / ``.csv`` per training task, ``per_run.csv`
 ``per_target.csv``, success by target angle and ``statistics_<task>.md`` (95 % intervals of the
 success rates; BER against each baseline on the same targets, ``evaluation.statistics``).
 Beside the learners, each table has a ``planner`` column: the ceiling of the task,
-:class:`ber_torchrl.envs.snake_planner.GreedyPlanner` with the simulator as its model, on the
-same targets and robot (``--no-planner`` leaves it out). ``--help`` says all this for users
+:class:`ber_torchrl.evaluation.snake_planner.GreedyPlanner` with the simulator as its model, on
+the same targets and robot (``--no-planner`` leaves it out). ``--help`` says all this for users
 (``DESCRIPTION``). This module is the command line; the protocol and its tables are
 ``ber_torchrl.evaluation``'s.
 """

@@ -56,10 +56,11 @@ from ber_torchrl.evaluation.controllers import load_controller
 from ber_torchrl.evaluation.protocol import greedy_trial
 from ber_torchrl.evaluation.runs import RunError, check_run_dir
 from ber_torchrl.launch import fail
+from ber_torchrl.replay.transitions import valid_transitions
 from ber_torchrl.saved_config import load_run_config
 from ber_torchrl.transforms import BackStep
 from ber_torchrl.transforms.twin_filter import GOAL_SPACE, twin_k
-from ber_torchrl.trials import run_trial, valid_transitions
+from ber_torchrl.trials import run_trial
 
 #: The verdict's bounds on the goal space's K: every K below ``EXACT`` (0.000 as the table
 #: prints it) is f undoing every step, float rounding aside, which a short step of a float32

@@ -11,8 +11,7 @@ from torchrl.envs.utils import step_mdp
 
 from ber_torchrl.envs.partial_steps import STEP_KEY
 from ber_torchrl.envs.protocols import EpisodeMetrics
-
-MASK_KEY = ("collector", "mask")  # TorchRL's key for valid steps of a padded trajectory
+from ber_torchrl.replay.transitions import MASK_KEY
 
 
 def run_trial(
@@ -75,8 +74,3 @@ def trial_stats(trajectory: TensorDictBase, env: EnvBase | None = None) -> dict[
     if isinstance(env, EpisodeMetrics):
         stats.update(env.episode_metrics(trajectory, mask))
     return stats
-
-
-def valid_transitions(trajectory: TensorDictBase) -> TensorDictBase:
-    """The real transitions of a trial, flattened to ``[N]`` (what R_f stores)."""
-    return trajectory[trajectory[MASK_KEY]].exclude("collector")

@@ -15,7 +15,6 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from ber_torchrl.build import env_from_config, learner_from_config
 from ber_torchrl.envs.snake import RING_RADII
-from ber_torchrl.envs.snake_planner import GreedyPlanner
 from ber_torchrl.evaluate import main
 from ber_torchrl.evaluation.controllers import load_controller, load_weights
 from ber_torchrl.evaluation.protocol import (
@@ -24,6 +23,7 @@ from ber_torchrl.evaluation.protocol import (
     evaluate_controller,
 )
 from ber_torchrl.evaluation.runs import SUMMARY_FIELDS, RunError, load_config, read_summary
+from ber_torchrl.evaluation.snake_planner import GreedyPlanner
 from ber_torchrl.evaluation.study import evaluate_runs
 from ber_torchrl.evaluation.table_one import METRICS
 from ber_torchrl.training import train

@@ -1,6 +1,8 @@
-"""The layout keeps its promises: the config stays at the edge, and modules stay small."""
+"""The layout keeps its promises: the config stays at the edge, the imports go down the
+floors and never in a circle, and modules stay small."""
 
 import ast
+import graphlib
 import subprocess
 import sys
 from pathlib import Path
@@ -9,6 +11,18 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "ber_torchrl"
 LOWER_FLOORS = ("envs", "learners", "replay", "transforms", "algorithm.py")
+#: The floors from the bottom, by module prefix below the package (the longest prefix wins);
+#: every other module (the run machinery, the tools) is on the top floor. A module imports
+#: from its own floor or a lower one. The helpers import nothing of the package.
+FLOORS = (
+    ("lazy", "episodes", "_torchrl_internals"),
+    ("envs.physics",),
+    ("envs",),
+    ("transforms",),
+    ("replay",),
+    ("learners",),
+    ("algorithm", "trials"),
+)
 
 
 def _imported_modules(path: Path) -> set[str]:
@@ -19,6 +33,64 @@ def _imported_modules(path: Path) -> set[str]:
         elif isinstance(node, ast.ImportFrom) and node.module:
             modules.add(node.module)
     return modules
+
+
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _is_type_checking(node: ast.AST) -> bool:
+    return isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test)
+
+
+def _import_graph(type_checking: bool) -> dict[str, set[str]]:
+    """Each module of the package -> the package's modules it imports, at its top or inside
+    a function (``from a import b`` counts as importing ``a.b`` where that is a module);
+    the imports under ``if TYPE_CHECKING`` only if ``type_checking``."""
+    paths = {_module_name(path): path for path in PACKAGE.rglob("*.py")}
+
+    def imported(node: ast.AST) -> set[str]:
+        if _is_type_checking(node) and not type_checking:
+            return set().union(*map(imported, node.orelse))
+        if isinstance(node, ast.Import):
+            names = {alias.name for alias in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            submodules = {f"{node.module}.{alias.name}" for alias in node.names}
+            names = (submodules & paths.keys()) or {node.module}
+        else:
+            names = set()
+        return (names & paths.keys()).union(*map(imported, ast.iter_child_nodes(node)))
+
+    return {name: imported(ast.parse(path.read_text())) for name, path in paths.items()}
+
+
+def _floor(module: str) -> int:
+    relative = module.removeprefix(PACKAGE.name + ".")
+    matches = [
+        (len(prefix), floor)
+        for floor, prefixes in enumerate(FLOORS)
+        for prefix in prefixes
+        if relative == prefix or relative.startswith(prefix + ".")
+    ]
+    return max(matches)[1] if matches else len(FLOORS)
+
+
+def test_every_import_goes_to_its_own_floor_or_a_lower_one():
+    arrows_up = [
+        f"{module} -> {imported}"
+        for module, imports in _import_graph(type_checking=True).items()
+        for imported in sorted(imports)
+        if _floor(imported) > _floor(module)
+    ]
+    assert arrows_up == []
+
+
+def test_no_module_of_the_package_imports_itself_through_others():
+    try:
+        graphlib.TopologicalSorter(_import_graph(type_checking=False)).prepare()
+    except graphlib.CycleError as error:
+        pytest.fail("import cycle: " + " -> ".join(error.args[1]))
 
 
 def _modules(floor: Path) -> list[Path]:

@@ -5,7 +5,7 @@ import torch
 from tensordict import TensorDict
 
 from ber_torchrl.envs.snake import SoftSnakeEnv
-from ber_torchrl.envs.snake_planner import GreedyPlanner, action_grid
+from ber_torchrl.evaluation.snake_planner import GreedyPlanner, action_grid
 from ber_torchrl.trials import run_trial, trial_stats
 
 

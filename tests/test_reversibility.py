@@ -8,9 +8,9 @@ import torch
 from ber_torchrl.envs.bitflip import BitFlipEnv
 from ber_torchrl.envs.snake import SoftSnakeEnv
 from ber_torchrl.envs.snake_state import com, heading
+from ber_torchrl.replay.transitions import valid_transitions
 from ber_torchrl.reversibility import figures, main, random_trials, twin_k, verdict
 from ber_torchrl.transforms import BackStep
-from ber_torchrl.trials import valid_transitions
 from ber_torchrl.validation.snake_reversibility import random_episodes
 
 

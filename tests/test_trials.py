@@ -10,7 +10,8 @@ from ber_torchrl.build import env_from_config, learner_from_config, replay_from_
 from ber_torchrl.config import AlgoConfig
 from ber_torchrl.envs import BitFlipEnv, snake
 from ber_torchrl.envs.snake import SoftSnakeEnv
-from ber_torchrl.trials import MASK_KEY, run_trial, valid_transitions
+from ber_torchrl.replay.transitions import MASK_KEY, valid_transitions
+from ber_torchrl.trials import run_trial
 
 ROWS = torch.tensor([False, True, True, False, False, True])  # episodes of 2-5 periods
 

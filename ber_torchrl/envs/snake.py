@@ -21,8 +21,9 @@ from torchrl.envs import EnvBase
 from ber_torchrl.envs import snake_numpy, snake_state
 from ber_torchrl.envs.partial_steps import keep_unstepped, on_rows, stepped_rows
 from ber_torchrl.envs.physics.body import body_polyline
+from ber_torchrl.envs.physics.checks import require_positive
 from ber_torchrl.envs.physics.fused import PERIODS, check_step_size
-from ber_torchrl.envs.physics.params import PneumaticParams, require_positive
+from ber_torchrl.envs.physics.params import PneumaticParams
 from ber_torchrl.envs.physics.pneumatic import PeriodCurvature
 from ber_torchrl.envs.protocols import ResetRestep
 from ber_torchrl.envs.reversible import ReversibleEnv
@@ -252,8 +253,7 @@ class SoftSnakeEnv(ReversibleEnv, ResetRestep, EnvBase):
 
     @property
     def curriculum_angle(self) -> torch.Tensor:
-        """ψ = π i² / (4 n²) per row (``[*B]``), capped at π/4 (the whole half ring);
-        π/4 in evaluation."""
+        """ψ = π i² / (4 n²) per row ([*B]), at most π/4 (all the half ring), π/4 in evaluation."""
         kw = {"dtype": self.dtype, "device": self.device}
         if self.evaluation:
             return torch.full(self.batch_size, math.pi / 4, **kw)

@@ -20,8 +20,8 @@ from torchrl.envs import EnvBase
 from ber_torchrl.build import env_from_config, learner_from_config
 from ber_torchrl.checkpoint import CHECKPOINT_NAME, POLICY_NAME
 from ber_torchrl.config import Config
-from ber_torchrl.envs.snake_planner import LEVELS, GreedyPlanner, action_grid
 from ber_torchrl.evaluation.runs import RunError, check_run_dir, load_config
+from ber_torchrl.evaluation.snake_planner import LEVELS, GreedyPlanner, action_grid
 from ber_torchrl.learners import Learner
 
 #: The planner's name in the tables, as an algorithm and as a run.

@@ -9,7 +9,7 @@ from tensordict.utils import NestedKey
 from torchrl.data import ReplayBuffer
 
 from ber_torchrl.replay.base import SingleBufferReplay
-from ber_torchrl.trials import valid_transitions
+from ber_torchrl.replay.transitions import valid_transitions
 
 
 class ForwardReplay(SingleBufferReplay):

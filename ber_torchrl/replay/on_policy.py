@@ -10,7 +10,7 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.data import SamplerWithoutReplacement, TensorDictReplayBuffer
 
 from ber_torchrl.replay.base import SingleBufferReplay, lazy_storage
-from ber_torchrl.trials import valid_transitions
+from ber_torchrl.replay.transitions import valid_transitions
 
 
 class OnPolicyReplay(SingleBufferReplay):

@@ -48,6 +48,7 @@ from ber_torchrl.evaluation.protocol import controller_trial  # noqa: E402
 from ber_torchrl.evaluation.runs import Run, find_runs, note  # noqa: E402
 from ber_torchrl.evaluation.tables import write_csv  # noqa: E402
 from ber_torchrl.learners.actor_critic import q_critics  # noqa: E402
+from ber_torchrl.replay.transitions import MASK_KEY  # noqa: E402
 from ber_torchrl.report.figures import BAND, draw_curve, draw_level, line_style  # noqa: E402
 from ber_torchrl.report.runs import (  # noqa: E402
     episodes_per_epoch,
@@ -57,7 +58,6 @@ from ber_torchrl.report.runs import (  # noqa: E402
     window_episodes,
 )
 from ber_torchrl.report.training_table import write_training_tables  # noqa: E402
-from ber_torchrl.trials import MASK_KEY  # noqa: E402
 
 CURVES = (  # (metrics.csv column, panel title), Figs. 6 and 8 (A)-(D)
     ("return", "return"),

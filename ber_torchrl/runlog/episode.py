@@ -6,8 +6,8 @@ import torch
 from tensordict import TensorDictBase
 
 from ber_torchrl.envs.protocols import BodyView
+from ber_torchrl.replay.transitions import MASK_KEY
 from ber_torchrl.runlog.run_logger import RunLogger
-from ber_torchrl.trials import MASK_KEY
 
 
 def log_episode(logger: RunLogger, epoch: int, trajectory: TensorDictBase, env) -> None:

@@ -17,10 +17,10 @@ from torchrl.envs.utils import check_env_specs  # noqa: E402
 
 from ber_torchrl.build import build_parts  # noqa: E402
 from ber_torchrl.envs.goal_gym import GoalGymEnv  # noqa: E402
+from ber_torchrl.replay.transitions import valid_transitions  # noqa: E402
 from ber_torchrl.reversibility import NEAR, random_trials, twin_k  # noqa: E402
 from ber_torchrl.training import train  # noqa: E402
 from ber_torchrl.transforms import BackStep  # noqa: E402
-from ber_torchrl.trials import valid_transitions  # noqa: E402
 from tests.cli import train_cli  # noqa: E402
 from tests.devices import DEVICES, UndevicedFactories, off_device  # noqa: E402
 

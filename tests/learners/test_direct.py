@@ -13,7 +13,8 @@ from torchrl.objectives import SoftUpdate
 from ber_torchrl.build import learner_from_config
 from ber_torchrl.config import AlgoConfig
 from ber_torchrl.envs import BitFlipEnv
-from ber_torchrl.trials import run_trial, valid_transitions
+from ber_torchrl.replay.transitions import valid_transitions
+from ber_torchrl.trials import run_trial
 from tests.fakes import PointEnv
 
 BASES = {"dqn": "discrete", "ddpg": "continuous", "td3": "continuous", "sac": "continuous"}

@@ -20,7 +20,7 @@ from typing import Protocol, runtime_checkable
 
 import torch
 
-from ber_torchrl.envs.physics.params import require_positive
+from ber_torchrl.envs.physics.checks import require_positive
 
 #: κ(s, t): s of shape [N], t of shape [T, 1, 1]; returns κ broadcastable to [T, B, N] (1/m).
 CurvatureFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import torch
 
-from ber_torchrl.envs.physics.params import require_positive
+from ber_torchrl.envs.physics.checks import require_positive
 
 
 @dataclass(frozen=True)

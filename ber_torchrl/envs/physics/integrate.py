@@ -21,6 +21,7 @@ from ber_torchrl.envs.physics.body import (
     antiderivative_matrix,
     body_points,
 )
+from ber_torchrl.envs.physics.checks import require_positive
 from ber_torchrl.envs.physics.dynamics import (
     ShapeTerms,
     com_acceleration,
@@ -28,7 +29,6 @@ from ber_torchrl.envs.physics.dynamics import (
     with_time_derivatives,
 )
 from ber_torchrl.envs.physics.friction import FrictionParams, friction_jacobian
-from ber_torchrl.envs.physics.params import require_positive
 
 #: Largest excess amplification of perturbations that RK4 may add over a run of steps.
 MAX_EXCESS_GROWTH = 2.0

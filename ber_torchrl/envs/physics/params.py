@@ -12,6 +12,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
+from ber_torchrl.envs.physics.checks import require_positive
+
 if TYPE_CHECKING:
     from ber_torchrl.envs.physics.body import BodyParams
     from ber_torchrl.envs.physics.friction import FrictionParams
@@ -52,13 +54,6 @@ WIRINGS: dict[str, Wiring] = {
     "per_section": per_section_wiring(),
 }
 DEFAULT_WIRING = "per_actuator"
-
-
-def require_positive(**params: float) -> None:
-    """Raise ``ValueError`` naming the first parameter that is not > 0."""
-    for name, value in params.items():
-        if not value > 0:
-            raise ValueError(f"{name} must be positive, got {value}")
 
 
 def wiring_error(table: Sequence[Sequence[int]], sections: int | None = SECTIONS) -> str | None:

@@ -13,7 +13,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "ber_torchrl"
 LOWER_FLOORS = ("envs", "learners", "replay", "transforms", "algorithm.py")
 #: The floors from the bottom, by module prefix below the package (the longest prefix wins);
 #: every other module (the run machinery, the tools) is on the top floor. A module imports
-#: from its own floor or a lower one. The helpers import nothing of the package.
+#: from its own floor or a lower one, so the helpers at the bottom import only each other.
 FLOORS = (
     ("lazy", "episodes", "_torchrl_internals"),
     ("envs.physics",),
@@ -56,8 +56,8 @@ def _import_graph(type_checking: bool) -> dict[str, set[str]]:
         if isinstance(node, ast.Import):
             names = {alias.name for alias in node.names}
         elif isinstance(node, ast.ImportFrom) and node.module:
-            submodules = {f"{node.module}.{alias.name}" for alias in node.names}
-            names = (submodules & paths.keys()) or {node.module}
+            imported_names = (f"{node.module}.{alias.name}" for alias in node.names)
+            names = {name if name in paths else node.module for name in imported_names}
         else:
             names = set()
         return (names & paths.keys()).union(*map(imported, ast.iter_child_nodes(node)))

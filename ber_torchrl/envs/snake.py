@@ -151,7 +151,7 @@ class SoftSnakeEnv(ReversibleEnv, ResetRestep, EnvBase):
         self.success_reward, self.success_radius = success_reward, success_radius
         self.total_epochs, self.evaluation, self.epoch = total_epochs, evaluation, 0
         self.dtype, self.physics, self.history_length = dtype, physics, 2
-        self.numpy_dtype = torch.empty(0, dtype=dtype, device="cpu").numpy().dtype  # the step's
+        self.numpy_dtype = torch.empty(0, dtype=dtype, device="cpu").numpy().dtype  # for _step
         if physics == "fused":
             check_step_size(dt, self.params)
         self._make_specs()

@@ -10,7 +10,7 @@ from ber_torchrl.build import learner_from_config
 from ber_torchrl.checkpoint import learner_settings
 from ber_torchrl.config import AlgoConfig, TD3Config
 from ber_torchrl.envs import BitFlipEnv
-from ber_torchrl.saved_config import load_run_config, run_identity, upgrade_saved
+from ber_torchrl.saved_config import load_run_config, run_identity, saved_identity
 from tests.conftest import make_config
 from tests.fakes import PointEnv
 
@@ -96,4 +96,4 @@ def test_a_checkpoints_identity_from_before_plug_ins_matches_its_run(tmp_path):
     saved = _saved_before_plug_ins(make_config("algo=ber_her", "task=random_target"))
     (tmp_path / "config.yaml").write_text(OmegaConf.to_yaml(saved))
     identity = {key: saved[key] for key in run_identity(make_config("algo=ber"))}
-    assert upgrade_saved(identity) == run_identity(load_run_config(tmp_path))
+    assert saved_identity(identity) == run_identity(load_run_config(tmp_path))

@@ -7,13 +7,7 @@ from omegaconf import OmegaConf
 from ber_torchrl.build import env_from_config
 from ber_torchrl.command_line import check_command_line
 from ber_torchrl.config import SNAKE_TASKS, ConfigError
-from ber_torchrl.saved_config import (
-    LAUNCH_KEYS,
-    RESUMABLE_KEYS,
-    load_run_config,
-    run_identity,
-    upgrade_saved,
-)
+from ber_torchrl.saved_config import load_run_config, run_identity, saved_identity
 from tests.cli import ROOT, train_cli
 from tests.conftest import make_config
 
@@ -167,8 +161,7 @@ def test_every_archived_runs_config_loads_naming_its_env():
 def test_every_archived_runs_checkpoint_identity_upgrades_to_its_configs():
     for run_dir in ARCHIVED:
         saved = OmegaConf.to_container(OmegaConf.load(run_dir / "config.yaml"))
-        identity = {k: v for k, v in saved.items() if k not in (*RESUMABLE_KEYS, *LAUNCH_KEYS)}
-        assert upgrade_saved(identity) == run_identity(load_run_config(run_dir)), run_dir
+        assert saved_identity(saved) == run_identity(load_run_config(run_dir)), run_dir
 
 
 def _saved_before_plug_ins(config, back_step: str) -> dict:
@@ -190,4 +183,4 @@ def test_a_bitflip_checkpoints_identity_from_before_plug_ins_matches_its_run(tmp
     saved = _saved_before_plug_ins(make_config("algo=ber"), "paper")
     (tmp_path / "config.yaml").write_text(OmegaConf.to_yaml(saved))
     identity = {key: saved[key] for key in run_identity(make_config("algo=ber"))}
-    assert upgrade_saved(identity) == run_identity(load_run_config(tmp_path))
+    assert saved_identity(identity) == run_identity(load_run_config(tmp_path))
